@@ -1,0 +1,2 @@
+//! `cheetah-sim`: the simulator node (lands with issue 5).
+fn main() {}

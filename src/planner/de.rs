@@ -1,0 +1,612 @@
+//! Differential evolution (algorithm 1 of the seed paper) for black-box problems that report a
+//! violation per priority level and a joint energy: rand/1/bin, best/1/bin, current-to-best/1/bin
+//! and the self-adaptive jDE, a Latin-hypercube start, midpoint-to-bound repair, and stops on a
+//! generation limit, a time budget or the settling of the best feasible energy.
+//!
+//! Generations are synchronous: every trial of generation g is built from the population of
+//! generation g only, from a random stream that depends on (seed, generation, index) alone, and
+//! selection runs sequentially afterwards. The result is therefore the same for a given seed
+//! whatever the number of rayon threads. Nothing is allocated per fitness evaluation: population,
+//! trials, evaluations and one scratch per rayon worker are allocated once per run.
+use std::fmt;
+use std::str::FromStr;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::fitness::{is_feasible, FitnessKind};
+
+/// Number of priority levels a problem may report (the paper has 7; landing error etc. may add more).
+pub const MAX_LEVELS: usize = 12;
+
+/// What one evaluation of a candidate reports. Preallocated by the caller; no allocation inside.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Evaluation {
+    /// Violation amount per priority level, in that level's physical unit (0 = satisfied), level 0
+    /// is the highest priority. Only the first `n_levels` entries are meaningful.
+    pub violation: [f64; MAX_LEVELS],
+    pub n_levels: usize,
+    /// Joint energy integral |tau * qdot| dt over all joints, J (meaningful when feasible, but always filled if computed).
+    pub energy_j: f64,
+    /// Levels not evaluated because an earlier one failed (the cheap-levels-first shortcut) are
+    /// marked by `evaluated_levels < n_levels`.
+    pub evaluated_levels: usize,
+}
+
+impl Evaluation {
+    /// Every level evaluated and none violated.
+    pub fn is_feasible(&self) -> bool {
+        is_feasible(self)
+    }
+
+    /// The first violated (or unevaluated) level, `None` when feasible.
+    pub fn first_violated(&self) -> Option<usize> {
+        super::fitness::first_violated(self)
+    }
+}
+
+/// A black-box problem for DE.
+pub trait Objective: Sync {
+    type Scratch: Send;
+    fn dim(&self) -> usize;
+    fn lower(&self) -> &[f64];
+    fn upper(&self) -> &[f64];
+    fn new_scratch(&self) -> Self::Scratch;
+    /// `shortcut`: the fitness in use only needs levels up to the first violated one.
+    fn evaluate(
+        &self,
+        x: &[f64],
+        scratch: &mut Self::Scratch,
+        shortcut: bool,
+        out: &mut Evaluation,
+    );
+}
+
+/// Mutation strategy (all with binomial crossover).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Strategy {
+    /// `v = x_r1 + F (x_r2 - x_r3)`.
+    RandOneBin,
+    /// `v = x_best + F (x_r1 - x_r2)`.
+    BestOneBin,
+    /// `v = x_i + F (x_best - x_i) + F (x_r1 - x_r2)`.
+    CurrentToBestOneBin,
+    /// jDE (Brest et al. 2006): rand/1/bin with a per-individual F and CR, regenerated with
+    /// probability 0.1 each before building the trial, kept when the trial survives.
+    JDE,
+}
+
+/// An unknown `--strategy` name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown DE strategy `{0}` (expected one of rand1bin, best1bin, current-to-best1bin, jde)")]
+pub struct UnknownStrategy(pub String);
+
+impl Strategy {
+    pub const ALL: [Strategy; 4] = [
+        Strategy::RandOneBin,
+        Strategy::BestOneBin,
+        Strategy::CurrentToBestOneBin,
+        Strategy::JDE,
+    ];
+
+    /// The CLI name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Strategy::RandOneBin => "rand1bin",
+            Strategy::BestOneBin => "best1bin",
+            Strategy::CurrentToBestOneBin => "current-to-best1bin",
+            Strategy::JDE => "jde",
+        }
+    }
+}
+
+impl fmt::Display for Strategy {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Strategy {
+    type Err = UnknownStrategy;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Strategy::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| UnknownStrategy(s.to_string()))
+    }
+}
+
+/// Number of generations over which the best feasible energy must improve by more than
+/// `DeSettings::energy_tol_j` for the run to go on.
+pub const ENERGY_SETTLE_WINDOW: usize = 30;
+
+/// jDE constants (Brest et al. 2006).
+const JDE_TAU_F: f64 = 0.1;
+const JDE_TAU_CR: f64 = 0.1;
+const JDE_F_LOW: f64 = 0.1;
+const JDE_F_RANGE: f64 = 0.9;
+
+/// Settings of one DE run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DeSettings {
+    pub strategy: Strategy,
+    /// Number of individuals (at least 4; fewer is raised to 4).
+    pub population: usize,
+    /// Differential weight F (initial F of every individual for jDE).
+    pub f: f64,
+    /// Crossover probability CR (initial CR of every individual for jDE).
+    pub cr: f64,
+    /// Generations after the initial population.
+    pub max_generations: usize,
+    /// Wall-clock budget, checked after each generation.
+    pub time_budget: Option<Duration>,
+    /// Stop when the best feasible energy improved by less than this (J) over the last
+    /// `ENERGY_SETTLE_WINDOW` generations. An absolute tolerance on purpose: the tiered fitness
+    /// jumps by powers of ten, which breaks rules based on the relative spread of the population.
+    pub energy_tol_j: Option<f64>,
+    pub seed: u64,
+    /// Latin-hypercube initial population instead of independent uniform samples.
+    pub latin_hypercube: bool,
+    pub fitness: FitnessKind,
+}
+
+impl Default for DeSettings {
+    fn default() -> Self {
+        DeSettings {
+            strategy: Strategy::RandOneBin,
+            population: 112,
+            f: 0.5,
+            cr: 0.9,
+            max_generations: 500,
+            time_budget: None,
+            energy_tol_j: Some(0.01),
+            seed: 1,
+            latin_hypercube: true,
+            fitness: FitnessKind::PriorityCumulative,
+        }
+    }
+}
+
+/// Why a run stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StopReason {
+    MaxGenerations,
+    TimeBudget,
+    EnergySettled,
+    /// The problem has no dimension or inconsistent bounds; nothing was evaluated.
+    InvalidProblem,
+}
+
+/// The state of the population after one generation (generation 0 is the initial population).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GenerationRecord {
+    pub generation: usize,
+    pub best_fitness: f64,
+    /// Energy of the best individual, J (NaN-free only if the problem filled it).
+    pub best_energy_j: f64,
+    pub feasible_count: usize,
+    /// Evaluations so far.
+    pub evaluations: u64,
+}
+
+/// Outcome of one DE run.
+#[derive(Clone, Debug)]
+pub struct DeResult {
+    pub best_x: Vec<f64>,
+    pub best_eval: Evaluation,
+    pub best_fitness: f64,
+    /// Generations run after the initial population.
+    pub generations: usize,
+    pub evaluations: u64,
+    /// Evaluations made up to and including the first feasible one (in index order within its
+    /// generation, so it does not depend on the thread count).
+    pub evaluations_to_first_feasible: Option<u64>,
+    pub generation_of_first_feasible: Option<usize>,
+    pub history: Vec<GenerationRecord>,
+    pub wall_time: Duration,
+    pub stop_reason: StopReason,
+}
+
+impl DeResult {
+    pub fn feasible(&self) -> bool {
+        self.best_eval.is_feasible()
+    }
+}
+
+/// Small counter-seeded generator (xoshiro256++ seeded through SplitMix64) so that each
+/// (seed, generation, individual) owns an independent reproducible stream without allocation.
+#[derive(Clone, Debug)]
+pub struct StreamRng {
+    s: [u64; 4],
+}
+
+fn splitmix64(state: &mut u64) -> u64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+impl StreamRng {
+    /// The stream of one (seed, a, b) triple.
+    pub fn new(seed: u64, a: u64, b: u64) -> Self {
+        let mut st = seed;
+        let k0 = splitmix64(&mut st);
+        let mut st = k0 ^ a.wrapping_mul(0xD1B5_4A32_D192_ED03);
+        let k1 = splitmix64(&mut st);
+        let mut st = k1 ^ b.wrapping_mul(0xABC9_8388_FB8F_AC03);
+        let mut s = [0u64; 4];
+        for w in &mut s {
+            *w = splitmix64(&mut st);
+        }
+        StreamRng { s }
+    }
+
+    pub fn next_u64(&mut self) -> u64 {
+        let s = &mut self.s;
+        let result = s[0].wrapping_add(s[3]).rotate_left(23).wrapping_add(s[0]);
+        let t = s[1] << 17;
+        s[2] ^= s[0];
+        s[3] ^= s[1];
+        s[1] ^= s[2];
+        s[0] ^= s[3];
+        s[2] ^= t;
+        s[3] = s[3].rotate_left(45);
+        result
+    }
+
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// Uniform integer in [0, n), n > 0 (Lemire's multiply-shift; its bias is below 2^-40 here).
+    pub fn below(&mut self, n: usize) -> usize {
+        ((self.next_u64() as u128 * n as u128) >> 64) as usize
+    }
+}
+
+/// Stream tags: generation numbers use the low values, the start uses tags no run reaches.
+const TAG_INIT: u64 = u64::MAX;
+
+/// Per-individual control parameters (constant unless jDE).
+#[derive(Clone, Copy, Debug)]
+struct Control {
+    f: f64,
+    cr: f64,
+}
+
+/// Run DE on `obj`.
+pub fn optimize<O: Objective>(obj: &O, settings: &DeSettings) -> DeResult {
+    let start = Instant::now();
+    let dim = obj.dim();
+    let (lower, upper) = (obj.lower(), obj.upper());
+    let np = settings.population.max(4);
+    let invalid = dim == 0
+        || lower.len() != dim
+        || upper.len() != dim
+        || lower
+            .iter()
+            .zip(upper)
+            .any(|(l, u)| !(l.is_finite() && u.is_finite() && l <= u));
+    if invalid {
+        return DeResult {
+            best_x: Vec::new(),
+            best_eval: Evaluation::default(),
+            best_fitness: f64::INFINITY,
+            generations: 0,
+            evaluations: 0,
+            evaluations_to_first_feasible: None,
+            generation_of_first_feasible: None,
+            history: Vec::new(),
+            wall_time: start.elapsed(),
+            stop_reason: StopReason::InvalidProblem,
+        };
+    }
+    let fitness = settings.fitness;
+    let shortcut = fitness.shortcut();
+
+    // One scratch per worker of the pool we run in; indexed by the worker's index.
+    let workers = rayon::current_num_threads().max(1);
+    let scratches: Vec<Mutex<O::Scratch>> = (0..workers)
+        .map(|_| Mutex::new(obj.new_scratch()))
+        .collect();
+
+    let mut pop = vec![0.0; np * dim];
+    initial_population(&mut pop, np, lower, upper, settings);
+    let mut pop_eval = vec![Evaluation::default(); np];
+    let mut pop_fit = vec![0.0; np];
+    let mut trial = vec![0.0; np * dim];
+    let mut trial_eval = vec![Evaluation::default(); np];
+    let mut trial_fit = vec![0.0; np];
+    let init_control = Control {
+        f: settings.f,
+        cr: settings.cr,
+    };
+    let mut control = vec![init_control; np];
+    let mut trial_control = vec![init_control; np];
+
+    evaluate_all(
+        obj,
+        &scratches,
+        &pop,
+        dim,
+        shortcut,
+        fitness,
+        &mut pop_eval,
+        &mut pop_fit,
+    );
+    let mut evaluations = np as u64;
+    let mut evaluations_to_first_feasible = pop_eval
+        .iter()
+        .position(|e| e.is_feasible())
+        .map(|i| i as u64 + 1);
+    let mut generation_of_first_feasible = evaluations_to_first_feasible.map(|_| 0);
+
+    let mut history = Vec::with_capacity(settings.max_generations.min(100_000) + 1);
+    let mut best = argmin(&pop_fit);
+    history.push(record(0, best, &pop_fit, &pop_eval, evaluations));
+    // Best feasible energy after each generation, for the settling rule.
+    let mut best_feasible_energy = Vec::with_capacity(history.capacity());
+    best_feasible_energy.push(best_feasible(&pop_eval));
+
+    let mut generation = 0;
+    let mut stop_reason = StopReason::MaxGenerations;
+    while generation < settings.max_generations {
+        if let Some(budget) = settings.time_budget {
+            if start.elapsed() >= budget {
+                stop_reason = StopReason::TimeBudget;
+                break;
+            }
+        }
+        generation += 1;
+        let gen_tag = generation as u64;
+        {
+            let pop_ref = &pop;
+            let control_ref = &control;
+            let scratches_ref = &scratches;
+            trial
+                .par_chunks_mut(dim)
+                .zip(trial_eval.par_iter_mut())
+                .zip(trial_fit.par_iter_mut())
+                .zip(trial_control.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (((u, out), fit), ctl))| {
+                    let mut rng = StreamRng::new(settings.seed, gen_tag, i as u64);
+                    *ctl = next_control(settings.strategy, control_ref[i], &mut rng);
+                    build_trial(
+                        settings.strategy,
+                        pop_ref,
+                        dim,
+                        np,
+                        i,
+                        best,
+                        *ctl,
+                        lower,
+                        upper,
+                        &mut rng,
+                        u,
+                    );
+                    let t = rayon::current_thread_index().unwrap_or(0) % scratches_ref.len();
+                    let mut guard = match scratches_ref[t].lock() {
+                        Ok(g) => g,
+                        Err(poisoned) => poisoned.into_inner(),
+                    };
+                    obj.evaluate(u, &mut guard, shortcut, out);
+                    *fit = fitness.scalar(out);
+                });
+        }
+        if evaluations_to_first_feasible.is_none() {
+            if let Some(i) = trial_eval.iter().position(|e| e.is_feasible()) {
+                evaluations_to_first_feasible = Some(evaluations + i as u64 + 1);
+                generation_of_first_feasible = Some(generation);
+            }
+        }
+        evaluations += np as u64;
+        for i in 0..np {
+            // `<=` lets the population drift across plateaus of equal fitness.
+            if trial_fit[i] <= pop_fit[i] {
+                pop[i * dim..(i + 1) * dim].copy_from_slice(&trial[i * dim..(i + 1) * dim]);
+                pop_eval[i] = trial_eval[i];
+                pop_fit[i] = trial_fit[i];
+                control[i] = trial_control[i];
+            }
+        }
+        best = argmin(&pop_fit);
+        history.push(record(generation, best, &pop_fit, &pop_eval, evaluations));
+        best_feasible_energy.push(best_feasible(&pop_eval));
+        if let Some(tol) = settings.energy_tol_j {
+            if generation >= ENERGY_SETTLE_WINDOW {
+                let then = best_feasible_energy[generation - ENERGY_SETTLE_WINDOW];
+                let now = best_feasible_energy[generation];
+                if let (Some(then), Some(now)) = (then, now) {
+                    if then - now < tol {
+                        stop_reason = StopReason::EnergySettled;
+                        break;
+                    }
+                }
+            }
+        }
+    }
+
+    DeResult {
+        best_x: pop[best * dim..(best + 1) * dim].to_vec(),
+        best_eval: pop_eval[best],
+        best_fitness: pop_fit[best],
+        generations: generation,
+        evaluations,
+        evaluations_to_first_feasible,
+        generation_of_first_feasible,
+        history,
+        wall_time: start.elapsed(),
+        stop_reason,
+    }
+}
+
+/// Latin hypercube (one sample per stratum of every coordinate, strata permuted independently) or
+/// independent uniform samples.
+fn initial_population(
+    pop: &mut [f64],
+    np: usize,
+    lower: &[f64],
+    upper: &[f64],
+    settings: &DeSettings,
+) {
+    let dim = lower.len();
+    let mut perm: Vec<usize> = (0..np).collect();
+    for j in 0..dim {
+        let mut rng = StreamRng::new(settings.seed, TAG_INIT, j as u64);
+        if settings.latin_hypercube {
+            for (k, p) in perm.iter_mut().enumerate() {
+                *p = k;
+            }
+            for k in (1..np).rev() {
+                perm.swap(k, rng.below(k + 1));
+            }
+        }
+        let span = upper[j] - lower[j];
+        for i in 0..np {
+            let unit = if settings.latin_hypercube {
+                (perm[i] as f64 + rng.uniform()) / np as f64
+            } else {
+                rng.uniform()
+            };
+            pop[i * dim + j] = lower[j] + unit * span;
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn evaluate_all<O: Objective>(
+    obj: &O,
+    scratches: &[Mutex<O::Scratch>],
+    xs: &[f64],
+    dim: usize,
+    shortcut: bool,
+    fitness: FitnessKind,
+    evals: &mut [Evaluation],
+    fits: &mut [f64],
+) {
+    xs.par_chunks(dim)
+        .zip(evals.par_iter_mut())
+        .zip(fits.par_iter_mut())
+        .for_each(|((x, out), fit)| {
+            let t = rayon::current_thread_index().unwrap_or(0) % scratches.len();
+            let mut guard = match scratches[t].lock() {
+                Ok(g) => g,
+                Err(poisoned) => poisoned.into_inner(),
+            };
+            obj.evaluate(x, &mut guard, shortcut, out);
+            *fit = fitness.scalar(out);
+        });
+}
+
+fn next_control(strategy: Strategy, current: Control, rng: &mut StreamRng) -> Control {
+    if strategy != Strategy::JDE {
+        return current;
+    }
+    let (r1, r2, r3, r4) = (rng.uniform(), rng.uniform(), rng.uniform(), rng.uniform());
+    Control {
+        f: if r2 < JDE_TAU_F {
+            JDE_F_LOW + r1 * JDE_F_RANGE
+        } else {
+            current.f
+        },
+        cr: if r4 < JDE_TAU_CR { r3 } else { current.cr },
+    }
+}
+
+/// Distinct random indices different from `i` (and from each other).
+fn pick(rng: &mut StreamRng, np: usize, i: usize, taken: &[usize]) -> usize {
+    loop {
+        let r = rng.below(np);
+        if r != i && !taken.contains(&r) {
+            return r;
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn build_trial(
+    strategy: Strategy,
+    pop: &[f64],
+    dim: usize,
+    np: usize,
+    i: usize,
+    best: usize,
+    ctl: Control,
+    lower: &[f64],
+    upper: &[f64],
+    rng: &mut StreamRng,
+    u: &mut [f64],
+) {
+    let row = |k: usize| &pop[k * dim..(k + 1) * dim];
+    let r1 = pick(rng, np, i, &[]);
+    let r2 = pick(rng, np, i, &[r1]);
+    let r3 = pick(rng, np, i, &[r1, r2]);
+    let x = row(i);
+    let j_rand = rng.below(dim);
+    for j in 0..dim {
+        if j != j_rand && rng.uniform() >= ctl.cr {
+            u[j] = x[j];
+            continue;
+        }
+        let v = match strategy {
+            Strategy::RandOneBin | Strategy::JDE => row(r1)[j] + ctl.f * (row(r2)[j] - row(r3)[j]),
+            Strategy::BestOneBin => row(best)[j] + ctl.f * (row(r1)[j] - row(r2)[j]),
+            Strategy::CurrentToBestOneBin => {
+                x[j] + ctl.f * (row(best)[j] - x[j]) + ctl.f * (row(r1)[j] - row(r2)[j])
+            }
+        };
+        // Midpoint-to-bound repair: halfway between the target's coordinate and the violated
+        // bound, which keeps the trial inside and near where the population already is.
+        u[j] = if v < lower[j] {
+            0.5 * (x[j] + lower[j])
+        } else if v > upper[j] {
+            0.5 * (x[j] + upper[j])
+        } else if v.is_nan() {
+            x[j]
+        } else {
+            v
+        };
+    }
+}
+
+fn argmin(fit: &[f64]) -> usize {
+    let mut best = 0;
+    for (i, &f) in fit.iter().enumerate() {
+        if f < fit[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+fn best_feasible(evals: &[Evaluation]) -> Option<f64> {
+    evals
+        .iter()
+        .filter(|e| e.is_feasible() && e.energy_j.is_finite())
+        .map(|e| e.energy_j)
+        .reduce(f64::min)
+}
+
+fn record(
+    generation: usize,
+    best: usize,
+    fit: &[f64],
+    evals: &[Evaluation],
+    evaluations: u64,
+) -> GenerationRecord {
+    GenerationRecord {
+        generation,
+        best_fitness: fit[best],
+        best_energy_j: evals[best].energy_j,
+        feasible_count: evals.iter().filter(|e| e.is_feasible()).count(),
+        evaluations,
+    }
+}

@@ -3,4 +3,5 @@
 //! the jump state machine. Processes, files and LCM URLs live in the binaries and node modules only.
 pub mod planner;
 pub mod robot;
+pub mod srb;
 pub mod yaml;

@@ -21,7 +21,7 @@ pub const JOINTS_PER_LEG: usize = 3;
 
 /// +1 for the left legs, -1 for the right legs (right side is -y).
 pub const fn side_sign(leg: usize) -> f64 {
-    if leg % 2 == 0 {
+    if leg.is_multiple_of(2) {
         -1.0
     } else {
         1.0
@@ -352,9 +352,9 @@ fn check_inertia(i: &[[f64; 3]; 3]) -> Result<(), String> {
     if i.iter().flatten().any(|v| !v.is_finite()) {
         return Err("must be finite".into());
     }
-    for r in 0..3 {
-        for c in 0..3 {
-            let (a, b) = (i[r][c], i[c][r]);
+    for (r, row) in i.iter().enumerate() {
+        for (c, &a) in row.iter().enumerate() {
+            let b = i[c][r];
             if (a - b).abs() > 1e-12 * (1.0 + a.abs()) {
                 return Err(format!(
                     "must be symmetric: [{r}][{c}] = {a} but [{c}][{r}] = {b}"

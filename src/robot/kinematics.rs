@@ -1,0 +1,439 @@
+//! Leg kinematics of the Mini Cheetah in Cheetah-Software's conventions: forward kinematics, the foot
+//! Jacobian, closed-form inverse kinematics, the foot-force to joint-torque map and the joint-rate
+//! solve. Everything is in the *hip frame* of a leg (body orientation, origin at the leg's ab/ad
+//! pivot), the frame of `leg_control_data.p` / `.v`. The formulas are upstream's
+//! (`LegController.cpp`, `computeLegJacobianAndPosition`), with l4 the knee's lateral offset; see
+//! docs/robot.md for the derivation and the sign conventions.
+use super::description::{side_sign, RobotDescription, JOINTS_PER_LEG, NUM_LEGS};
+use nalgebra::{Matrix3, Vector3};
+use std::f64::consts::PI;
+
+/// Flat index of `joint` (0 ab/ad, 1 hip, 2 knee) of `leg` in the 12-vectors of the LCM messages.
+pub const fn joint_index(leg: usize, joint: usize) -> usize {
+    leg * JOINTS_PER_LEG + joint
+}
+
+/// Which of the two elbow solutions the inverse kinematics returns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum KneeDirection {
+    /// The stock Mini Cheetah stance: q_knee >= 0 (upstream's stand is (0, -0.8, 1.6)); the knee
+    /// lies behind the hip-foot line.
+    Backward,
+    /// The mirrored elbow: q_knee <= 0, the knee lies in front of the hip-foot line.
+    Forward,
+}
+
+/// Inverse kinematics or a joint-rate solve failed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum IkError {
+    /// The target is closer to or farther from the ab/ad pivot than the leg can reach.
+    #[error(
+        "leg {leg}: foot target {target_hip_m:?} m (hip frame) is {distance_m:.4} m from the ab/ad \
+         pivot, outside the reach [{reach_min_m:.4}, {reach_max_m:.4}] m"
+    )]
+    OutOfReach {
+        leg: usize,
+        target_hip_m: [f64; 3],
+        distance_m: f64,
+        reach_min_m: f64,
+        reach_max_m: f64,
+    },
+    /// The foot always stays at least l1 + l4 from the ab/ad axis (the hip x axis); the target is
+    /// inside that cylinder.
+    #[error(
+        "leg {leg}: foot target {target_hip_m:?} m (hip frame) is {radial_m:.4} m from the ab/ad \
+         axis, closer than the lateral offset l1 + l4 = {min_radial_m:.4} m"
+    )]
+    InsideAbadCylinder {
+        leg: usize,
+        target_hip_m: [f64; 3],
+        radial_m: f64,
+        min_radial_m: f64,
+    },
+    /// An input (target, joint angles or foot velocity) holds NaN or an infinity.
+    #[error("leg {leg}: non-finite input")]
+    NonFinite { leg: usize },
+    /// The leg index is not 0..=3.
+    #[error("leg index {leg} is not a leg (0 FR, 1 FL, 2 HR, 3 HL)")]
+    BadLeg { leg: usize },
+    /// The foot Jacobian is singular (straight or fully folded knee, or the foot on the ab/ad
+    /// axis plane), so joint rates are not determined by the foot velocity.
+    #[error("leg {leg}: foot Jacobian is singular at q = {q_rad:?} rad (det {det_m3:.3e} m^3)")]
+    Singular {
+        leg: usize,
+        q_rad: [f64; 3],
+        det_m3: f64,
+    },
+}
+
+/// The four link lengths of a leg (identical for all legs; the side sign is applied per leg).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LegKinematics {
+    /// l1: ab/ad pivot to hip pivot, laterally, m.
+    pub l1_m: f64,
+    /// l2: thigh, hip to knee, m.
+    pub l2_m: f64,
+    /// l3: shank, knee to foot, m.
+    pub l3_m: f64,
+    /// l4: lateral offset of the knee (and shank) from the thigh, m.
+    pub l4_m: f64,
+}
+
+/// `x` shifted by a multiple of 2 pi to lie as close as possible to `reference`.
+fn unwrap_near(x: f64, reference: f64) -> f64 {
+    x + 2.0 * PI * ((reference - x) / (2.0 * PI)).round()
+}
+
+/// Wraps an angle to (-pi, pi].
+fn wrap_pi(x: f64) -> f64 {
+    let y = x.rem_euclid(2.0 * PI);
+    if y > PI {
+        y - 2.0 * PI
+    } else {
+        y
+    }
+}
+
+/// Relative slack on the reach limits, so that a target computed by FK at a straight leg or on the
+/// ab/ad cylinder (rounding error of a few ulp) is still accepted.
+const REACH_SLACK: f64 = 1e-12;
+
+impl LegKinematics {
+    /// The link lengths of `robot`.
+    pub fn new(robot: &RobotDescription) -> Self {
+        let g = &robot.legs;
+        Self {
+            l1_m: g.abad_link_m,
+            l2_m: g.hip_link_m,
+            l3_m: g.knee_link_m,
+            l4_m: g.knee_offset_y_m,
+        }
+    }
+
+    /// Signed lateral offset s (l1 + l4) of the foot from the leg plane, m.
+    #[inline]
+    fn lateral_m(&self, leg: usize) -> f64 {
+        side_sign(leg) * (self.l1_m + self.l4_m)
+    }
+
+    /// Foot position in the hip frame, m. Non-finite `q` gives a non-finite result.
+    #[inline]
+    pub fn foot_pos_hip(&self, leg: usize, q: &Vector3<f64>) -> Vector3<f64> {
+        debug_assert!(leg < NUM_LEGS);
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        let (s23, c23) = (q[1] + q[2]).sin_cos();
+        let l = self.lateral_m(leg);
+        // a: foot below the hip pivot in the leg plane, b: foot forward of it.
+        let a = self.l3_m * c23 + self.l2_m * c2;
+        let b = self.l3_m * s23 + self.l2_m * s2;
+        Vector3::new(b, l * c1 + s1 * a, l * s1 - c1 * a)
+    }
+
+    /// Foot Jacobian d(foot_pos_hip)/dq, m/rad (columns: ab/ad, hip, knee).
+    #[inline]
+    pub fn foot_jacobian_hip(&self, leg: usize, q: &Vector3<f64>) -> Matrix3<f64> {
+        self.foot_pos_and_jacobian_hip(leg, q).1
+    }
+
+    /// Foot position and Jacobian together (shares the trigonometry).
+    #[inline]
+    pub fn foot_pos_and_jacobian_hip(
+        &self,
+        leg: usize,
+        q: &Vector3<f64>,
+    ) -> (Vector3<f64>, Matrix3<f64>) {
+        debug_assert!(leg < NUM_LEGS);
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        let (s23, c23) = (q[1] + q[2]).sin_cos();
+        let l = self.lateral_m(leg);
+        let a = self.l3_m * c23 + self.l2_m * c2;
+        let b = self.l3_m * s23 + self.l2_m * s2;
+        let l3s23 = self.l3_m * s23;
+        let l3c23 = self.l3_m * c23;
+        let p = Vector3::new(b, l * c1 + s1 * a, l * s1 - c1 * a);
+        #[rustfmt::skip]
+        let j = Matrix3::new(
+            0.0,               a,       l3c23,
+            c1 * a - l * s1,  -s1 * b, -s1 * l3s23,
+            s1 * a + l * c1,   c1 * b,  c1 * l3s23,
+        );
+        (p, j)
+    }
+
+    /// The hip (thigh) pivot in the hip frame: l1 outward of the ab/ad pivot, turned by q0, m.
+    #[inline]
+    pub fn hip_pos_hip(&self, leg: usize, q: &Vector3<f64>) -> Vector3<f64> {
+        let (s1, c1) = q[0].sin_cos();
+        let l1 = side_sign(leg) * self.l1_m;
+        Vector3::new(0.0, l1 * c1, l1 * s1)
+    }
+
+    /// The knee pivot in the hip frame, m: the hip pivot plus the thigh (l2 along the thigh, l4
+    /// outward), turned by q0. The foot is this point plus the shank, so `foot - knee` has length l3.
+    #[inline]
+    pub fn knee_pos_hip(&self, leg: usize, q: &Vector3<f64>) -> Vector3<f64> {
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        let l = self.lateral_m(leg);
+        let a = self.l2_m * c2;
+        let b = self.l2_m * s2;
+        Vector3::new(b, l * c1 + s1 * a, l * s1 - c1 * a)
+    }
+
+    /// Distance range of the foot from the ab/ad pivot, m: (min, max).
+    pub fn reach_m(&self) -> (f64, f64) {
+        let l = self.l1_m + self.l4_m;
+        let dmin = (self.l2_m - self.l3_m).abs();
+        let dmax = self.l2_m + self.l3_m;
+        ((l * l + dmin * dmin).sqrt(), (l * l + dmax * dmax).sqrt())
+    }
+
+    /// Both in-plane solutions (ab/ad angle and leg-plane depth `a`) for the two branches
+    /// `a >= 0` (`below = true`, the foot below the hip in the leg plane) and `a <= 0`, then the
+    /// elbow. Shared by [`Self::inverse_kinematics`] and [`Self::inverse_kinematics_near`].
+    fn ik_branch(
+        &self,
+        leg: usize,
+        p: &Vector3<f64>,
+        knee: KneeDirection,
+        below: bool,
+    ) -> Result<Vector3<f64>, IkError> {
+        if leg >= NUM_LEGS {
+            return Err(IkError::BadLeg { leg });
+        }
+        if !p.iter().all(|x| x.is_finite()) {
+            return Err(IkError::NonFinite { leg });
+        }
+        let target_hip_m = [p[0], p[1], p[2]];
+        let l = self.lateral_m(leg);
+        let l_abs = l.abs();
+        // Distance from the ab/ad axis: the foot moves on a cylinder of radius >= |l| around it.
+        let radial = p[1].hypot(p[2]);
+        let a_sq = (radial - l_abs) * (radial + l_abs);
+        let a_sq = if a_sq >= 0.0 {
+            a_sq
+        } else if radial >= l_abs * (1.0 - REACH_SLACK) {
+            0.0
+        } else {
+            return Err(IkError::InsideAbadCylinder {
+                leg,
+                target_hip_m,
+                radial_m: radial,
+                min_radial_m: l_abs,
+            });
+        };
+        let a = if below { a_sq.sqrt() } else { -a_sq.sqrt() };
+        // The foot is R_x(q0) (b, l, -a): q0 turns (l, -a) onto (p_y, p_z).
+        let q0 = wrap_pi(p[2].atan2(p[1]) - (-a).atan2(l));
+        // Planar two-link problem in the leg plane: (b, a) = e^{i q1} (l2 + l3 e^{i q2}).
+        let b = p[0];
+        let (l2, l3) = (self.l2_m, self.l3_m);
+        let d_sq = b * b + a_sq;
+        let two_l2l3 = 2.0 * l2 * l3;
+        // 1 - cos q2 and 1 + cos q2 from the distances, without cancellation.
+        let one_minus_c = ((l2 + l3).powi(2) - d_sq) / two_l2l3;
+        let one_plus_c = (d_sq - (l2 - l3).powi(2)) / two_l2l3;
+        let slack = REACH_SLACK * (l2 + l3).powi(2) / two_l2l3;
+        if one_minus_c < -slack || one_plus_c < -slack {
+            let (reach_min_m, reach_max_m) = self.reach_m();
+            return Err(IkError::OutOfReach {
+                leg,
+                target_hip_m,
+                distance_m: p.norm(),
+                reach_min_m,
+                reach_max_m,
+            });
+        }
+        let half = one_minus_c
+            .max(0.0)
+            .sqrt()
+            .atan2(one_plus_c.max(0.0).sqrt());
+        let q2 = match knee {
+            KneeDirection::Backward => 2.0 * half,
+            KneeDirection::Forward => -2.0 * half,
+        };
+        let (s2, c2) = q2.sin_cos();
+        let q1 = wrap_pi(b.atan2(a) - (l3 * s2).atan2(l2 + l3 * c2));
+        Ok(Vector3::new(q0, q1, q2))
+    }
+
+    /// Closed-form inverse kinematics: the joint angles (rad) that put the foot at `foot_pos_hip`.
+    ///
+    /// Of the solutions, this returns the one with the foot below the hip pivot in the leg plane
+    /// (the only one within upstream's ab/ad range for a standing or jumping leg), the elbow given
+    /// by `knee`, and q0, q1 in (-pi, pi]. Joint limits are not applied here; use
+    /// [`Self::inverse_kinematics_near`] to follow a trajectory across the other branches.
+    pub fn inverse_kinematics(
+        &self,
+        leg: usize,
+        foot_pos_hip: &Vector3<f64>,
+        knee: KneeDirection,
+    ) -> Result<Vector3<f64>, IkError> {
+        self.ik_branch(leg, foot_pos_hip, knee, true)
+    }
+
+    /// Inverse kinematics that picks, among all four closed-form solutions (two ab/ad branches,
+    /// two elbows) with each angle shifted by multiples of 2 pi, the one closest to `q_ref` (for
+    /// example the previous frame of a trajectory). Use it when the leg swings over the body.
+    pub fn inverse_kinematics_near(
+        &self,
+        leg: usize,
+        foot_pos_hip: &Vector3<f64>,
+        q_ref: &Vector3<f64>,
+    ) -> Result<Vector3<f64>, IkError> {
+        if !q_ref.iter().all(|x| x.is_finite()) {
+            return Err(IkError::NonFinite { leg });
+        }
+        let mut best: Option<(f64, Vector3<f64>)> = None;
+        for below in [true, false] {
+            for knee in [KneeDirection::Backward, KneeDirection::Forward] {
+                let q = self.ik_branch(leg, foot_pos_hip, knee, below)?;
+                let q = Vector3::new(
+                    unwrap_near(q[0], q_ref[0]),
+                    unwrap_near(q[1], q_ref[1]),
+                    unwrap_near(q[2], q_ref[2]),
+                );
+                let cost = (q - q_ref).norm_squared();
+                if best.is_none_or(|(c, _)| cost < c) {
+                    best = Some((cost, q));
+                }
+            }
+        }
+        // The loop ran at least once without error, so `best` is set.
+        best.map(|(_, q)| q).ok_or(IkError::NonFinite { leg })
+    }
+
+    /// Joint torques (N m) that make the foot push on the environment with `foot_force_hip` (N,
+    /// hip frame): tau = J^T f. This is the sign of upstream's `f_ff` (the convex MPC sends
+    /// `f_ff = -R^T f_grf`): f is the force the foot applies to the ground, the negative of the
+    /// ground reaction force. For a ground reaction force use
+    /// [`Self::joint_torque_from_ground_reaction`].
+    #[inline]
+    pub fn joint_torque_from_foot_force(
+        &self,
+        leg: usize,
+        q: &Vector3<f64>,
+        foot_force_hip: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        self.foot_jacobian_hip(leg, q).tr_mul(foot_force_hip)
+    }
+
+    /// Joint torques (N m) that hold a ground reaction force `grf_hip` (the force the ground
+    /// applies to the foot, N, hip frame) in static balance: tau = -J^T f_grf.
+    #[inline]
+    pub fn joint_torque_from_ground_reaction(
+        &self,
+        leg: usize,
+        q: &Vector3<f64>,
+        grf_hip: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        -self.joint_torque_from_foot_force(leg, q, grf_hip)
+    }
+
+    /// Joint rates (rad/s) that give the foot velocity `foot_vel_hip` (m/s, relative to the hip
+    /// frame): qd = J^-1 v. Fails near a singular Jacobian (det J = -l2 l3 a sin q2, with a the
+    /// foot depth in the leg plane).
+    pub fn joint_vel_from_foot_vel(
+        &self,
+        leg: usize,
+        q: &Vector3<f64>,
+        foot_vel_hip: &Vector3<f64>,
+    ) -> Result<Vector3<f64>, IkError> {
+        if leg >= NUM_LEGS {
+            return Err(IkError::BadLeg { leg });
+        }
+        if !(q.iter().all(|x| x.is_finite()) && foot_vel_hip.iter().all(|x| x.is_finite())) {
+            return Err(IkError::NonFinite { leg });
+        }
+        let j = self.foot_jacobian_hip(leg, q);
+        let det = j.determinant();
+        let scale = self.l2_m * self.l3_m * (self.l2_m + self.l3_m);
+        let singular = IkError::Singular {
+            leg,
+            q_rad: [q[0], q[1], q[2]],
+            det_m3: det,
+        };
+        if det.abs() <= 1e-9 * scale {
+            return Err(singular);
+        }
+        match j.try_inverse() {
+            Some(inv) => Ok(inv * foot_vel_hip),
+            None => Err(singular),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn kin() -> LegKinematics {
+        LegKinematics::new(&RobotDescription::builtin("mini-cheetah").unwrap())
+    }
+
+    #[test]
+    fn foot_at_zero_angles() {
+        let k = kin();
+        for leg in 0..NUM_LEGS {
+            let s = side_sign(leg);
+            let p = k.foot_pos_hip(leg, &Vector3::zeros());
+            let expect = Vector3::new(0.0, s * (k.l1_m + k.l4_m), -(k.l2_m + k.l3_m));
+            assert!((p - expect).norm() < 1e-15, "leg {leg}: {p}");
+        }
+    }
+
+    #[test]
+    fn stance_round_trip() {
+        let k = kin();
+        let q = Vector3::new(0.0, -0.8, 1.6);
+        for leg in 0..NUM_LEGS {
+            let p = k.foot_pos_hip(leg, &q);
+            let back = k
+                .inverse_kinematics(leg, &p, KneeDirection::Backward)
+                .unwrap();
+            assert!((back - q).norm() < 1e-12, "leg {leg}: {back}");
+        }
+    }
+
+    #[test]
+    fn link_lengths_are_kept() {
+        let k = kin();
+        let q = Vector3::new(0.3, -0.7, 1.2);
+        for leg in 0..NUM_LEGS {
+            let hip = k.hip_pos_hip(leg, &q);
+            let knee = k.knee_pos_hip(leg, &q);
+            let foot = k.foot_pos_hip(leg, &q);
+            assert!((hip.norm() - k.l1_m).abs() < 1e-15);
+            let thigh = knee - hip;
+            let expect = (k.l2_m * k.l2_m + k.l4_m * k.l4_m).sqrt();
+            assert!((thigh.norm() - expect).abs() < 1e-15);
+            assert!(((foot - knee).norm() - k.l3_m).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn unreachable_and_nan_are_errors() {
+        let k = kin();
+        let far = Vector3::new(0.0, 0.0, -1.0);
+        assert!(matches!(
+            k.inverse_kinematics(0, &far, KneeDirection::Backward),
+            Err(IkError::OutOfReach { .. })
+        ));
+        let axis = Vector3::new(0.2, 0.0, 0.0);
+        assert!(matches!(
+            k.inverse_kinematics(1, &axis, KneeDirection::Backward),
+            Err(IkError::InsideAbadCylinder { .. })
+        ));
+        let nan = Vector3::new(f64::NAN, 0.0, -0.3);
+        assert!(matches!(
+            k.inverse_kinematics(2, &nan, KneeDirection::Forward),
+            Err(IkError::NonFinite { .. })
+        ));
+        assert!(matches!(
+            k.inverse_kinematics(4, &far, KneeDirection::Forward),
+            Err(IkError::BadLeg { leg: 4 })
+        ));
+    }
+}

@@ -1,0 +1,1 @@
+//! Single-rigid-body dynamics (in progress).

@@ -158,7 +158,7 @@ impl Default for DeSettings {
         DeSettings {
             strategy: Strategy::RandOneBin,
             population: 112,
-            f: 0.5,
+            f: 0.7,
             cr: 0.9,
             max_generations: 500,
             time_budget: None,
@@ -608,5 +608,349 @@ fn record(
         best_energy_j: evals[best].energy_j,
         feasible_count: evals.iter().filter(|e| e.is_feasible()).count(),
         evaluations,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    /// `sum (x_j - shift_j)^2` reported as the energy of an unconstrained problem.
+    struct Sphere {
+        lower: Vec<f64>,
+        upper: Vec<f64>,
+        shift: f64,
+        out_of_bounds: AtomicUsize,
+    }
+
+    impl Sphere {
+        fn new(dim: usize, shift: f64) -> Self {
+            Sphere {
+                lower: vec![-5.0; dim],
+                upper: vec![5.0; dim],
+                shift,
+                out_of_bounds: AtomicUsize::new(0),
+            }
+        }
+    }
+
+    impl Objective for Sphere {
+        type Scratch = ();
+        fn dim(&self) -> usize {
+            self.lower.len()
+        }
+        fn lower(&self) -> &[f64] {
+            &self.lower
+        }
+        fn upper(&self) -> &[f64] {
+            &self.upper
+        }
+        fn new_scratch(&self) {}
+        fn evaluate(&self, x: &[f64], _: &mut (), _: bool, out: &mut Evaluation) {
+            if x.iter()
+                .zip(&self.lower)
+                .zip(&self.upper)
+                .any(|((v, l), u)| v < l || v > u)
+            {
+                self.out_of_bounds.fetch_add(1, Ordering::Relaxed);
+            }
+            *out = Evaluation {
+                energy_j: x.iter().map(|v| (v - self.shift).powi(2)).sum(),
+                ..Evaluation::default()
+            };
+        }
+    }
+
+    struct Rosenbrock {
+        lower: Vec<f64>,
+        upper: Vec<f64>,
+    }
+
+    impl Objective for Rosenbrock {
+        type Scratch = ();
+        fn dim(&self) -> usize {
+            self.lower.len()
+        }
+        fn lower(&self) -> &[f64] {
+            &self.lower
+        }
+        fn upper(&self) -> &[f64] {
+            &self.upper
+        }
+        fn new_scratch(&self) {}
+        fn evaluate(&self, x: &[f64], _: &mut (), _: bool, out: &mut Evaluation) {
+            let f = x
+                .windows(2)
+                .map(|w| 100.0 * (w[1] - w[0] * w[0]).powi(2) + (1.0 - w[0]).powi(2))
+                .sum();
+            *out = Evaluation {
+                energy_j: f,
+                ..Evaluation::default()
+            };
+        }
+    }
+
+    /// Minimise x^2 + y^2 subject to x + y >= 1 (level 0) and, optionally, y >= 0.7 (level 1).
+    /// Optima: 0.5 at (0.5, 0.5); with the second level 0.58 at (0.3, 0.7).
+    struct Toy {
+        second_level: bool,
+    }
+
+    impl Objective for Toy {
+        type Scratch = u64;
+        fn dim(&self) -> usize {
+            2
+        }
+        fn lower(&self) -> &[f64] {
+            &[-2.0, -2.0]
+        }
+        fn upper(&self) -> &[f64] {
+            &[2.0, 2.0]
+        }
+        fn new_scratch(&self) -> u64 {
+            0
+        }
+        fn evaluate(&self, x: &[f64], calls: &mut u64, shortcut: bool, out: &mut Evaluation) {
+            *calls += 1;
+            out.n_levels = if self.second_level { 2 } else { 1 };
+            out.violation[0] = (1.0 - x[0] - x[1]).max(0.0);
+            out.evaluated_levels = 1;
+            if self.second_level && !(shortcut && out.violation[0] > 0.0) {
+                out.violation[1] = (0.7 - x[1]).max(0.0);
+                out.evaluated_levels = 2;
+            }
+            out.energy_j = x[0] * x[0] + x[1] * x[1];
+        }
+    }
+
+    fn settings(
+        strategy: Strategy,
+        fitness: FitnessKind,
+        population: usize,
+        generations: usize,
+    ) -> DeSettings {
+        DeSettings {
+            strategy,
+            population,
+            max_generations: generations,
+            energy_tol_j: None,
+            fitness,
+            seed: 7,
+            ..DeSettings::default()
+        }
+    }
+
+    #[test]
+    fn sphere_converges_for_every_strategy() {
+        let sphere = Sphere::new(8, 1.25);
+        for strategy in Strategy::ALL {
+            let r = optimize(
+                &sphere,
+                &settings(strategy, FitnessKind::PriorityFirst, 40, 600),
+            );
+            assert!(r.best_fitness < 1e-8, "{strategy}: {}", r.best_fitness);
+            for (x, _) in r.best_x.iter().zip(0..) {
+                assert!((x - 1.25).abs() < 1e-3, "{strategy}: {:?}", r.best_x);
+            }
+            assert_eq!(r.evaluations, 40 * 601);
+            assert_eq!(r.stop_reason, StopReason::MaxGenerations);
+        }
+        assert_eq!(sphere.out_of_bounds.load(Ordering::Relaxed), 0);
+    }
+
+    #[test]
+    fn rosenbrock_converges() {
+        let problem = Rosenbrock {
+            lower: vec![-2.048; 4],
+            upper: vec![2.048; 4],
+        };
+        for strategy in [Strategy::RandOneBin, Strategy::JDE] {
+            let r = optimize(&problem, &settings(strategy, FitnessKind::Flat, 40, 3000));
+            assert!(
+                r.best_fitness < 1e-6,
+                "{strategy}: {} at {:?}",
+                r.best_fitness,
+                r.best_x
+            );
+            for x in &r.best_x {
+                assert!((x - 1.0).abs() < 1e-2, "{strategy}: {:?}", r.best_x);
+            }
+        }
+    }
+
+    #[test]
+    fn optimum_on_a_bound_is_reached_from_inside() {
+        // Unconstrained minimum at 7, outside [-5, 5]: the answer is the bound, never beyond.
+        let sphere = Sphere::new(3, 7.0);
+        let r = optimize(
+            &sphere,
+            &settings(Strategy::BestOneBin, FitnessKind::Deb, 20, 300),
+        );
+        for x in &r.best_x {
+            assert!(*x <= 5.0 && *x > 5.0 - 1e-6, "{:?}", r.best_x);
+        }
+        assert_eq!(sphere.out_of_bounds.load(Ordering::Relaxed), 0);
+    }
+
+    #[test]
+    fn constrained_toy_found_by_every_fitness() {
+        for (second, optimum, at) in [(false, 0.5, [0.5, 0.5]), (true, 0.58, [0.3, 0.7])] {
+            let toy = Toy {
+                second_level: second,
+            };
+            for fitness in FitnessKind::ALL {
+                let r = optimize(&toy, &settings(Strategy::RandOneBin, fitness, 30, 400));
+                assert!(r.feasible(), "{fitness}");
+                assert!(
+                    (r.best_eval.energy_j - optimum).abs() < 1e-4,
+                    "{fitness}: {}",
+                    r.best_eval.energy_j
+                );
+                assert!(
+                    (r.best_x[0] - at[0]).abs() < 1e-3 && (r.best_x[1] - at[1]).abs() < 1e-3,
+                    "{fitness}"
+                );
+                assert_eq!(r.best_fitness, r.best_eval.energy_j);
+                // A feasible trial always replaces an infeasible target, so the first generation
+                // with a feasible member is the generation of the first feasible evaluation.
+                let first_gen = r
+                    .history
+                    .iter()
+                    .find(|h| h.feasible_count > 0)
+                    .map(|h| h.generation);
+                assert_eq!(first_gen, r.generation_of_first_feasible, "{fitness}");
+                let evals = r.evaluations_to_first_feasible.unwrap();
+                let g = r.generation_of_first_feasible.unwrap() as u64;
+                assert!(
+                    evals > g * 30 && evals <= (g + 1) * 30,
+                    "{fitness}: {evals} in generation {g}"
+                );
+            }
+        }
+    }
+
+    fn run_in_pool(threads: usize, s: &DeSettings) -> DeResult {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| optimize(&Toy { second_level: true }, s))
+    }
+
+    #[test]
+    fn same_result_whatever_the_thread_count() {
+        for strategy in Strategy::ALL {
+            let s = DeSettings {
+                energy_tol_j: Some(1e-9),
+                ..settings(strategy, FitnessKind::PriorityFirst, 24, 200)
+            };
+            let one = run_in_pool(1, &s);
+            let two = run_in_pool(2, &s);
+            assert_eq!(one.best_x, two.best_x, "{strategy}");
+            assert_eq!(one.history, two.history, "{strategy}");
+            assert_eq!(
+                one.evaluations_to_first_feasible,
+                two.evaluations_to_first_feasible
+            );
+            assert_eq!(one.generations, two.generations);
+            let other_seed = run_in_pool(
+                2,
+                &DeSettings {
+                    seed: 8,
+                    ..s.clone()
+                },
+            );
+            assert_ne!(
+                one.best_x, other_seed.best_x,
+                "{strategy}: the seed must matter"
+            );
+        }
+    }
+
+    #[test]
+    fn stops_when_the_feasible_energy_settles() {
+        let sphere = Sphere::new(4, 0.0);
+        let s = DeSettings {
+            energy_tol_j: Some(1e-6),
+            ..settings(Strategy::RandOneBin, FitnessKind::Deb, 30, 5000)
+        };
+        let r = optimize(&sphere, &s);
+        assert_eq!(r.stop_reason, StopReason::EnergySettled);
+        assert!(r.generations < 5000 && r.generations >= ENERGY_SETTLE_WINDOW);
+        let h = &r.history;
+        let drop =
+            h[r.generations - ENERGY_SETTLE_WINDOW].best_energy_j - h[r.generations].best_energy_j;
+        assert!(drop < 1e-6, "{drop}");
+        let drop_before = h[r.generations - 1 - ENERGY_SETTLE_WINDOW].best_energy_j
+            - h[r.generations - 1].best_energy_j;
+        assert!(
+            drop_before >= 1e-6,
+            "should have stopped a generation earlier: {drop_before}"
+        );
+    }
+
+    #[test]
+    fn zero_time_budget_stops_after_the_initial_population() {
+        let s = DeSettings {
+            time_budget: Some(Duration::ZERO),
+            ..DeSettings::default()
+        };
+        let r = optimize(&Sphere::new(3, 0.0), &s);
+        assert_eq!(r.stop_reason, StopReason::TimeBudget);
+        assert_eq!((r.generations, r.evaluations, r.history.len()), (0, 112, 1));
+    }
+
+    #[test]
+    fn latin_hypercube_fills_every_stratum_once() {
+        let (np, lower, upper) = (17, [-1.0, 0.0, 10.0], [1.0, 0.5, 30.0]);
+        let mut pop = vec![0.0; np * 3];
+        initial_population(&mut pop, np, &lower, &upper, &DeSettings::default());
+        for j in 0..3 {
+            let mut seen = vec![0; np];
+            for i in 0..np {
+                let unit = (pop[i * 3 + j] - lower[j]) / (upper[j] - lower[j]);
+                assert!((0.0..1.0).contains(&unit));
+                seen[(unit * np as f64) as usize] += 1;
+            }
+            assert!(seen.iter().all(|&c| c == 1), "coordinate {j}: {seen:?}");
+        }
+    }
+
+    #[test]
+    fn invalid_problem_is_refused_without_evaluating() {
+        let mut sphere = Sphere::new(2, 0.0);
+        sphere.upper[1] = f64::NAN;
+        let r = optimize(&sphere, &DeSettings::default());
+        assert_eq!(r.stop_reason, StopReason::InvalidProblem);
+        assert_eq!(r.evaluations, 0);
+    }
+
+    #[test]
+    fn stream_rng_is_uniform_enough() {
+        let mut rng = StreamRng::new(3, 4, 5);
+        let n = 100_000;
+        let mean = (0..n).map(|_| rng.uniform()).sum::<f64>() / n as f64;
+        assert!((mean - 0.5).abs() < 0.005, "{mean}");
+        let mut counts = [0usize; 7];
+        for _ in 0..70_000 {
+            counts[rng.below(7)] += 1;
+        }
+        assert!(
+            counts.iter().all(|&c| (9_500..10_500).contains(&c)),
+            "{counts:?}"
+        );
+        assert_ne!(
+            StreamRng::new(3, 4, 5).next_u64(),
+            StreamRng::new(3, 4, 6).next_u64()
+        );
+    }
+
+    #[test]
+    fn strategy_names_round_trip() {
+        for s in Strategy::ALL {
+            assert_eq!(s.name().parse::<Strategy>(), Ok(s));
+        }
+        assert!("rand2bin".parse::<Strategy>().is_err());
     }
 }

@@ -78,24 +78,33 @@ impl FitnessKind {
     pub fn scalar(self, eval: &Evaluation) -> f64 {
         match first_violated(eval) {
             None => feasible_scalar(eval.energy_j),
-            Some(first) => match self {
-                FitnessKind::PriorityFirst => level_term(first, level_violation(eval, first)),
-                FitnessKind::PriorityCumulative => {
-                    let mut sum = 0.0;
-                    for level in first..levels(eval) {
-                        let v = level_violation(eval, level);
-                        if v > 0.0 {
-                            sum += level_term(level, v);
+            Some(first) => {
+                // A first level left unevaluated vouches for nothing: the worst violation.
+                let evaluated = eval.evaluated_levels.min(levels(eval));
+                let v_first = if first < evaluated {
+                    level_violation(eval, first)
+                } else {
+                    f64::INFINITY
+                };
+                match self {
+                    FitnessKind::PriorityFirst => level_term(first, v_first),
+                    FitnessKind::PriorityCumulative => {
+                        let mut sum = level_term(first, v_first);
+                        for level in first + 1..evaluated {
+                            let v = level_violation(eval, level);
+                            if v > 0.0 {
+                                sum += level_term(level, v);
+                            }
                         }
+                        sum
                     }
-                    sum
+                    FitnessKind::Flat => {
+                        let penalty = FLAT_WEIGHT_PER_UNIT * total_violation(eval);
+                        INFEASIBLE_FLOOR + feasible_scalar(eval.energy_j) + finite_or_max(penalty)
+                    }
+                    FitnessKind::Deb => INFEASIBLE_FLOOR + finite_or_max(total_violation(eval)),
                 }
-                FitnessKind::Flat => {
-                    let penalty = FLAT_WEIGHT_PER_UNIT * total_violation(eval);
-                    INFEASIBLE_FLOOR + feasible_scalar(eval.energy_j) + finite_or_max(penalty)
-                }
-                FitnessKind::Deb => INFEASIBLE_FLOOR + finite_or_max(total_violation(eval)),
-            },
+            }
         }
     }
 

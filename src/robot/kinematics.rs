@@ -413,6 +413,198 @@ mod tests {
         }
     }
 
+    /// The position formulas of cheetah-interface.md, written out again from the text.
+    fn upstream_foot(k: &LegKinematics, leg: usize, q: [f64; 3]) -> [f64; 3] {
+        let (l1, l2, l3, l4) = (k.l1_m, k.l2_m, k.l3_m, k.l4_m);
+        let s = if leg == 0 || leg == 2 { -1.0 } else { 1.0 };
+        let [q0, q1, q2] = q;
+        let px = l3 * (q1 + q2).sin() + l2 * q1.sin();
+        let py = (l1 + l4) * s * q0.cos() + q0.sin() * (l3 * (q1 + q2).cos() + l2 * q1.cos());
+        let pz = (l1 + l4) * s * q0.sin() - q0.cos() * (l3 * (q1 + q2).cos() + l2 * q1.cos());
+        [px, py, pz]
+    }
+
+    #[test]
+    fn matches_upstream_formulas() {
+        for name in ["mini-cheetah", "mini-cheetah-paper"] {
+            let k = LegKinematics::new(&RobotDescription::builtin(name).unwrap());
+            for q in [
+                [0.0, -0.8, 1.6],
+                [0.3, -1.2566, 2.3562],
+                [-0.7, 0.4, 0.9],
+                [1.1, -3.5, 2.7],
+                [-0.2, 2.5, -1.0],
+            ] {
+                for leg in 0..NUM_LEGS {
+                    let p = k.foot_pos_hip(leg, &Vector3::from(q));
+                    let e = upstream_foot(&k, leg, q);
+                    for i in 0..3 {
+                        assert!(
+                            (p[i] - e[i]).abs() < 1e-15,
+                            "{name} leg {leg} q {q:?}: {p} vs {e:?}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    fn fd_jacobian(k: &LegKinematics, leg: usize, q: &Vector3<f64>) -> Matrix3<f64> {
+        let h = 1e-6;
+        let mut j = Matrix3::zeros();
+        for c in 0..3 {
+            let mut qp = *q;
+            let mut qm = *q;
+            qp[c] += h;
+            qm[c] -= h;
+            let col = (k.foot_pos_hip(leg, &qp) - k.foot_pos_hip(leg, &qm)) / (2.0 * h);
+            j.set_column(c, &col);
+        }
+        j
+    }
+
+    /// Upstream's stock back flip (config/mc_flip.dat, frames 0 and 100: front-pair joint angles,
+    /// pair torques and the pair force (Fx, Fz) the feet apply on the ground) has the torques that
+    /// tau = J^T f gives in sign. Its numbers come from another planar model, so only the signs
+    /// are compared.
+    #[test]
+    fn torque_sign_matches_upstream_backflip() {
+        let k = kin();
+        // (hip, knee, tau_hip, tau_knee, fx, fz)
+        for (q1, q2, t1, t2, fx, fz) in [
+            (-1.257, 2.356, 15.60, -12.11, 72.09, -113.26),
+            (-0.873, 2.285, 5.03, -9.71, 24.88, -59.83),
+        ] {
+            let q = Vector3::new(0.0, q1, q2);
+            for leg in 0..2 {
+                let tau = k.joint_torque_from_foot_force(leg, &q, &Vector3::new(fx, 0.0, fz));
+                assert_eq!(tau[1].signum(), f64::signum(t1), "{tau}");
+                assert_eq!(tau[2].signum(), f64::signum(t2), "{tau}");
+                let grf =
+                    k.joint_torque_from_ground_reaction(leg, &q, &Vector3::new(-fx, 0.0, -fz));
+                assert!((grf - tau).norm() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn joint_rates_invert_the_jacobian_and_singularity_is_an_error() {
+        let k = kin();
+        let q = Vector3::new(0.2, -0.8, 1.6);
+        let qd = Vector3::new(1.0, -2.0, 3.0);
+        for leg in 0..NUM_LEGS {
+            let v = k.foot_jacobian_hip(leg, &q) * qd;
+            let back = k.joint_vel_from_foot_vel(leg, &q, &v).unwrap();
+            assert!((back - qd).norm() < 1e-9, "{back}");
+            // det J = -l2 l3 a sin(q2)
+            let j = k.foot_jacobian_hip(leg, &q);
+            let a = k.l3_m * (q[1] + q[2]).cos() + k.l2_m * q[1].cos();
+            let det = -k.l2_m * k.l3_m * a * q[2].sin();
+            assert!((j.determinant() - det).abs() < 1e-15);
+        }
+        let straight = Vector3::new(0.1, 0.3, 0.0);
+        assert!(matches!(
+            k.joint_vel_from_foot_vel(0, &straight, &Vector3::new(0.0, 0.0, 1.0)),
+            Err(IkError::Singular { .. })
+        ));
+        assert!(matches!(
+            k.joint_vel_from_foot_vel(0, &q, &Vector3::new(f64::NAN, 0.0, 1.0)),
+            Err(IkError::NonFinite { .. })
+        ));
+    }
+
+    use proptest::prelude::*;
+
+    fn limits() -> (Vector3<f64>, Vector3<f64>) {
+        let r = RobotDescription::builtin("mini-cheetah").unwrap();
+        (
+            Vector3::from(r.joints.q_min_rad),
+            Vector3::from(r.joints.q_max_rad),
+        )
+    }
+
+    /// A joint configuration inside the joint limits, from three unit samples.
+    fn within_limits(u: [f64; 3]) -> Vector3<f64> {
+        let (lo, hi) = limits();
+        Vector3::from_fn(|i, _| lo[i] + u[i] * (hi[i] - lo[i]))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 4000, max_global_rejects: 40_000, ..ProptestConfig::default() })]
+
+        /// FK then IK returns the joint angles over the joint limits of every leg, for the
+        /// principal branch (foot below the hip in the leg plane, q1 in (-pi, pi]) and both
+        /// elbows (the Forward elbow mirrors the knee range).
+        #[test]
+        fn fk_then_ik_round_trips(u0 in 0.0..1.0f64, u1 in 0.0..1.0f64, u2 in 0.0..1.0f64,
+                                  leg in 0usize..4, forward in any::<bool>()) {
+            for name in ["mini-cheetah", "mini-cheetah-paper"] {
+                let k = LegKinematics::new(&RobotDescription::builtin(name).unwrap());
+                let mut q = within_limits([u0, u1, u2]);
+                prop_assume!(q[1].abs() < PI);
+                let knee = if forward { q[2] = -q[2]; KneeDirection::Forward } else { KneeDirection::Backward };
+                let a = k.l3_m * (q[1] + q[2]).cos() + k.l2_m * q[1].cos();
+                prop_assume!(a > 1e-3);
+                let p = k.foot_pos_hip(leg, &q);
+                let back = k.inverse_kinematics(leg, &p, knee).unwrap();
+                prop_assert!((back - q).amax() < 1e-9, "{} leg {} q {} -> {}", name, leg, q, back);
+                prop_assert!((k.foot_pos_hip(leg, &back) - p).amax() < 1e-12);
+            }
+        }
+
+        /// Over the whole joint range (legs over the body, q1 beyond +-pi), the IK that follows a
+        /// reference picks the configuration the foot came from.
+        #[test]
+        fn ik_near_reference_round_trips(u0 in 0.0..1.0f64, u1 in 0.0..1.0f64, u2 in 0.0..1.0f64,
+                                         leg in 0usize..4, d in prop::array::uniform3(-0.05..0.05f64)) {
+            let k = kin();
+            let q = within_limits([u0, u1, u2]);
+            let a = k.l3_m * (q[1] + q[2]).cos() + k.l2_m * q[1].cos();
+            prop_assume!(a.abs() > 0.01);
+            let p = k.foot_pos_hip(leg, &q);
+            let back = k.inverse_kinematics_near(leg, &p, &(q + Vector3::from(d))).unwrap();
+            prop_assert!((back - q).amax() < 1e-9, "leg {} q {} -> {}", leg, q, back);
+        }
+
+        #[test]
+        fn jacobian_matches_finite_differences(u0 in 0.0..1.0f64, u1 in 0.0..1.0f64, u2 in 0.0..1.0f64,
+                                               leg in 0usize..4) {
+            let k = kin();
+            let q = within_limits([u0, u1, u2]);
+            let (p, j) = k.foot_pos_and_jacobian_hip(leg, &q);
+            prop_assert!((p - k.foot_pos_hip(leg, &q)).amax() == 0.0);
+            let fd = fd_jacobian(&k, leg, &q);
+            prop_assert!((j - fd).amax() < 1e-6, "{} vs {}", j, fd);
+            // tau = J^T f is the gradient of the work f . p(q).
+            let f = Vector3::new(30.0, -10.0, -90.0);
+            let tau = k.joint_torque_from_foot_force(leg, &q, &f);
+            prop_assert!((tau - fd.transpose() * f).amax() < 1e-4);
+        }
+
+        /// Random targets, in reach or not, finite or not: never a panic, and every answer is
+        /// either an error or a configuration that reaches the target.
+        #[test]
+        fn ik_never_panics(x in -0.6..0.6f64, y in -0.6..0.6f64, z in -0.6..0.6f64,
+                           leg in 0usize..6, bad in 0usize..4) {
+            let k = kin();
+            let mut p = Vector3::new(x, y, z);
+            if bad == 1 { p[leg % 3] = f64::NAN; }
+            if bad == 2 { p[leg % 3] = f64::INFINITY; }
+            match k.inverse_kinematics(leg, &p, KneeDirection::Backward) {
+                Ok(q) => prop_assert!((k.foot_pos_hip(leg, &q) - p).amax() < 1e-9),
+                Err(IkError::NonFinite { .. }) => prop_assert!(bad == 1 || bad == 2),
+                Err(IkError::BadLeg { .. }) => prop_assert!(leg >= 4),
+                Err(IkError::OutOfReach { distance_m, reach_min_m, reach_max_m, .. }) => {
+                    prop_assert!(distance_m < reach_min_m || distance_m > reach_max_m)
+                }
+                Err(IkError::InsideAbadCylinder { radial_m, min_radial_m, .. }) => {
+                    prop_assert!(radial_m < min_radial_m)
+                }
+                Err(e) => prop_assert!(false, "unexpected {}", e),
+            }
+        }
+    }
+
     #[test]
     fn unreachable_and_nan_are_errors() {
         let k = kin();

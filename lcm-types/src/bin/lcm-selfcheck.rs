@@ -1,0 +1,2 @@
+//! `lcm-selfcheck`: placeholder, replaced below.
+fn main() {}

@@ -16,6 +16,7 @@ use std::os::fd::RawFd;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::ptr::NonNull;
 use std::rc::Rc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
 
 use thiserror::Error;
@@ -152,6 +153,8 @@ struct SubEntry {
 /// An LCM instance (`lcm_t`).
 pub struct Lcm {
     raw: NonNull<sys::lcm_t>,
+    // Process-unique, so a subscription of a dropped instance never matches a new one.
+    instance: usize,
     url: String,
     shared: Rc<Shared>,
     subs: RefCell<HashMap<u64, SubEntry>>,
@@ -254,8 +257,10 @@ impl Lcm {
             url: shown.clone(),
             hint: ROUTE_HINT,
         })?;
+        static NEXT_INSTANCE: AtomicUsize = AtomicUsize::new(1);
         Ok(Lcm {
             raw,
+            instance: NEXT_INSTANCE.fetch_add(1, Ordering::Relaxed),
             url: shown,
             shared: Rc::new(Shared::default()),
             subs: RefCell::new(HashMap::new()),
@@ -270,7 +275,7 @@ impl Lcm {
     }
 
     fn id(&self) -> usize {
-        self.raw.as_ptr() as usize
+        self.instance
     }
 
     /// Publishes raw bytes (an encoded message) on `channel`.

@@ -1,1 +1,15 @@
-//! cheetah-sim: floating-base multibody Mini Cheetah with compliant contact and the motor-board law.
+//! cheetah-sim: a floating-base multibody Mini Cheetah (articulated-body algorithm with geared
+//! rotors) with compliant contact against the ground and boxes, the motor-board law and the
+//! drive's torque-speed curve. The node in `main.rs` puts it on the Mini Cheetah LCM channels.
+pub mod dynamics;
+pub mod model;
+pub mod motor;
+pub mod sim;
+pub mod spatial;
+pub mod world;
+
+pub use dynamics::{Accel, JointVec, State, Workspace};
+pub use model::{Model, PointKind};
+pub use motor::LegCommand;
+pub use sim::{CollisionEvent, Drive, Simulator, Surface};
+pub use world::World;

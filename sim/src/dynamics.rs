@@ -1,0 +1,389 @@
+//! Floating-base rigid-body dynamics of the model: forward kinematics, Featherstone's
+//! articulated-body algorithm (ABA) with geared rotors treated exactly (each rotor is a body on the
+//! parent link whose spin is `gear_ratio * qd`, as in Cheetah-Software's `FloatingBaseModel`), and
+//! for cross-checking the composite-rigid-body mass matrix (CRBA) with the recursive Newton-Euler
+//! bias (RNEA). The trunk velocity is the spatial velocity in trunk coordinates `[omega; v]`; its
+//! time derivative is the trunk's spatial acceleration in trunk coordinates.
+use crate::model::{Model, NUM_BODIES, NUM_DOF, NUM_LINKS};
+use crate::spatial::{ang, cross_force, cross_motion, join, lin, Xform};
+use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, UnitQuaternion, Vector3, Vector6};
+
+pub type JointVec = SVector<f64, NUM_LINKS>;
+pub type DofVec = SVector<f64, NUM_DOF>;
+pub type MassMatrix = SMatrix<f64, NUM_DOF, NUM_DOF>;
+
+/// The mechanical state.
+#[derive(Clone, Debug, PartialEq)]
+pub struct State {
+    /// Trunk origin in the world, m.
+    pub pos_world_m: Vector3<f64>,
+    pub rot_world_body: UnitQuaternion<f64>,
+    /// Trunk spatial velocity in trunk coordinates: angular rad/s, then linear m/s (the velocity of
+    /// the trunk origin, in trunk axes).
+    pub twist_body: Vector6<f64>,
+    pub q_rad: JointVec,
+    pub qd_rad_s: JointVec,
+}
+
+impl State {
+    pub fn at_rest(pos_world_m: Vector3<f64>, yaw_rad: f64, q_rad: JointVec) -> Self {
+        Self {
+            pos_world_m,
+            rot_world_body: UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_rad),
+            twist_body: Vector6::zeros(),
+            q_rad,
+            qd_rad_s: JointVec::zeros(),
+        }
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.pos_world_m.iter().all(|v| v.is_finite())
+            && self.rot_world_body.coords.iter().all(|v| v.is_finite())
+            && self.twist_body.iter().all(|v| v.is_finite())
+            && self.q_rad.iter().all(|v| v.is_finite())
+            && self.qd_rad_s.iter().all(|v| v.is_finite())
+    }
+
+    /// Generalised velocity `[twist_body; qd]`.
+    pub fn velocity(&self) -> DofVec {
+        let mut u = DofVec::zeros();
+        u.fixed_rows_mut::<6>(0).copy_from(&self.twist_body);
+        u.fixed_rows_mut::<NUM_LINKS>(6).copy_from(&self.qd_rad_s);
+        u
+    }
+}
+
+/// Accelerations from the forward dynamics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Accel {
+    /// Trunk spatial acceleration in trunk coordinates (gravity included).
+    pub base: Vector6<f64>,
+    pub qdd: JointVec,
+}
+
+/// Preallocated buffers of the recursions; one per simulator, reused every step.
+#[derive(Clone, Debug)]
+pub struct Workspace {
+    /// Parent to body transforms (index 0 unused).
+    pub xup: [Xform; NUM_BODIES],
+    /// Body orientation and origin in the world.
+    pub rot_world: [Matrix3<f64>; NUM_BODIES],
+    pub pos_world: [Vector3<f64>; NUM_BODIES],
+    /// Body spatial velocities, body coordinates.
+    pub v: [Vector6<f64>; NUM_BODIES],
+    c: [Vector6<f64>; NUM_BODIES],
+    v_rot: [Vector6<f64>; NUM_BODIES],
+    c_rot: [Vector6<f64>; NUM_BODIES],
+    ia: [Matrix6<f64>; NUM_BODIES],
+    pa: [Vector6<f64>; NUM_BODIES],
+    pa_rot: [Vector6<f64>; NUM_BODIES],
+    u_tot: [Vector6<f64>; NUM_BODIES],
+    d: [f64; NUM_BODIES],
+    u: [f64; NUM_BODIES],
+    a: [Vector6<f64>; NUM_BODIES],
+    /// External spatial forces on each body, body coordinates (contact), N and N m.
+    pub f_ext: [Vector6<f64>; NUM_BODIES],
+}
+
+impl Default for Workspace {
+    fn default() -> Self {
+        Self {
+            xup: [Xform::identity(); NUM_BODIES],
+            rot_world: [Matrix3::identity(); NUM_BODIES],
+            pos_world: [Vector3::zeros(); NUM_BODIES],
+            v: [Vector6::zeros(); NUM_BODIES],
+            c: [Vector6::zeros(); NUM_BODIES],
+            v_rot: [Vector6::zeros(); NUM_BODIES],
+            c_rot: [Vector6::zeros(); NUM_BODIES],
+            ia: [Matrix6::zeros(); NUM_BODIES],
+            pa: [Vector6::zeros(); NUM_BODIES],
+            pa_rot: [Vector6::zeros(); NUM_BODIES],
+            u_tot: [Vector6::zeros(); NUM_BODIES],
+            d: [0.0; NUM_BODIES],
+            u: [0.0; NUM_BODIES],
+            a: [Vector6::zeros(); NUM_BODIES],
+            f_ext: [Vector6::zeros(); NUM_BODIES],
+        }
+    }
+}
+
+impl Workspace {
+    /// Forward kinematics: transforms, world poses, velocities and velocity-product accelerations.
+    pub fn update_kinematics(&mut self, model: &Model, state: &State) {
+        self.rot_world[0] = *state.rot_world_body.to_rotation_matrix().matrix();
+        self.pos_world[0] = state.pos_world_m;
+        self.v[0] = state.twist_body;
+        self.c[0] = Vector6::zeros();
+        for (k, link) in model.links.iter().enumerate() {
+            let i = k + 1;
+            let p = link.parent;
+            let q = state.q_rad[k];
+            let qd = state.qd_rad_s[k];
+            let xup = Xform::new(link.axis.rotation(q) * link.tree.e, link.tree.r);
+            self.xup[i] = xup;
+            self.rot_world[i] = self.rot_world[p] * xup.e.transpose();
+            self.pos_world[i] = self.pos_world[p] + self.rot_world[p] * xup.r;
+            let s = link.axis.motion();
+            let vj = s * qd;
+            self.v[i] = xup.apply_motion(&self.v[p]) + vj;
+            self.c[i] = cross_motion(&self.v[i], &vj);
+            let vr = link.rotor_s * qd;
+            self.v_rot[i] = link.rotor_tree.apply_motion(&self.v[p]) + vr;
+            self.c_rot[i] = cross_motion(&self.v_rot[i], &vr);
+        }
+    }
+
+    /// Clears the external forces.
+    pub fn clear_forces(&mut self) {
+        self.f_ext = [Vector6::zeros(); NUM_BODIES];
+    }
+
+    /// Adds a force `force_world` (N) applied at `point_world` (m) to body `body`.
+    pub fn add_point_force(
+        &mut self,
+        body: usize,
+        point_world: &Vector3<f64>,
+        force_world: &Vector3<f64>,
+    ) {
+        let rt = self.rot_world[body].transpose();
+        let f = rt * force_world;
+        let r = rt * (point_world - self.pos_world[body]);
+        self.f_ext[body] += join(&r.cross(&f), &f);
+    }
+
+    /// World position and velocity of a point fixed on a body at `offset` (body frame).
+    pub fn point_world(&self, body: usize, offset: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        let r = self.rot_world[body];
+        let v = self.v[body];
+        let vel_body = lin(&v) + ang(&v).cross(offset);
+        (self.pos_world[body] + r * offset, r * vel_body)
+    }
+
+    /// Articulated-body forward dynamics. Needs `update_kinematics` and the external forces of
+    /// this state. `tau` are the joint torques, `gravity_world` the gravity acceleration, m/s^2.
+    pub fn aba(&mut self, model: &Model, tau: &JointVec, gravity_world: &Vector3<f64>) -> Accel {
+        // Gravity enters as a fictitious acceleration of the trunk, so the recursions below work
+        // with accelerations relative to free fall.
+        self.ia[0] = model.trunk_inertia;
+        let v0 = self.v[0];
+        self.pa[0] = cross_force(&v0, &(model.trunk_inertia * v0)) - self.f_ext[0];
+        for (k, link) in model.links.iter().enumerate() {
+            let i = k + 1;
+            let v = self.v[i];
+            self.ia[i] = link.inertia;
+            self.pa[i] = cross_force(&v, &(link.inertia * v)) - self.f_ext[i];
+            let vr = self.v_rot[i];
+            self.pa_rot[i] = cross_force(&vr, &(link.rotor_inertia * vr));
+        }
+        for k in (0..NUM_LINKS).rev() {
+            let i = k + 1;
+            let link = &model.links[k];
+            let p = link.parent;
+            let s = link.axis.motion();
+            let xup = self.xup[i];
+            let u_vec = self.ia[i] * s;
+            self.u_tot[i] = xup.apply_force_transpose(&u_vec) + link.rotor_u_parent;
+            self.d[i] = s.dot(&u_vec) + link.rotor_d;
+            self.u[i] = tau[k]
+                - s.dot(&self.pa[i])
+                - link.rotor_s.dot(&self.pa_rot[i])
+                - u_vec.dot(&self.c[i])
+                - link.rotor_u.dot(&self.c_rot[i]);
+            let inv_d = 1.0 / self.d[i];
+            let ia_child = xup.inertia_to_parent(&self.ia[i]) + link.rotor_inertia_parent
+                - self.u_tot[i] * self.u_tot[i].transpose() * inv_d;
+            let pa_link = self.pa[i] + self.ia[i] * self.c[i];
+            let pa_rotor = self.pa_rot[i] + link.rotor_inertia * self.c_rot[i];
+            let pa_child = xup.apply_force_transpose(&pa_link)
+                + link.rotor_tree.apply_force_transpose(&pa_rotor)
+                + self.u_tot[i] * (self.u[i] * inv_d);
+            self.ia[p] += ia_child;
+            self.pa[p] += pa_child;
+        }
+        let rt = self.rot_world[0].transpose();
+        let a_grav = join(&Vector3::zeros(), &(rt * gravity_world));
+        let ia0 = self.ia[0];
+        let a0_rel = -ia0.cholesky().map_or_else(
+            || ia0.lu().solve(&self.pa[0]).unwrap_or_else(Vector6::zeros),
+            |ch| ch.solve(&self.pa[0]),
+        );
+        self.a[0] = a0_rel;
+        let mut qdd = JointVec::zeros();
+        for (k, link) in model.links.iter().enumerate() {
+            let i = k + 1;
+            let ap = self.xup[i].apply_motion(&self.a[link.parent]) + self.c[i];
+            let utot = self.u_tot[i];
+            let ap_parent = self.a[link.parent];
+            qdd[k] = (self.u[i] - utot.dot(&ap_parent)) / self.d[i];
+            self.a[i] = ap + link.axis.motion() * qdd[k];
+        }
+        Accel {
+            base: a0_rel + a_grav,
+            qdd,
+        }
+    }
+
+    /// Joint-space mass matrix by the composite-rigid-body algorithm, generalised velocity
+    /// `[twist_body; qd]`. Needs `update_kinematics`.
+    pub fn crba(&mut self, model: &Model) -> MassMatrix {
+        let mut h = MassMatrix::zeros();
+        self.ia[0] = model.trunk_inertia;
+        for (k, link) in model.links.iter().enumerate() {
+            self.ia[k + 1] = link.inertia;
+        }
+        for link in &model.links {
+            self.ia[link.parent] += link.rotor_inertia_parent;
+        }
+        for k in (0..NUM_LINKS).rev() {
+            let i = k + 1;
+            let p = model.links[k].parent;
+            let child = self.xup[i].inertia_to_parent(&self.ia[i]);
+            self.ia[p] += child;
+        }
+        for k in 0..NUM_LINKS {
+            let i = k + 1;
+            let link = &model.links[k];
+            let s = link.axis.motion();
+            let f = self.ia[i] * s;
+            h[(6 + k, 6 + k)] = s.dot(&f) + link.rotor_d;
+            let mut f = self.xup[i].apply_force_transpose(&f) + link.rotor_u_parent;
+            let mut j = link.parent;
+            while j > 0 {
+                let lj = &model.links[j - 1];
+                let val = lj.axis.motion().dot(&f);
+                h[(6 + j - 1, 6 + k)] = val;
+                h[(6 + k, 6 + j - 1)] = val;
+                f = self.xup[j].apply_force_transpose(&f);
+                j = lj.parent;
+            }
+            for r in 0..6 {
+                h[(r, 6 + k)] = f[r];
+                h[(6 + k, r)] = f[r];
+            }
+        }
+        h.fixed_view_mut::<6, 6>(0, 0).copy_from(&self.ia[0]);
+        h
+    }
+
+    /// Bias forces `C` (Coriolis, centrifugal, gravity, minus the external forces) by recursive
+    /// Newton-Euler with zero acceleration, so that `H * [a_base; qdd] + C = [0; tau]`.
+    pub fn rnea_bias(&mut self, model: &Model, gravity_world: &Vector3<f64>) -> DofVec {
+        let rt = self.rot_world[0].transpose();
+        let a0 = -join(&Vector3::zeros(), &(rt * gravity_world));
+        let mut f = [Vector6::zeros(); NUM_BODIES];
+        let mut f_rot = [Vector6::zeros(); NUM_BODIES];
+        self.a[0] = a0;
+        let v0 = self.v[0];
+        f[0] = model.trunk_inertia * a0 + cross_force(&v0, &(model.trunk_inertia * v0))
+            - self.f_ext[0];
+        for (k, link) in model.links.iter().enumerate() {
+            let i = k + 1;
+            let p = link.parent;
+            self.a[i] = self.xup[i].apply_motion(&self.a[p]) + self.c[i];
+            let v = self.v[i];
+            f[i] = link.inertia * self.a[i] + cross_force(&v, &(link.inertia * v)) - self.f_ext[i];
+            let ar = link.rotor_tree.apply_motion(&self.a[p]) + self.c_rot[i];
+            let vr = self.v_rot[i];
+            f_rot[i] = link.rotor_inertia * ar + cross_force(&vr, &(link.rotor_inertia * vr));
+        }
+        let mut c = DofVec::zeros();
+        for k in (0..NUM_LINKS).rev() {
+            let i = k + 1;
+            let link = &model.links[k];
+            c[6 + k] = link.axis.motion().dot(&f[i]) + link.rotor_s.dot(&f_rot[i]);
+            let up = self.xup[i].apply_force_transpose(&f[i])
+                + link.rotor_tree.apply_force_transpose(&f_rot[i]);
+            f[link.parent] += up;
+        }
+        c.fixed_rows_mut::<6>(0).copy_from(&f[0]);
+        c
+    }
+
+    /// Kinetic energy (links and rotors) and potential energy in `gravity_world`, J. Needs
+    /// `update_kinematics`.
+    pub fn energy(&self, model: &Model, gravity_world: &Vector3<f64>) -> (f64, f64) {
+        let v0 = self.v[0];
+        let mut ke = 0.5 * v0.dot(&(model.trunk_inertia * v0));
+        let mut pe = -model.trunk_mass_kg
+            * gravity_world.dot(&(self.pos_world[0] + self.rot_world[0] * model.trunk_com_m));
+        for (k, link) in model.links.iter().enumerate() {
+            let i = k + 1;
+            let v = self.v[i];
+            ke += 0.5 * v.dot(&(link.inertia * v));
+            let vr = self.v_rot[i];
+            ke += 0.5 * vr.dot(&(link.rotor_inertia * vr));
+            let com = self.pos_world[i] + self.rot_world[i] * link.com_link_m;
+            pe -= link.mass_kg * gravity_world.dot(&com);
+            let p = link.parent;
+            let rotor = self.pos_world[p] + self.rot_world[p] * link.rotor_tree.r;
+            pe -= model.robot.rotors.mass_kg * gravity_world.dot(&rotor);
+        }
+        (ke, pe)
+    }
+
+    /// Centre of mass of the whole robot (links and rotors) in the world, m. Needs
+    /// `update_kinematics`.
+    pub fn com_world(&self, model: &Model) -> Vector3<f64> {
+        let mut m_sum = model.trunk_mass_kg;
+        let mut mc =
+            (self.pos_world[0] + self.rot_world[0] * model.trunk_com_m) * model.trunk_mass_kg;
+        for (k, link) in model.links.iter().enumerate() {
+            let i = k + 1;
+            mc += (self.pos_world[i] + self.rot_world[i] * link.com_link_m) * link.mass_kg;
+            let p = link.parent;
+            let mr = model.robot.rotors.mass_kg;
+            mc += (self.pos_world[p] + self.rot_world[p] * link.rotor_tree.r) * mr;
+            m_sum += link.mass_kg + mr;
+        }
+        mc / m_sum
+    }
+
+    /// Total spatial momentum in world coordinates about the world origin: `[angular; linear]`,
+    /// N m s and N s. Needs `update_kinematics`.
+    pub fn momentum_world(&self, model: &Model) -> Vector6<f64> {
+        let mut h = [Vector6::zeros(); NUM_BODIES];
+        h[0] = model.trunk_inertia * self.v[0];
+        for (k, link) in model.links.iter().enumerate() {
+            h[k + 1] = link.inertia * self.v[k + 1];
+            h[link.parent] += link
+                .rotor_tree
+                .apply_force_transpose(&(link.rotor_inertia * self.v_rot[k + 1]));
+        }
+        for k in (0..NUM_LINKS).rev() {
+            let up = self.xup[k + 1].apply_force_transpose(&h[k + 1]);
+            h[model.links[k].parent] += up;
+        }
+        let r = self.rot_world[0];
+        let lin_w = r * lin(&h[0]);
+        let ang_w = r * ang(&h[0]) + self.pos_world[0].cross(&lin_w);
+        join(&ang_w, &lin_w)
+    }
+
+    /// Foot position and velocity of `leg` in the hip frame (trunk axes, origin at the ab/ad
+    /// pivot) and the 3x3 Jacobian `d p / d q_leg`, from the model's own chain.
+    pub fn leg_foot_hip(&self, model: &Model, leg: usize) -> LegKinematics {
+        let rb = self.rot_world[0];
+        let rbt = rb.transpose();
+        let shank = 1 + leg * 3 + 2;
+        let foot_w = self.pos_world[shank] + self.rot_world[shank] * model.foot_shank_m[leg];
+        let p_body = rbt * (foot_w - self.pos_world[0]);
+        let pos_hip = p_body - model.abad_pivot_body_m[leg];
+        let mut jac = Matrix3::zeros();
+        for j in 0..3 {
+            let i = 1 + leg * 3 + j;
+            let link = &model.links[i - 1];
+            let axis_local = ang(&link.axis.motion());
+            let axis_body = rbt * (self.rot_world[i] * axis_local);
+            let origin_body = rbt * (self.pos_world[i] - self.pos_world[0]);
+            jac.set_column(j, &axis_body.cross(&(p_body - origin_body)));
+        }
+        LegKinematics { pos_hip, jac }
+    }
+}
+
+/// Foot position in the hip frame and its Jacobian.
+#[derive(Clone, Copy, Debug)]
+pub struct LegKinematics {
+    pub pos_hip: Vector3<f64>,
+    pub jac: Matrix3<f64>,
+}

@@ -1,0 +1,169 @@
+//! The motor boards: the Cheetah leg law evaluated at the physics rate from the latest command,
+//! Cheetah-Software's `ActuatorModel` torque-speed curve, the per-joint clamp of the robot
+//! description, then the joint's viscous damping and (smoothed) dry friction.
+use cheetah_jump::robot::RobotDescription;
+use nalgebra::{Matrix3, Vector3};
+
+/// A `leg_control_command`, f64, index `leg * 3 + joint`; gains are the diagonals of the 3x3
+/// gain matrices.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LegCommand {
+    pub tau_ff: [f64; 12],
+    pub f_ff: [f64; 12],
+    pub q_des: [f64; 12],
+    pub qd_des: [f64; 12],
+    pub p_des: [f64; 12],
+    pub v_des: [f64; 12],
+    pub kp_cartesian: [f64; 12],
+    pub kd_cartesian: [f64; 12],
+    pub kp_joint: [f64; 12],
+    pub kd_joint: [f64; 12],
+}
+
+impl LegCommand {
+    /// True when every value is finite: a command with NaN or infinity is never applied.
+    pub fn is_finite(&self) -> bool {
+        [
+            &self.tau_ff,
+            &self.f_ff,
+            &self.q_des,
+            &self.qd_des,
+            &self.p_des,
+            &self.v_des,
+            &self.kp_cartesian,
+            &self.kd_cartesian,
+            &self.kp_joint,
+            &self.kd_joint,
+        ]
+        .iter()
+        .all(|a| a.iter().all(|v| v.is_finite()))
+    }
+
+    /// Joint PD to `q_des` with gains `kp`, `kd` on all joints, nothing else.
+    pub fn joint_pd(q_des: [f64; 12], kp: f64, kd: f64) -> Self {
+        Self {
+            q_des,
+            kp_joint: [kp; 12],
+            kd_joint: [kd; 12],
+            ..Self::default()
+        }
+    }
+}
+
+/// The leg law for one leg: `tau = tau_ff + J^T (f_ff + Kp_c (p_des - p) + Kd_c (v_des - v)) +
+/// Kp_j (q_des - q) + Kd_j (qd_des - qd)`, with `p`, `v`, `J` in the hip frame.
+pub fn leg_law(
+    cmd: &LegCommand,
+    leg: usize,
+    q: &Vector3<f64>,
+    qd: &Vector3<f64>,
+    p_hip: &Vector3<f64>,
+    v_hip: &Vector3<f64>,
+    jac: &Matrix3<f64>,
+) -> Vector3<f64> {
+    let o = leg * 3;
+    let v3 = |a: &[f64; 12]| Vector3::new(a[o], a[o + 1], a[o + 2]);
+    let force = v3(&cmd.f_ff)
+        + v3(&cmd.kp_cartesian).component_mul(&(v3(&cmd.p_des) - p_hip))
+        + v3(&cmd.kd_cartesian).component_mul(&(v3(&cmd.v_des) - v_hip));
+    v3(&cmd.tau_ff)
+        + jac.transpose() * force
+        + v3(&cmd.kp_joint).component_mul(&(v3(&cmd.q_des) - q))
+        + v3(&cmd.kd_joint).component_mul(&(v3(&cmd.qd_des) - qd))
+}
+
+/// The drive: torque-speed curve of the motor model (battery voltage, back EMF, winding
+/// resistance, motor torque limit) then the per-joint clamp. `joint` is 0 ab/ad, 1 hip, 2 knee.
+pub fn actuator_torque(robot: &RobotDescription, joint: usize, tau_des: f64, qd: f64) -> f64 {
+    let m = &robot.motor;
+    let gr = robot.rotors.gear_ratio[joint];
+    let tau_des_motor = tau_des / gr;
+    let i_des = tau_des_motor / (m.kt_n_m_per_a * 1.5);
+    let bemf = qd * gr * m.kt_n_m_per_a * 2.0;
+    let v_des = i_des * m.resistance_ohm + bemf;
+    let v_act = v_des.clamp(-m.battery_voltage_v, m.battery_voltage_v);
+    let tau_act_motor = 1.5 * m.kt_n_m_per_a * (v_act - bemf) / m.resistance_ohm;
+    let tau = gr * tau_act_motor.clamp(-m.motor_tau_max_n_m, m.motor_tau_max_n_m);
+    let lim = robot.joints.tau_max_n_m[joint];
+    tau.clamp(-lim, lim)
+}
+
+/// Joint speed below which dry friction is scaled down smoothly, rad/s: a hard sign would chatter
+/// at rest with an explicit integrator.
+pub const DRY_FRICTION_SMOOTHING_RAD_S: f64 = 0.02;
+
+/// Joint losses: viscous damping and smoothed dry friction, as a torque opposing `qd`, N m.
+pub fn joint_losses(robot: &RobotDescription, qd: f64) -> f64 {
+    let m = &robot.motor;
+    m.joint_damping_n_m_s * qd
+        + m.joint_dry_friction_n_m * (qd / DRY_FRICTION_SMOOTHING_RAD_S).tanh()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unsaturated_drive_passes_the_torque_through() {
+        let r = RobotDescription::builtin("mini-cheetah").unwrap();
+        let t = actuator_torque(&r, 1, 5.0, 0.0);
+        assert!((t - 5.0).abs() < 1e-12, "{t}");
+        // The back EMF cancels while the voltage is below the battery's.
+        let t = actuator_torque(&r, 1, 5.0, 3.0);
+        assert!((t - 5.0).abs() < 1e-12, "{t}");
+    }
+
+    #[test]
+    fn clamps_and_voltage_limit() {
+        let r = RobotDescription::builtin("mini-cheetah").unwrap();
+        assert_eq!(actuator_torque(&r, 2, 100.0, 0.0), 26.0);
+        assert_eq!(actuator_torque(&r, 0, -100.0, 0.0), -17.0);
+        // At the no-load speed V / (2 kt gr) the drive can give no torque in the direction of
+        // motion.
+        let gr = r.rotors.gear_ratio[1];
+        let w0 = r.motor.battery_voltage_v / (2.0 * r.motor.kt_n_m_per_a * gr);
+        assert!(actuator_torque(&r, 1, 10.0, w0).abs() < 1e-9);
+        // Halfway there the available torque is half the stall torque at full voltage,
+        // 1.5 kt V / (2 R) * gr, or the clamp.
+        let t = actuator_torque(&r, 1, 1e3, 0.5 * w0);
+        let expect = (1.5 * r.motor.kt_n_m_per_a * r.motor.battery_voltage_v
+            / (2.0 * r.motor.resistance_ohm))
+            .min(r.motor.motor_tau_max_n_m)
+            * gr;
+        assert!((t - expect.min(17.0)).abs() < 1e-9, "{t} {expect}");
+        // Braking above the no-load speed: the curve allows more than the desired direction.
+        let t = actuator_torque(&r, 1, 0.0, 2.0 * w0);
+        assert!(t.abs() < 1e-9 || t < 0.0);
+    }
+
+    #[test]
+    fn leg_law_matches_hand_computation() {
+        let mut c = LegCommand::default();
+        let leg = 2;
+        for j in 0..3 {
+            c.tau_ff[6 + j] = 0.1 * j as f64;
+            c.f_ff[6 + j] = 1.0 + j as f64;
+            c.p_des[6 + j] = 0.01 * j as f64;
+            c.kp_cartesian[6 + j] = 100.0;
+            c.kd_cartesian[6 + j] = 2.0;
+            c.q_des[6 + j] = 0.5;
+            c.kp_joint[6 + j] = 10.0;
+            c.kd_joint[6 + j] = 1.0;
+        }
+        let q = Vector3::new(0.1, -0.8, 1.6);
+        let qd = Vector3::new(0.0, 1.0, -1.0);
+        let p = Vector3::new(0.0, -0.06, -0.3);
+        let v = Vector3::new(0.1, 0.0, 0.2);
+        let j = Matrix3::new(0.0, 0.3, 0.2, 0.3, 0.0, 0.0, 0.06, 0.1, 0.1);
+        let tau = leg_law(&c, leg, &q, &qd, &p, &v, &j);
+        for k in 0..3 {
+            let mut f = [0.0; 3];
+            for (r, fr) in f.iter_mut().enumerate() {
+                *fr = (1.0 + r as f64) + 100.0 * (0.01 * r as f64 - p[r]) + 2.0 * (0.0 - v[r]);
+            }
+            let jt_f: f64 = (0..3).map(|r| j[(r, k)] * f[r]).sum();
+            let want = 0.1 * k as f64 + jt_f + 10.0 * (0.5 - q[k]) + 1.0 * (0.0 - qd[k]);
+            assert!((tau[k] - want).abs() < 1e-12);
+        }
+    }
+}

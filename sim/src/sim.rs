@@ -1,0 +1,410 @@
+//! The simulator: state, contact with the ground plane and the world's boxes, the motor boards,
+//! and the integrator. One `step` is one physics step of `World::physics_dt_s`: contact forces and
+//! joint torques from the current state, articulated-body accelerations, then semi-implicit
+//! (symplectic) Euler: velocities first, positions from the new velocities.
+use crate::dynamics::{Accel, JointVec, State, Workspace};
+use crate::model::{Model, PointKind, NUM_POINTS};
+use crate::motor::{actuator_torque, joint_losses, leg_law, LegCommand};
+use crate::world::{Posture, World};
+use cheetah_jump::robot::{RobotDescription, NUM_LEGS};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3, Vector6};
+
+/// A surface a point touches.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Surface {
+    Ground,
+    Box(usize),
+}
+
+/// A body corner or knee came into contact with a surface.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CollisionEvent {
+    pub time_s: f64,
+    pub point: PointKind,
+    pub surface: Surface,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct ContactState {
+    surface: Option<Surface>,
+    anchor_world_m: Vector3<f64>,
+}
+
+/// Contact of one point in the current step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PointContact {
+    pub in_contact: bool,
+    pub force_world_n: Vector3<f64>,
+    pub depth_m: f64,
+}
+
+/// What drives the joints. Not boxed: a box would allocate on every received command.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Drive {
+    /// Motors off: zero torque (joint damping and friction still act).
+    ZeroTorque,
+    /// The leg law of this command.
+    Command(LegCommand),
+}
+
+/// Error from [`Simulator::new`].
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("the robot description has {0} links; the simulator needs 4 legs of 3 joints")]
+    Shape(usize),
+}
+
+/// The simulator.
+#[derive(Clone, Debug)]
+pub struct Simulator {
+    pub model: Model,
+    pub world: World,
+    pub state: State,
+    pub ws: Workspace,
+    pub time_s: f64,
+    pub drive: Drive,
+    /// Torque of each drive after the torque-speed curve and the clamp (before joint losses), N m.
+    pub tau_motor_n_m: JointVec,
+    pub contacts: [PointContact; NUM_POINTS],
+    contact_state: [ContactState; NUM_POINTS],
+    events: [Option<CollisionEvent>; NUM_POINTS],
+    /// Collision events of the whole run (knees and trunk), counted.
+    pub collision_count: u64,
+    gravity: Vector3<f64>,
+    last_accel: Option<Accel>,
+}
+
+impl Simulator {
+    /// A simulator with the world's initial posture, motors off.
+    pub fn new(robot: &RobotDescription, world: &World) -> Result<Self, SimError> {
+        let model = Model::new(robot);
+        if model.links.len() != 12 {
+            return Err(SimError::Shape(model.links.len()));
+        }
+        let q = initial_joints(robot, world.initial.posture);
+        let mut sim = Self {
+            state: State::at_rest(
+                Vector3::new(world.initial.x_m, world.initial.y_m, 0.0),
+                world.initial.yaw_rad,
+                q,
+            ),
+            model,
+            world: world.clone(),
+            ws: Workspace::default(),
+            time_s: 0.0,
+            drive: Drive::ZeroTorque,
+            tau_motor_n_m: JointVec::zeros(),
+            contacts: [PointContact::default(); NUM_POINTS],
+            contact_state: [ContactState {
+                surface: None,
+                anchor_world_m: Vector3::zeros(),
+            }; NUM_POINTS],
+            events: [None; NUM_POINTS],
+            collision_count: 0,
+            gravity: Vector3::from(world.gravity_m_s2),
+            last_accel: None,
+        };
+        let z = match world.initial.height_m {
+            Some(h) => h,
+            None => -sim.lowest_point_z(),
+        };
+        sim.state.pos_world_m.z = z;
+        sim.ws.update_kinematics(&sim.model, &sim.state);
+        Ok(sim)
+    }
+
+    /// Replaces the state (for tests and resets); contact anchors are forgotten.
+    pub fn set_state(&mut self, state: State) {
+        self.state = state;
+        for c in &mut self.contact_state {
+            c.surface = None;
+        }
+        self.ws.update_kinematics(&self.model, &self.state);
+    }
+
+    pub fn gravity(&self) -> Vector3<f64> {
+        self.gravity
+    }
+
+    pub fn set_gravity(&mut self, g: Vector3<f64>) {
+        self.gravity = g;
+    }
+
+    /// Lowest z of all contact points (radius included) at the current joint angles with the trunk
+    /// origin at z = 0, m.
+    fn lowest_point_z(&mut self) -> f64 {
+        let mut s = self.state.clone();
+        s.pos_world_m.z = 0.0;
+        self.ws.update_kinematics(&self.model, &s);
+        self.model
+            .points
+            .iter()
+            .map(|p| self.ws.point_world(p.body, &p.offset_m).0.z - p.radius_m)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Applies a command from now on. A command with NaN or infinite values is refused and the
+    /// previous drive stays.
+    pub fn set_command(&mut self, cmd: &LegCommand) -> Result<(), RejectedCommand> {
+        if cmd.is_finite() {
+            self.drive = Drive::Command(*cmd);
+            Ok(())
+        } else {
+            Err(RejectedCommand)
+        }
+    }
+
+    /// Collision events (knees and trunk corners) of the last step.
+    pub fn events(&self) -> impl Iterator<Item = &CollisionEvent> {
+        self.events.iter().flatten()
+    }
+
+    /// Advances by `duration_s` (a whole number of physics steps, at least one), collecting the
+    /// collision events of every step into `on_event`.
+    pub fn advance(&mut self, duration_s: f64, mut on_event: impl FnMut(&CollisionEvent)) {
+        let n = (duration_s / self.world.physics_dt_s).round().max(1.0) as usize;
+        for _ in 0..n {
+            self.step();
+            for e in self.events.iter().flatten() {
+                on_event(e);
+            }
+        }
+    }
+
+    /// One physics step: classical fourth-order Runge-Kutta on (position, quaternion, twist, q,
+    /// qd). Contact anchors, slip and collision events are committed from the first stage (the
+    /// state at the start of the step); the later stages see the anchors of that stage.
+    pub fn step(&mut self) {
+        let h = self.world.physics_dt_s;
+        let s0 = self.state.clone();
+        let k1 = self.derivative(&s0, true);
+        let acc = Accel {
+            base: k1.twist_dot,
+            qdd: k1.qdd,
+        };
+        let s1 = add_scaled(&s0, &k1, 0.5 * h);
+        let k2 = self.derivative(&s1, false);
+        let s2 = add_scaled(&s0, &k2, 0.5 * h);
+        let k3 = self.derivative(&s2, false);
+        let s3 = add_scaled(&s0, &k3, h);
+        let k4 = self.derivative(&s3, false);
+        let sum = Deriv {
+            pos_dot: k1.pos_dot + 2.0 * (k2.pos_dot + k3.pos_dot) + k4.pos_dot,
+            quat_dot: k1.quat_dot + 2.0 * (k2.quat_dot + k3.quat_dot) + k4.quat_dot,
+            twist_dot: k1.twist_dot + 2.0 * (k2.twist_dot + k3.twist_dot) + k4.twist_dot,
+            qd: k1.qd + 2.0 * (k2.qd + k3.qd) + k4.qd,
+            qdd: k1.qdd + 2.0 * (k2.qdd + k3.qdd) + k4.qdd,
+        };
+        self.state = add_scaled(&s0, &sum, h / 6.0);
+        self.time_s += h;
+        self.last_accel = Some(acc);
+    }
+
+    /// Time derivative of a state: kinematics, contact, motors, articulated-body dynamics.
+    fn derivative(&mut self, s: &State, commit: bool) -> Deriv {
+        self.ws.update_kinematics(&self.model, s);
+        self.ws.clear_forces();
+        self.contact_forces(commit);
+        let tau = self.joint_torques(s, commit);
+        let acc = self.ws.aba(&self.model, &tau, &self.gravity);
+        let omega = Vector3::new(s.twist_body[0], s.twist_body[1], s.twist_body[2]);
+        let v_body = Vector3::new(s.twist_body[3], s.twist_body[4], s.twist_body[5]);
+        let qw = Quaternion::from_imag(omega);
+        Deriv {
+            pos_dot: s.rot_world_body * v_body,
+            quat_dot: s.rot_world_body.quaternion() * qw * 0.5,
+            twist_dot: acc.base,
+            qd: s.qd_rad_s,
+            qdd: acc.qdd,
+        }
+    }
+
+    /// Accelerations of the last step.
+    pub fn last_accel(&self) -> Option<&Accel> {
+        self.last_accel.as_ref()
+    }
+
+    /// Joint torques: motor boards then joint losses. Stores the drive torque in `tau_motor_n_m`.
+    fn joint_torques(&mut self, state: &State, commit: bool) -> JointVec {
+        let robot = &self.model.robot;
+        let mut tau = JointVec::zeros();
+        for leg in 0..NUM_LEGS {
+            let o = leg * 3;
+            let q = Vector3::new(state.q_rad[o], state.q_rad[o + 1], state.q_rad[o + 2]);
+            let qd = Vector3::new(
+                state.qd_rad_s[o],
+                state.qd_rad_s[o + 1],
+                state.qd_rad_s[o + 2],
+            );
+            let des = match &self.drive {
+                Drive::ZeroTorque => Vector3::zeros(),
+                Drive::Command(cmd) => {
+                    let k = self.ws.leg_foot_hip(&self.model, leg);
+                    let v = k.jac * qd;
+                    leg_law(cmd, leg, &q, &qd, &k.pos_hip, &v, &k.jac)
+                }
+            };
+            for j in 0..3 {
+                let m = actuator_torque(robot, j, des[j], qd[j]);
+                if commit {
+                    self.tau_motor_n_m[o + j] = m;
+                }
+                tau[o + j] = m - joint_losses(robot, qd[j]);
+            }
+        }
+        tau
+    }
+
+    /// Deepest penetration of a point into the ground or a box: (surface, depth, outward normal).
+    fn penetration(&self, p: &Vector3<f64>, radius: f64) -> Option<(Surface, f64, Vector3<f64>)> {
+        let mut best: Option<(Surface, f64, Vector3<f64>)> = None;
+        let ground = radius - p.z;
+        if ground > 0.0 {
+            best = Some((Surface::Ground, ground, Vector3::z()));
+        }
+        for (i, b) in self.world.boxes.iter().enumerate() {
+            let mut depth = f64::INFINITY;
+            let mut normal = Vector3::zeros();
+            let mut inside = true;
+            for k in 0..3 {
+                let lo = p[k] - (b.min_m[k] - radius);
+                let hi = (b.max_m[k] + radius) - p[k];
+                if lo <= 0.0 || hi <= 0.0 {
+                    inside = false;
+                    break;
+                }
+                if hi < depth {
+                    depth = hi;
+                    normal = Vector3::zeros();
+                    normal[k] = 1.0;
+                }
+                if lo < depth {
+                    depth = lo;
+                    normal = Vector3::zeros();
+                    normal[k] = -1.0;
+                }
+            }
+            if inside && best.is_none_or(|(_, d, _)| depth > d) {
+                best = Some((Surface::Box(i), depth, normal));
+            }
+        }
+        best
+    }
+
+    fn friction(&self, surface: Surface) -> f64 {
+        match surface {
+            Surface::Ground => self.world.ground_friction,
+            Surface::Box(i) => self.world.boxes[i]
+                .friction
+                .unwrap_or(self.world.ground_friction),
+        }
+    }
+
+    /// Compliant contact: normal spring-damper (never pulling), tangential anchor spring-damper
+    /// capped by the Coulomb cone; the anchor slides with the point while slipping.
+    fn contact_forces(&mut self, commit: bool) {
+        let c = self.world.contact.clone();
+        for idx in 0..NUM_POINTS {
+            if commit {
+                self.events[idx] = None;
+            }
+            let pdef = self.model.points[idx];
+            let (p, v) = self.ws.point_world(pdef.body, &pdef.offset_m);
+            let Some((surface, depth, n)) = self.penetration(&p, pdef.radius_m) else {
+                if commit {
+                    self.contact_state[idx].surface = None;
+                    self.contacts[idx] = PointContact::default();
+                }
+                continue;
+            };
+            let mu = self.friction(surface);
+            let cs = self.contact_state[idx];
+            let mut anchor = cs.anchor_world_m;
+            if cs.surface != Some(surface) {
+                if commit && cs.surface.is_none() && !matches!(pdef.kind, PointKind::Foot(_)) {
+                    self.events[idx] = Some(CollisionEvent {
+                        time_s: self.time_s,
+                        point: pdef.kind,
+                        surface,
+                    });
+                    self.collision_count += 1;
+                }
+                anchor = p;
+            }
+            let vn = v.dot(&n);
+            let fn_ =
+                (c.normal_stiffness_n_per_m * depth - c.normal_damping_n_s_per_m * vn).max(0.0);
+            let disp = p - anchor;
+            let disp_t = disp - n * disp.dot(&n);
+            let v_t = v - n * vn;
+            let mut ft =
+                -c.tangential_stiffness_n_per_m * disp_t - c.tangential_damping_n_s_per_m * v_t;
+            let limit = mu * fn_;
+            let norm = ft.norm();
+            if norm > limit {
+                ft *= if norm > 0.0 { limit / norm } else { 0.0 };
+                // Slip: put the anchor where the spring alone gives the capped force.
+                let a = p + ft / c.tangential_stiffness_n_per_m;
+                anchor = a - n * (a - p).dot(&n);
+            }
+            if commit {
+                self.contact_state[idx] = ContactState {
+                    surface: Some(surface),
+                    anchor_world_m: anchor,
+                };
+            }
+            let f = n * fn_ + ft;
+            self.ws.add_point_force(pdef.body, &p, &f);
+            if commit {
+                self.contacts[idx] = PointContact {
+                    in_contact: true,
+                    force_world_n: f,
+                    depth_m: depth,
+                };
+            }
+        }
+    }
+}
+
+/// A command with NaN or infinite values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("command rejected: it holds NaN or infinite values")]
+pub struct RejectedCommand;
+
+/// Joint angles of a posture, the same for all legs.
+pub fn initial_joints(robot: &RobotDescription, posture: Posture) -> JointVec {
+    let leg = match posture {
+        Posture::Standing => robot.stand_q_rad,
+        // Folded: thigh forward-up, knee fully bent, within the joint limits.
+        Posture::Lying => [
+            0.0,
+            (-1.2f64).clamp(robot.joints.q_min_rad[1], robot.joints.q_max_rad[1]),
+            robot.joints.q_max_rad[2],
+        ],
+    };
+    JointVec::from_fn(|i, _| leg[i % 3])
+}
+
+/// Time derivative of a [`State`].
+#[derive(Clone, Copy, Debug)]
+struct Deriv {
+    pos_dot: Vector3<f64>,
+    quat_dot: Quaternion<f64>,
+    twist_dot: Vector6<f64>,
+    qd: JointVec,
+    qdd: JointVec,
+}
+
+/// `s + h * d`, the quaternion renormalised.
+fn add_scaled(s: &State, d: &Deriv, h: f64) -> State {
+    State {
+        pos_world_m: s.pos_world_m + d.pos_dot * h,
+        rot_world_body: UnitQuaternion::new_normalize(
+            s.rot_world_body.into_inner() + d.quat_dot * h,
+        ),
+        twist_body: s.twist_body + d.twist_dot * h,
+        q_rad: s.q_rad + d.qd * h,
+        qd_rad_s: s.qd_rad_s + d.qdd * h,
+    }
+}

@@ -1,0 +1,187 @@
+//! Spatial (6D) vector algebra in Featherstone's convention: motion and force vectors are
+//! `[angular; linear]`, Plücker transforms map coordinates from a parent frame to a child frame.
+//! Everything is fixed-size so that the dynamics never allocate.
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+
+/// Skew-symmetric cross-product matrix: `skew(a) * b == a.cross(&b)`.
+pub fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
+}
+
+/// Angular part of a spatial vector.
+pub fn ang(v: &Vector6<f64>) -> Vector3<f64> {
+    Vector3::new(v[0], v[1], v[2])
+}
+
+/// Linear part of a spatial vector.
+pub fn lin(v: &Vector6<f64>) -> Vector3<f64> {
+    Vector3::new(v[3], v[4], v[5])
+}
+
+/// Builds `[a; l]`.
+pub fn join(a: &Vector3<f64>, l: &Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(a.x, a.y, a.z, l.x, l.y, l.z)
+}
+
+/// Motion cross product `v x m` (Featherstone's `crm(v) * m`).
+pub fn cross_motion(v: &Vector6<f64>, m: &Vector6<f64>) -> Vector6<f64> {
+    let (w, vl) = (ang(v), lin(v));
+    let (mw, ml) = (ang(m), lin(m));
+    join(&w.cross(&mw), &(w.cross(&ml) + vl.cross(&mw)))
+}
+
+/// Force cross product `v x* f` (Featherstone's `crf(v) * f`).
+pub fn cross_force(v: &Vector6<f64>, f: &Vector6<f64>) -> Vector6<f64> {
+    let (w, vl) = (ang(v), lin(v));
+    let (fn_, fl) = (ang(f), lin(f));
+    join(&(w.cross(&fn_) + vl.cross(&fl)), &w.cross(&fl))
+}
+
+/// A Plücker coordinate transform from frame A to frame B: `e` rotates A coordinates into B
+/// coordinates and `r` is the origin of B in A coordinates. As a matrix: `[E 0; -E r^ E]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Xform {
+    pub e: Matrix3<f64>,
+    pub r: Vector3<f64>,
+}
+
+impl Xform {
+    pub fn identity() -> Self {
+        Self {
+            e: Matrix3::identity(),
+            r: Vector3::zeros(),
+        }
+    }
+
+    pub fn new(e: Matrix3<f64>, r: Vector3<f64>) -> Self {
+        Self { e, r }
+    }
+
+    /// The 6x6 motion transform.
+    pub fn to_matrix(&self) -> Matrix6<f64> {
+        let mut m = Matrix6::zeros();
+        let er = -self.e * skew(&self.r);
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.e);
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.e);
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&er);
+        m
+    }
+
+    /// Motion vector from A coordinates to B coordinates.
+    pub fn apply_motion(&self, v: &Vector6<f64>) -> Vector6<f64> {
+        let w = ang(v);
+        let vl = lin(v) - self.r.cross(&w);
+        join(&(self.e * w), &(self.e * vl))
+    }
+
+    /// Force vector from B coordinates back to A coordinates (`X^T f`).
+    pub fn apply_force_transpose(&self, f: &Vector6<f64>) -> Vector6<f64> {
+        let n = self.e.transpose() * ang(f);
+        let fl = self.e.transpose() * lin(f);
+        join(&(n + self.r.cross(&fl)), &fl)
+    }
+
+    /// `X^T M X` for a symmetric spatial inertia `m` in B coordinates: the same inertia in A
+    /// coordinates, computed on 3x3 blocks.
+    pub fn inertia_to_parent(&self, m: &Matrix6<f64>) -> Matrix6<f64> {
+        let et = self.e.transpose();
+        let a = m.fixed_view::<3, 3>(0, 0).into_owned();
+        let b = m.fixed_view::<3, 3>(0, 3).into_owned();
+        let c = m.fixed_view::<3, 3>(3, 3).into_owned();
+        let a1 = et * a * self.e;
+        let b1 = et * b * self.e;
+        let c1 = et * c * self.e;
+        let rs = skew(&self.r);
+        let b2 = b1 + rs * c1;
+        let tl = a1 + rs * b1.transpose() - b2 * rs;
+        let mut out = Matrix6::zeros();
+        out.fixed_view_mut::<3, 3>(0, 0).copy_from(&tl);
+        out.fixed_view_mut::<3, 3>(0, 3).copy_from(&b2);
+        out.fixed_view_mut::<3, 3>(3, 0).copy_from(&b2.transpose());
+        out.fixed_view_mut::<3, 3>(3, 3).copy_from(&c1);
+        out
+    }
+
+    /// Composition: `self * other` (first `other` from A to B, then `self` from B to C).
+    pub fn compose(&self, other: &Xform) -> Xform {
+        Xform {
+            e: self.e * other.e,
+            r: other.r + other.e.transpose() * self.r,
+        }
+    }
+}
+
+/// Spatial inertia of a rigid body of mass `m`, centre of mass `c` and rotational inertia `i_com`
+/// about the centre of mass, all in the body frame.
+pub fn spatial_inertia(m: f64, c: &Vector3<f64>, i_com: &Matrix3<f64>) -> Matrix6<f64> {
+    let cs = skew(c);
+    let mut out = Matrix6::zeros();
+    out.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&(i_com + m * cs * cs.transpose()));
+    out.fixed_view_mut::<3, 3>(0, 3).copy_from(&(m * cs));
+    out.fixed_view_mut::<3, 3>(3, 0)
+        .copy_from(&(m * cs.transpose()));
+    out.fixed_view_mut::<3, 3>(3, 3)
+        .copy_from(&(Matrix3::identity() * m));
+    out
+}
+
+/// Coordinate rotation (A to B) of a frame B turned by `angle` about the x axis of A.
+pub fn rot_x(angle: f64) -> Matrix3<f64> {
+    let (s, c) = angle.sin_cos();
+    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, s, 0.0, -s, c)
+}
+
+/// Coordinate rotation (A to B) of a frame B turned by `angle` about the y axis of A.
+pub fn rot_y(angle: f64) -> Matrix3<f64> {
+    let (s, c) = angle.sin_cos();
+    Matrix3::new(c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)
+}
+
+/// Coordinate rotation (A to B) of a frame B turned by `angle` about the z axis of A.
+pub fn rot_z(angle: f64) -> Matrix3<f64> {
+    let (s, c) = angle.sin_cos();
+    Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample_xform() -> Xform {
+        Xform::new(
+            rot_x(0.3) * rot_y(-0.7) * rot_z(1.1),
+            Vector3::new(0.1, -0.2, 0.35),
+        )
+    }
+
+    #[test]
+    fn block_forms_match_the_6x6_matrix() {
+        let x = sample_xform();
+        let m = x.to_matrix();
+        let v = Vector6::new(0.3, -1.0, 2.0, 0.5, 0.25, -0.75);
+        assert!((x.apply_motion(&v) - m * v).norm() < 1e-12);
+        assert!((x.apply_force_transpose(&v) - m.transpose() * v).norm() < 1e-12);
+        let i = spatial_inertia(
+            1.3,
+            &Vector3::new(0.01, 0.03, -0.02),
+            &Matrix3::new(0.02, 0.001, 0.0, 0.001, 0.03, 0.002, 0.0, 0.002, 0.01),
+        );
+        let want = m.transpose() * i * m;
+        assert!((x.inertia_to_parent(&i) - want).norm() < 1e-12);
+        let y = Xform::new(rot_y(0.4), Vector3::new(0.0, 0.2, -0.1));
+        let c = x.compose(&y);
+        assert!((c.to_matrix() - m * y.to_matrix()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn cross_products_are_adjoint() {
+        // (v x m) . f == - m . (v x* f): the force cross product is minus the transpose.
+        let v = Vector6::new(0.3, -1.0, 2.0, 0.5, 0.25, -0.75);
+        let m = Vector6::new(-0.2, 0.4, 0.1, 1.0, -2.0, 0.3);
+        let f = Vector6::new(1.5, 0.2, -0.6, 0.7, 0.1, 0.9);
+        let lhs = cross_motion(&v, &m).dot(&f);
+        let rhs = -m.dot(&cross_force(&v, &f));
+        assert!((lhs - rhs).abs() < 1e-12);
+    }
+}

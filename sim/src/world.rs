@@ -1,0 +1,279 @@
+//! The world file: ground friction, axis-aligned boxes (desks, bars, obstacles), contact
+//! parameters, the initial posture and sensor noise (off by default). Read through
+//! `cheetah_jump::yaml`, checked before use, errors name the file and the field.
+use cheetah_jump::yaml::{self, YamlError};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A world file was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    #[error(transparent)]
+    Yaml(#[from] YamlError),
+    #[error("{origin}: field `{field}`: {reason}")]
+    Invalid {
+        origin: PathBuf,
+        field: String,
+        reason: String,
+    },
+}
+
+/// An axis-aligned box, world frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxObstacle {
+    pub name: String,
+    /// Lower corner, m.
+    pub min_m: [f64; 3],
+    /// Upper corner, m.
+    pub max_m: [f64; 3],
+    /// Coulomb friction coefficient of the box surface; the ground's when absent.
+    #[serde(default)]
+    pub friction: Option<f64>,
+}
+
+/// Compliant contact: a normal spring-damper and a tangential anchor spring-damper whose force is
+/// capped by the Coulomb cone (stick-slip).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactParams {
+    pub normal_stiffness_n_per_m: f64,
+    pub normal_damping_n_s_per_m: f64,
+    pub tangential_stiffness_n_per_m: f64,
+    pub tangential_damping_n_s_per_m: f64,
+}
+
+impl Default for ContactParams {
+    fn default() -> Self {
+        Self {
+            normal_stiffness_n_per_m: 5.0e4,
+            normal_damping_n_s_per_m: 300.0,
+            tangential_stiffness_n_per_m: 2.0e4,
+            tangential_damping_n_s_per_m: 100.0,
+        }
+    }
+}
+
+/// Initial posture.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Posture {
+    /// Legs folded, trunk resting on the ground.
+    Lying,
+    /// Joints at the robot's `stand_q_rad`, feet on the ground.
+    Standing,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialState {
+    pub posture: Posture,
+    #[serde(default)]
+    pub x_m: f64,
+    #[serde(default)]
+    pub y_m: f64,
+    #[serde(default)]
+    pub yaw_rad: f64,
+    /// Height of the trunk origin, m; when absent the robot is placed so that its lowest contact
+    /// point just touches the ground.
+    #[serde(default)]
+    pub height_m: Option<f64>,
+}
+
+/// Standard deviations of Gaussian noise added to the published measurements (not to the
+/// physics). All zero by default.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorNoise {
+    #[serde(default)]
+    pub q_rad: f64,
+    #[serde(default)]
+    pub qd_rad_s: f64,
+    #[serde(default)]
+    pub position_m: f64,
+    #[serde(default)]
+    pub velocity_m_s: f64,
+    #[serde(default)]
+    pub rpy_rad: f64,
+    #[serde(default)]
+    pub omega_rad_s: f64,
+    #[serde(default)]
+    pub seed: u64,
+}
+
+impl SensorNoise {
+    pub fn is_off(&self) -> bool {
+        [
+            self.q_rad,
+            self.qd_rad_s,
+            self.position_m,
+            self.velocity_m_s,
+            self.rpy_rad,
+            self.omega_rad_s,
+        ]
+        .iter()
+        .all(|v| *v == 0.0)
+    }
+}
+
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+
+fn default_dt() -> f64 {
+    5.0e-4
+}
+
+/// A world.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct World {
+    /// Coulomb friction coefficient of the ground plane z = 0.
+    pub ground_friction: f64,
+    #[serde(default)]
+    pub boxes: Vec<BoxObstacle>,
+    #[serde(default)]
+    pub contact: ContactParams,
+    pub initial: InitialState,
+    #[serde(default)]
+    pub sensor_noise: SensorNoise,
+    /// Gravity acceleration in the world frame, m/s^2.
+    #[serde(default = "default_gravity")]
+    pub gravity_m_s2: [f64; 3],
+    /// Physics step, s (the control period is a whole number of steps).
+    #[serde(default = "default_dt")]
+    pub physics_dt_s: f64,
+}
+
+impl World {
+    /// Flat ground, friction 0.5 (upstream's), robot standing.
+    pub fn flat() -> Self {
+        Self {
+            ground_friction: 0.5,
+            boxes: Vec::new(),
+            contact: ContactParams::default(),
+            initial: InitialState {
+                posture: Posture::Standing,
+                x_m: 0.0,
+                y_m: 0.0,
+                yaw_rad: 0.0,
+                height_m: None,
+            },
+            sensor_noise: SensorNoise::default(),
+            gravity_m_s2: default_gravity(),
+            physics_dt_s: default_dt(),
+        }
+    }
+
+    pub fn load(path: &Path) -> Result<Self, WorldError> {
+        let w: Self = yaml::load(path)?;
+        w.validate(path)?;
+        Ok(w)
+    }
+
+    pub fn from_yaml_str(text: &str, origin: &Path) -> Result<Self, WorldError> {
+        let w: Self = yaml::from_str(text, origin)?;
+        w.validate(origin)?;
+        Ok(w)
+    }
+
+    pub fn validate(&self, origin: &Path) -> Result<(), WorldError> {
+        let bad = |field: String, reason: String| WorldError::Invalid {
+            origin: origin.to_path_buf(),
+            field,
+            reason,
+        };
+        let non_negative = |field: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(bad(
+                    field.to_string(),
+                    format!("must be a finite number >= 0, got {v}"),
+                ))
+            }
+        };
+        non_negative("ground_friction", self.ground_friction)?;
+        let c = &self.contact;
+        for (f, v) in [
+            (
+                "contact.normal_stiffness_n_per_m",
+                c.normal_stiffness_n_per_m,
+            ),
+            (
+                "contact.normal_damping_n_s_per_m",
+                c.normal_damping_n_s_per_m,
+            ),
+            (
+                "contact.tangential_stiffness_n_per_m",
+                c.tangential_stiffness_n_per_m,
+            ),
+            (
+                "contact.tangential_damping_n_s_per_m",
+                c.tangential_damping_n_s_per_m,
+            ),
+        ] {
+            non_negative(f, v)?;
+        }
+        if c.normal_stiffness_n_per_m <= 0.0 || c.tangential_stiffness_n_per_m <= 0.0 {
+            return Err(bad(
+                "contact".into(),
+                "the normal and tangential stiffness must be > 0".into(),
+            ));
+        }
+        for (i, b) in self.boxes.iter().enumerate() {
+            for k in 0..3 {
+                if !(b.min_m[k].is_finite() && b.max_m[k].is_finite() && b.min_m[k] < b.max_m[k]) {
+                    return Err(bad(
+                        format!("boxes[{i}] ({}).min_m[{k}]", b.name),
+                        format!(
+                            "must be finite and below max_m[{k}] ({} vs {})",
+                            b.min_m[k], b.max_m[k]
+                        ),
+                    ));
+                }
+            }
+            if let Some(mu) = b.friction {
+                non_negative(&format!("boxes[{i}].friction"), mu)?;
+            }
+        }
+        let ini = &self.initial;
+        for (f, v) in [
+            ("initial.x_m", ini.x_m),
+            ("initial.y_m", ini.y_m),
+            ("initial.yaw_rad", ini.yaw_rad),
+        ] {
+            if !v.is_finite() {
+                return Err(bad(f.into(), format!("must be finite, got {v}")));
+            }
+        }
+        if let Some(h) = ini.height_m {
+            non_negative("initial.height_m", h)?;
+        }
+        let n = &self.sensor_noise;
+        for (f, v) in [
+            ("sensor_noise.q_rad", n.q_rad),
+            ("sensor_noise.qd_rad_s", n.qd_rad_s),
+            ("sensor_noise.position_m", n.position_m),
+            ("sensor_noise.velocity_m_s", n.velocity_m_s),
+            ("sensor_noise.rpy_rad", n.rpy_rad),
+            ("sensor_noise.omega_rad_s", n.omega_rad_s),
+        ] {
+            non_negative(f, v)?;
+        }
+        if !self.gravity_m_s2.iter().all(|g| g.is_finite()) {
+            return Err(bad(
+                "gravity_m_s2".into(),
+                format!("must be finite, got {:?}", self.gravity_m_s2),
+            ));
+        }
+        if !(self.physics_dt_s.is_finite() && self.physics_dt_s > 0.0 && self.physics_dt_s <= 1e-3)
+        {
+            return Err(bad(
+                "physics_dt_s".into(),
+                format!("must be in (0, 0.001] s, got {}", self.physics_dt_s),
+            ));
+        }
+        Ok(())
+    }
+}

@@ -10,7 +10,7 @@
 //! trials, evaluations and one scratch per rayon worker are allocated once per run.
 use std::fmt;
 use std::str::FromStr;
-use std::sync::Mutex;
+use std::sync::{Mutex, TryLockError};
 use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
@@ -392,13 +392,7 @@ pub fn optimize<O: Objective>(obj: &O, settings: &DeSettings) -> DeResult {
                         &mut rng,
                         u,
                     );
-                    let t = rayon::current_thread_index().unwrap_or(0) % scratches_ref.len();
-                    let mut guard = match scratches_ref[t].lock() {
-                        Ok(g) => g,
-                        Err(poisoned) => poisoned.into_inner(),
-                    };
-                    obj.evaluate(u, &mut guard, shortcut, out);
-                    *fit = fitness.scalar(out);
+                    evaluate_one(obj, scratches_ref, u, shortcut, fitness, out, fit);
                 });
         }
         if evaluations_to_first_feasible.is_none() {
@@ -496,14 +490,32 @@ fn evaluate_all<O: Objective>(
         .zip(evals.par_iter_mut())
         .zip(fits.par_iter_mut())
         .for_each(|((x, out), fit)| {
-            let t = rayon::current_thread_index().unwrap_or(0) % scratches.len();
-            let mut guard = match scratches[t].lock() {
-                Ok(g) => g,
-                Err(poisoned) => poisoned.into_inner(),
-            };
-            obj.evaluate(x, &mut guard, shortcut, out);
-            *fit = fitness.scalar(out);
+            evaluate_one(obj, scratches, x, shortcut, fitness, out, fit);
         });
+}
+
+/// Evaluates `x` with the scratch of the current rayon worker. If that scratch is busy (an
+/// objective that itself uses rayon can let this worker steal another evaluation while it waits),
+/// a fresh scratch is made rather than deadlocking; that is the only allocation path, and it does
+/// not occur with objectives that do not nest rayon calls.
+fn evaluate_one<O: Objective>(
+    obj: &O,
+    scratches: &[Mutex<O::Scratch>],
+    x: &[f64],
+    shortcut: bool,
+    fitness: FitnessKind,
+    out: &mut Evaluation,
+    fit: &mut f64,
+) {
+    let t = rayon::current_thread_index().unwrap_or(0) % scratches.len();
+    match scratches[t].try_lock() {
+        Ok(mut guard) => obj.evaluate(x, &mut guard, shortcut, out),
+        Err(TryLockError::Poisoned(poisoned)) => {
+            obj.evaluate(x, &mut poisoned.into_inner(), shortcut, out)
+        }
+        Err(TryLockError::WouldBlock) => obj.evaluate(x, &mut obj.new_scratch(), shortcut, out),
+    }
+    *fit = fitness.scalar(out);
 }
 
 fn next_control(strategy: Strategy, current: Control, rng: &mut StreamRng) -> Control {
@@ -616,26 +628,26 @@ mod tests {
     use super::*;
     use std::sync::atomic::{AtomicUsize, Ordering};
 
-    /// `sum (x_j - shift_j)^2` reported as the energy of an unconstrained problem.
-    struct Sphere {
+    /// An unconstrained objective `f(x)` reported as the energy; counts calls outside the box.
+    struct Unconstrained {
         lower: Vec<f64>,
         upper: Vec<f64>,
-        shift: f64,
+        f: fn(&[f64]) -> f64,
         out_of_bounds: AtomicUsize,
     }
 
-    impl Sphere {
-        fn new(dim: usize, shift: f64) -> Self {
-            Sphere {
-                lower: vec![-5.0; dim],
-                upper: vec![5.0; dim],
-                shift,
+    impl Unconstrained {
+        fn new(lower: f64, upper: f64, dim: usize, f: fn(&[f64]) -> f64) -> Self {
+            Unconstrained {
+                lower: vec![lower; dim],
+                upper: vec![upper; dim],
+                f,
                 out_of_bounds: AtomicUsize::new(0),
             }
         }
     }
 
-    impl Objective for Sphere {
+    impl Objective for Unconstrained {
         type Scratch = ();
         fn dim(&self) -> usize {
             self.lower.len()
@@ -656,39 +668,28 @@ mod tests {
                 self.out_of_bounds.fetch_add(1, Ordering::Relaxed);
             }
             *out = Evaluation {
-                energy_j: x.iter().map(|v| (v - self.shift).powi(2)).sum(),
+                energy_j: (self.f)(x),
                 ..Evaluation::default()
             };
         }
     }
 
-    struct Rosenbrock {
-        lower: Vec<f64>,
-        upper: Vec<f64>,
+    fn sphere(x: &[f64]) -> f64 {
+        x.iter().map(|v| v * v).sum()
     }
 
-    impl Objective for Rosenbrock {
-        type Scratch = ();
-        fn dim(&self) -> usize {
-            self.lower.len()
-        }
-        fn lower(&self) -> &[f64] {
-            &self.lower
-        }
-        fn upper(&self) -> &[f64] {
-            &self.upper
-        }
-        fn new_scratch(&self) {}
-        fn evaluate(&self, x: &[f64], _: &mut (), _: bool, out: &mut Evaluation) {
-            let f = x
-                .windows(2)
-                .map(|w| 100.0 * (w[1] - w[0] * w[0]).powi(2) + (1.0 - w[0]).powi(2))
-                .sum();
-            *out = Evaluation {
-                energy_j: f,
-                ..Evaluation::default()
-            };
-        }
+    fn sphere_at_1_25(x: &[f64]) -> f64 {
+        x.iter().map(|v| (v - 1.25).powi(2)).sum()
+    }
+
+    fn sphere_at_7(x: &[f64]) -> f64 {
+        x.iter().map(|v| (v - 7.0).powi(2)).sum()
+    }
+
+    fn rosenbrock(x: &[f64]) -> f64 {
+        x.windows(2)
+            .map(|w| 100.0 * (w[1] - w[0] * w[0]).powi(2) + (1.0 - w[0]).powi(2))
+            .sum()
     }
 
     /// Minimise x^2 + y^2 subject to x + y >= 1 (level 0) and, optionally, y >= 0.7 (level 1).
@@ -743,14 +744,14 @@ mod tests {
 
     #[test]
     fn sphere_converges_for_every_strategy() {
-        let sphere = Sphere::new(8, 1.25);
+        let sphere = Unconstrained::new(-5.0, 5.0, 8, sphere_at_1_25);
         for strategy in Strategy::ALL {
             let r = optimize(
                 &sphere,
                 &settings(strategy, FitnessKind::PriorityFirst, 40, 600),
             );
             assert!(r.best_fitness < 1e-8, "{strategy}: {}", r.best_fitness);
-            for (x, _) in r.best_x.iter().zip(0..) {
+            for x in &r.best_x {
                 assert!((x - 1.25).abs() < 1e-3, "{strategy}: {:?}", r.best_x);
             }
             assert_eq!(r.evaluations, 40 * 601);
@@ -761,10 +762,7 @@ mod tests {
 
     #[test]
     fn rosenbrock_converges() {
-        let problem = Rosenbrock {
-            lower: vec![-2.048; 4],
-            upper: vec![2.048; 4],
-        };
+        let problem = Unconstrained::new(-2.048, 2.048, 4, rosenbrock);
         for strategy in [Strategy::RandOneBin, Strategy::JDE] {
             let r = optimize(&problem, &settings(strategy, FitnessKind::Flat, 40, 3000));
             assert!(
@@ -782,7 +780,7 @@ mod tests {
     #[test]
     fn optimum_on_a_bound_is_reached_from_inside() {
         // Unconstrained minimum at 7, outside [-5, 5]: the answer is the bound, never beyond.
-        let sphere = Sphere::new(3, 7.0);
+        let sphere = Unconstrained::new(-5.0, 5.0, 3, sphere_at_7);
         let r = optimize(
             &sphere,
             &settings(Strategy::BestOneBin, FitnessKind::Deb, 20, 300),
@@ -870,7 +868,7 @@ mod tests {
 
     #[test]
     fn stops_when_the_feasible_energy_settles() {
-        let sphere = Sphere::new(4, 0.0);
+        let sphere = Unconstrained::new(-5.0, 5.0, 4, sphere);
         let s = DeSettings {
             energy_tol_j: Some(1e-6),
             ..settings(Strategy::RandOneBin, FitnessKind::Deb, 30, 5000)
@@ -896,7 +894,7 @@ mod tests {
             time_budget: Some(Duration::ZERO),
             ..DeSettings::default()
         };
-        let r = optimize(&Sphere::new(3, 0.0), &s);
+        let r = optimize(&Unconstrained::new(-5.0, 5.0, 3, sphere), &s);
         assert_eq!(r.stop_reason, StopReason::TimeBudget);
         assert_eq!((r.generations, r.evaluations, r.history.len()), (0, 112, 1));
     }
@@ -919,7 +917,7 @@ mod tests {
 
     #[test]
     fn invalid_problem_is_refused_without_evaluating() {
-        let mut sphere = Sphere::new(2, 0.0);
+        let mut sphere = Unconstrained::new(-5.0, 5.0, 2, sphere);
         sphere.upper[1] = f64::NAN;
         let r = optimize(&sphere, &DeSettings::default());
         assert_eq!(r.stop_reason, StopReason::InvalidProblem);

@@ -21,7 +21,7 @@ pub const JOINTS_PER_LEG: usize = 3;
 
 /// +1 for the left legs, -1 for the right legs (right side is -y).
 pub const fn side_sign(leg: usize) -> f64 {
-    if leg.is_multiple_of(2) {
+    if leg % 2 == 0 {
         -1.0
     } else {
         1.0
@@ -422,6 +422,58 @@ mod tests {
             msg.contains("body.inertia_com_kg_m2") && msg.contains("definite"),
             "{msg}"
         );
+    }
+
+    #[test]
+    fn nan_and_wrong_types_in_yaml_are_refused() {
+        let text = BUILTIN_ROBOTS[0].1;
+        for (from, to, field) in [
+            ("  mass_kg: 3.3", "  mass_kg: .nan", "body.mass_kg"),
+            (
+                "  hip_link_m: 0.209",
+                "  hip_link_m: .inf",
+                "legs.hip_link_m",
+            ),
+            (
+                "stand_q_rad: [0.0, -0.8, 1.6]",
+                "stand_q_rad: [0.0, .nan, 1.6]",
+                "stand_q_rad[1]",
+            ),
+            ("  knee_link_m: 0.195", "  knee_link_m: long", "knee_link_m"),
+            (
+                "  gear_ratio: [6.0, 6.0, 9.33]",
+                "  gear_ratio: [6.0, 6.0]",
+                "gear_ratio",
+            ),
+        ] {
+            assert!(text.contains(from), "{from}");
+            let edited = text.replacen(from, to, 1);
+            let msg = RobotDescription::from_yaml_str(&edited, Path::new("bad.yaml"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                msg.contains("bad.yaml") && msg.contains(field),
+                "{to}: {msg}"
+            );
+        }
+    }
+
+    proptest::proptest! {
+        /// Truncated or corrupted files give an error or a validated description, never a panic.
+        #[test]
+        fn corrupted_yaml_never_panics(cut in 0usize..4000, at in 0usize..4000, byte in 0u8..128) {
+            let text = BUILTIN_ROBOTS[0].1;
+            let cut = cut.min(text.len());
+            let mut bytes = text.as_bytes()[..cut].to_vec();
+            if !bytes.is_empty() {
+                let i = at % bytes.len();
+                bytes[i] = byte;
+            }
+            let edited = String::from_utf8_lossy(&bytes);
+            if let Ok(r) = RobotDescription::from_yaml_str(&edited, Path::new("x.yaml")) {
+                proptest::prop_assert!(r.validate(Path::new("x.yaml")).is_ok());
+            }
+        }
     }
 
     #[test]

@@ -84,13 +84,23 @@ fn unwrap_near(x: f64, reference: f64) -> f64 {
     x + 2.0 * PI * ((reference - x) / (2.0 * PI)).round()
 }
 
-/// Wraps an angle to (-pi, pi].
+/// Wraps an angle to (-pi, pi]. The IK's angles are differences of two atan2 values, within
+/// (-2 pi, 2 pi], so one shift suffices; the general case (fmod) is kept for anything else.
+#[inline]
 fn wrap_pi(x: f64) -> f64 {
-    let y = x.rem_euclid(2.0 * PI);
-    if y > PI {
-        y - 2.0 * PI
+    if x > PI && x <= 3.0 * PI {
+        x - 2.0 * PI
+    } else if x <= -PI && x > -3.0 * PI {
+        x + 2.0 * PI
+    } else if x > -PI && x <= PI {
+        x
     } else {
-        y
+        let y = x.rem_euclid(2.0 * PI);
+        if y > PI {
+            y - 2.0 * PI
+        } else {
+            y
+        }
     }
 }
 
@@ -210,7 +220,8 @@ impl LegKinematics {
         let l = self.lateral_m(leg);
         let l_abs = l.abs();
         // Distance from the ab/ad axis: the foot moves on a cylinder of radius >= |l| around it.
-        let radial = p[1].hypot(p[2]);
+        // Lengths of a leg (< 1 m): no overflow, so the plain root instead of the slower hypot.
+        let radial = (p[1] * p[1] + p[2] * p[2]).sqrt();
         let a_sq = (radial - l_abs) * (radial + l_abs);
         let a_sq = if a_sq >= 0.0 {
             a_sq
@@ -371,6 +382,17 @@ mod tests {
 
     fn kin() -> LegKinematics {
         LegKinematics::new(&RobotDescription::builtin("mini-cheetah").unwrap())
+    }
+
+    #[test]
+    fn wrap_pi_wraps() {
+        for k in -6..=6 {
+            for x in [-PI, -3.0, -1.0, 0.0, 0.5, 3.0, PI] {
+                let y = wrap_pi(x + 2.0 * PI * k as f64);
+                assert!(y > -PI && y <= PI, "{x} {k} -> {y}");
+                assert!((y.sin() - x.sin()).abs() < 1e-12 && (y.cos() - x.cos()).abs() < 1e-12);
+            }
+        }
     }
 
     #[test]

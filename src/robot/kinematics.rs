@@ -126,10 +126,10 @@ impl LegKinematics {
         side_sign(leg) * (self.l1_m + self.l4_m)
     }
 
-    /// Foot position in the hip frame, m. Non-finite `q` gives a non-finite result.
+    /// Foot position in the hip frame, m. Non-finite `q` gives a non-finite result. Like every
+    /// forward map here it never fails: a leg index above 3 is taken by its parity (its side).
     #[inline]
     pub fn foot_pos_hip(&self, leg: usize, q: &Vector3<f64>) -> Vector3<f64> {
-        debug_assert!(leg < NUM_LEGS);
         let (s1, c1) = q[0].sin_cos();
         let (s2, c2) = q[1].sin_cos();
         let (s23, c23) = (q[1] + q[2]).sin_cos();
@@ -153,7 +153,6 @@ impl LegKinematics {
         leg: usize,
         q: &Vector3<f64>,
     ) -> (Vector3<f64>, Matrix3<f64>) {
-        debug_assert!(leg < NUM_LEGS);
         let (s1, c1) = q[0].sin_cos();
         let (s2, c2) = q[1].sin_cos();
         let (s23, c23) = (q[1] + q[2]).sin_cos();

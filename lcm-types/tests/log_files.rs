@@ -11,7 +11,10 @@ use cheetah_lcm::log::{EventWriter, LogError, LogReader, LogWriter, SYNC_WORD};
 use cheetah_lcm::wire::{Sample, SampleRng};
 use cheetah_lcm::*;
 
-fn events(n: usize) -> Vec<(i64, String, Vec<u8>)> {
+/// (timestamp, channel, data) of one event.
+type Ev = (i64, String, Vec<u8>);
+
+fn events(n: usize) -> Vec<Ev> {
     let mut rng = SampleRng::new(11);
     (0..n)
         .map(|i| {
@@ -25,7 +28,7 @@ fn events(n: usize) -> Vec<(i64, String, Vec<u8>)> {
         .collect()
 }
 
-fn write_stream(evs: &[(i64, String, Vec<u8>)]) -> Vec<u8> {
+fn write_stream(evs: &[Ev]) -> Vec<u8> {
     let mut w = EventWriter::new(Vec::new(), "<mem>".into());
     for (i, (t, c, d)) in evs.iter().enumerate() {
         assert_eq!(w.write_event(*t, c, d).unwrap(), i as i64);
@@ -33,7 +36,7 @@ fn write_stream(evs: &[(i64, String, Vec<u8>)]) -> Vec<u8> {
     w.into_inner().unwrap()
 }
 
-fn read_all(bytes: &[u8]) -> (Vec<(i64, String, Vec<u8>)>, Option<LogError>, u64) {
+fn read_all(bytes: &[u8]) -> (Vec<Ev>, Option<LogError>, u64) {
     let mut r = LogReader::new(Cursor::new(bytes));
     let mut out = Vec::new();
     let mut err = None;

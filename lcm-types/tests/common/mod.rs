@@ -31,10 +31,13 @@ pub fn multicast_sandbox(test: &str) -> bool {
         // Destination 224.0.0.0 and mask 240.0.0.0, little-endian hex.
         f.len() > 7 && f[0] == "lo" && f[1] == "000000E0" && f[7] == "000000F0"
     });
-    // A namespace made for the tests has only lo; never multicast on a real network.
-    let only_lo = std::fs::read_dir("/sys/class/net")
-        .map(|d| d.filter_map(|e| e.ok()).all(|e| e.file_name() == "lo"))
-        .unwrap_or(false);
+    // A namespace made for the tests has only lo (/proc/net is per namespace, /sys is not).
+    let dev = std::fs::read_to_string("/proc/net/dev").unwrap_or_default();
+    let only_lo = dev
+        .lines()
+        .skip(2)
+        .filter_map(|l| l.split(':').next())
+        .all(|name| name.trim() == "lo");
     let ok = on_lo && only_lo;
     if !ok {
         let msg = format!(

@@ -4,6 +4,7 @@
 pub mod dynamics;
 pub mod model;
 pub mod motor;
+pub mod playback;
 pub mod sim;
 pub mod spatial;
 pub mod world;

@@ -4,4 +4,5 @@
 pub mod planner;
 pub mod robot;
 pub mod srb;
+pub mod trajectory;
 pub mod yaml;

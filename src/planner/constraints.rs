@@ -1,0 +1,222 @@
+//! The kino-dynamic constraint levels of a candidate, in the paper's priority order (preceded by the
+//! landing levels of the planner notes), and the joint energy: the [`Objective`] that DE searches.
+//! The cheap levels (landing, contact force, friction, reach) need only the force and body
+//! polynomials and are checked first; the IK pass runs only when they hold or when the fitness
+//! needs every level. No allocation: all state lives in [`JumpScratch`].
+use super::de::{Evaluation, Objective, MAX_LEVELS};
+use super::model::*;
+use crate::robot::{JOINTS_PER_LEG, NUM_LEGS};
+
+/// Per-thread buffers of one evaluation.
+#[derive(Clone, Debug, Default)]
+pub struct JumpScratch {
+    pub plan: Plan,
+    pub walker: Walker,
+    pub sample: Sample,
+}
+
+/// Running max and sum of the excess of one level.
+#[derive(Clone, Copy, Default)]
+struct Acc {
+    max: f64,
+    sum: f64,
+}
+
+impl Acc {
+    #[inline]
+    fn add(&mut self, excess: f64) {
+        if excess > 0.0 {
+            self.sum += excess;
+            if excess > self.max {
+                self.max = excess;
+            }
+        }
+    }
+    /// Violation of a level: the worst sample plus the mean over the samples, so that both the
+    /// peak and the duration of a violation guide the search.
+    fn value(&self, n: usize) -> f64 {
+        self.max + self.sum / n.max(1) as f64
+    }
+}
+
+impl JumpProblem {
+    /// Evaluates a candidate; `worst` receives the largest single excess of every level (in the
+    /// level's unit), for reports. `shortcut`: stop after the first violated level.
+    pub fn evaluate_detailed(
+        &self,
+        x: &[f64],
+        scratch: &mut JumpScratch,
+        shortcut: bool,
+        out: &mut Evaluation,
+        worst: &mut [f64; N_LEVELS],
+    ) {
+        out.violation = [0.0; MAX_LEVELS];
+        out.n_levels = N_LEVELS;
+        out.energy_j = 0.0;
+        out.evaluated_levels = 0;
+        *worst = [0.0; N_LEVELS];
+        let plan = &mut scratch.plan;
+        if x.len() != self.lower.len() || x.iter().any(|v| !v.is_finite()) || !self.decode(x, plan)
+        {
+            out.violation[L_LAND_HEIGHT] = 1.0e3;
+            worst[L_LAND_HEIGHT] = 1.0e3;
+            out.evaluated_levels = 1;
+            return;
+        }
+        out.violation[L_LAND_HEIGHT] = plan.landing_height_short_m;
+        worst[L_LAND_HEIGHT] = plan.landing_height_short_m;
+        out.evaluated_levels = 1;
+        if plan.landing_height_short_m > 0.0 {
+            // Without a touchdown there is no flight time and no trajectory to check.
+            return;
+        }
+        let att = (plan.landing_angle_err_rad - LANDING_ANGLE_TOL_RAD).max(0.0);
+        out.violation[L_LAND_ATTITUDE] = att;
+        worst[L_LAND_ATTITUDE] = att;
+        out.evaluated_levels = 2;
+        if shortcut && att > 0.0 {
+            return;
+        }
+        let plan = &scratch.plan;
+        let n = self.n_samples(plan);
+        let dt = self.dt_s;
+        // Pass A: forces and reach from the polynomials.
+        let (mut contact, mut friction, mut reach) =
+            (Acc::default(), Acc::default(), Acc::default());
+        for k in 0..n {
+            let t = k as f64 * dt;
+            let body = self.body_at(plan, t);
+            if body.phase == Phase::Flight {
+                break;
+            }
+            for leg in 0..NUM_LEGS {
+                if !body.contact[leg] {
+                    continue;
+                }
+                let f = body.grf_world[leg];
+                let ft = f[0].hypot(f[1]);
+                contact.add(F_Z_MIN_N - f[2]);
+                friction.add(ft - MU * f[2].max(0.0));
+                if self.mirror_of(leg).is_none() {
+                    let (p, _) = self.stance_foot_hip(&body, leg);
+                    reach.add(self.reach_excess(leg, &p));
+                }
+            }
+        }
+        let levels_a = [
+            (L_CONTACT, contact),
+            (L_FRICTION, friction),
+            (L_REACH, reach),
+        ];
+        for (lvl, acc) in levels_a {
+            out.violation[lvl] = acc.value(n);
+            worst[lvl] = acc.max;
+            out.evaluated_levels = lvl + 1;
+            if shortcut && acc.max > 0.0 {
+                return;
+            }
+        }
+        // Pass B: the legs.
+        let jl = &self.robot.joints;
+        let (mut angle, mut vel, mut torque, mut clear, mut obst) = (
+            Acc::default(),
+            Acc::default(),
+            Acc::default(),
+            Acc::default(),
+            Acc::default(),
+        );
+        let mut energy = 0.0;
+        scratch.walker = Walker {
+            q_prev: self.q_start,
+            swing: Default::default(),
+        };
+        let task = &self.task;
+        for k in 0..n {
+            let t = k as f64 * dt;
+            self.sample(&scratch.plan, t, &mut scratch.walker, &mut scratch.sample);
+            let s = &scratch.sample;
+            if s.kinematics_failed {
+                angle.add(1.0);
+            }
+            for leg in 0..NUM_LEGS {
+                for j in 0..JOINTS_PER_LEG {
+                    let (q, qd, tau) = (s.q[leg][j], s.qd[leg][j], s.tau[leg][j]);
+                    angle.add((jl.q_min_rad[j] - q).max(q - jl.q_max_rad[j]));
+                    vel.add(qd.abs() - jl.qd_max_rad_s[j]);
+                    torque.add(tau.abs() - jl.tau_max_n_m[j]);
+                    energy += (tau * qd).abs() * dt;
+                }
+                for p in [&s.hip_world[leg], &s.knee_world[leg]] {
+                    clear.add(JOINT_Z_MIN_M - (p[2] - self.ground_height(self.travel_coord(p))));
+                }
+                if !s.body.contact[leg] {
+                    let p = &s.foot_world[leg];
+                    clear.add(self.ground_height(self.travel_coord(p)) - p[2]);
+                }
+            }
+            if !(task.ground_obstacles.is_empty() && task.aerial_obstacles.is_empty()) {
+                let corners = self.trunk_corners(&s.body);
+                let pts = s
+                    .hip_world
+                    .iter()
+                    .chain(s.knee_world.iter())
+                    .chain(s.foot_world.iter())
+                    .chain(corners.iter());
+                for p in pts {
+                    obst.add(obstacle_excess(task, self.travel_coord(p), p[2]));
+                }
+            }
+        }
+        out.energy_j = energy;
+        let levels_b = [
+            (L_ANGLE, angle),
+            (L_VELOCITY, vel),
+            (L_TORQUE, torque),
+            (L_CLEARANCE, clear),
+            (L_OBSTACLE, obst),
+        ];
+        for (lvl, acc) in levels_b {
+            out.violation[lvl] = acc.value(n);
+            worst[lvl] = acc.max;
+        }
+        out.evaluated_levels = N_LEVELS;
+    }
+}
+
+/// How far a point at travel coordinate `s` and height `z` intrudes into the obstacles (with
+/// their margins), m.
+pub fn obstacle_excess(task: &super::task::ResolvedTask, s: f64, z: f64) -> f64 {
+    let mut ex: f64 = 0.0;
+    for o in &task.ground_obstacles {
+        if s >= o.start_m - o.margin_m && s <= o.end_m + o.margin_m {
+            ex = ex.max(o.height_m + o.margin_m - z);
+        }
+    }
+    for o in &task.aerial_obstacles {
+        if s >= o.start_m - o.margin_m && s <= o.end_m + o.margin_m {
+            ex = ex.max(z - (o.height_m - o.margin_m));
+        }
+    }
+    ex
+}
+
+impl Objective for JumpProblem {
+    type Scratch = JumpScratch;
+
+    fn dim(&self) -> usize {
+        self.lower.len()
+    }
+    fn lower(&self) -> &[f64] {
+        &self.lower
+    }
+    fn upper(&self) -> &[f64] {
+        &self.upper
+    }
+    fn new_scratch(&self) -> JumpScratch {
+        JumpScratch::default()
+    }
+    fn evaluate(&self, x: &[f64], scratch: &mut JumpScratch, shortcut: bool, out: &mut Evaluation) {
+        let mut worst = [0.0; N_LEVELS];
+        self.evaluate_detailed(x, scratch, shortcut, out, &mut worst);
+    }
+}

@@ -1,0 +1,1030 @@
+//! The reduced jump model: a single rigid body pushed by paired legs through the phases four feet
+//! (net wrench linear in time), two feet (pair force quadratic in time), flight (ballistic), then
+//! landing; the design vector with physical bounds that decodes into GRF polynomials; and the
+//! per-sample body and leg state (IK, joint rates, `tau = J^T f`, swing path to the landing
+//! posture) that both the fitness and the trajectory file use. The equations are in
+//! `docs/formulation.md`.
+use super::grf::{linear_force, position_from_force, quadratic_force, Move1d, Poly};
+use super::task::{MotionKind, MotionPlane, ResolvedTask, Task, TaskError};
+use crate::robot::kinematics::{KneeDirection, LegKinematics};
+use crate::robot::{RobotDescription, JOINTS_PER_LEG, NUM_LEGS};
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Gravity, m/s^2.
+pub const GRAVITY_M_S2: f64 = 9.81;
+/// Friction coefficient of the friction-cone constraint (the paper's mu).
+pub const MU: f64 = 0.7;
+/// Minimum normal force of a foot in contact, N (the paper's f_zmin).
+pub const F_Z_MIN_N: f64 = 1.0;
+/// Minimum height of every joint but the feet above the local ground, m (the paper's z_min).
+pub const JOINT_Z_MIN_M: f64 = 0.05;
+/// Landing attitude tolerance, rad (1 deg: half the 2 deg the SRB replay must meet).
+pub const LANDING_ANGLE_TOL_RAD: f64 = 1.0 * std::f64::consts::PI / 180.0;
+/// Sample period of the fitness and of the trajectory file, s (500 Hz, the controller tick).
+pub const SAMPLE_DT_S: f64 = 0.002;
+/// Duration of the landing hold appended to the trajectory file, s.
+pub const LANDING_HOLD_S: f64 = 0.3;
+
+/// The phase a sample belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Phase {
+    FourFeet,
+    TwoFeet,
+    Flight,
+    Landing,
+}
+
+/// Priority levels, highest first: (name, unit).
+pub const LEVELS: [(&str, &str); 10] = [
+    ("landing height", "m"),
+    ("landing attitude", "rad"),
+    ("contact force", "N"),
+    ("friction cone", "N"),
+    ("leg reach", "m"),
+    ("joint angle", "rad"),
+    ("joint velocity", "rad/s"),
+    ("joint torque", "N m"),
+    ("joint clearance", "m"),
+    ("obstacle", "m"),
+];
+pub const L_LAND_HEIGHT: usize = 0;
+pub const L_LAND_ATTITUDE: usize = 1;
+pub const L_CONTACT: usize = 2;
+pub const L_FRICTION: usize = 3;
+pub const L_REACH: usize = 4;
+pub const L_ANGLE: usize = 5;
+pub const L_VELOCITY: usize = 6;
+pub const L_TORQUE: usize = 7;
+pub const L_CLEARANCE: usize = 8;
+pub const L_OBSTACLE: usize = 9;
+pub const N_LEVELS: usize = LEVELS.len();
+
+/// Names of the design variables of the planar motions (sagittal and lateral).
+pub const PLANAR_DESIGN: [&str; 14] = [
+    "four_feet_duration_s",
+    "two_feet_duration_s",
+    "s_t1_m",
+    "z_t1_m",
+    "theta_t1_rad",
+    "vs_t1_m_s",
+    "vz_t1_m_s",
+    "omega_t1_rad_s",
+    "s_takeoff_m",
+    "z_takeoff_m",
+    "vz_takeoff_m_s",
+    "fz_takeoff_pair_n",
+    "friction_ratio_takeoff",
+    "tuck",
+];
+/// Names of the design variables of the yaw spin.
+pub const YAW_DESIGN: [&str; 5] = [
+    "four_feet_duration_s",
+    "z_takeoff_m",
+    "vz_takeoff_m_s",
+    "yaw_takeoff_rad",
+    "tuck",
+];
+
+/// A task could not be set up for this robot.
+#[derive(Debug, thiserror::Error)]
+pub enum SetupError {
+    #[error(transparent)]
+    Task(#[from] TaskError),
+    #[error("robot `{robot}`: {reason}")]
+    Robot { robot: String, reason: String },
+}
+
+/// The body at one instant, from the plan alone (no leg kinematics).
+#[derive(Clone, Copy, Debug)]
+pub struct BodySample {
+    pub phase: Phase,
+    pub com_pos_world: Vector3<f64>,
+    pub com_vel_world: Vector3<f64>,
+    /// Planar angle about the motion axis (unwrapped), rad, and its rate, rad/s.
+    pub theta_rad: f64,
+    pub omega_rad_s: f64,
+    pub rot_world_body: Rotation3<f64>,
+    pub omega_body: Vector3<f64>,
+    /// Ground reaction force on each foot, world frame, N (zero when not in contact).
+    pub grf_world: [Vector3<f64>; NUM_LEGS],
+    pub contact: [bool; NUM_LEGS],
+}
+
+/// The body and the legs at one instant.
+#[derive(Clone, Copy, Debug)]
+pub struct Sample {
+    pub t_s: f64,
+    pub body: BodySample,
+    pub q: [Vector3<f64>; NUM_LEGS],
+    pub qd: [Vector3<f64>; NUM_LEGS],
+    pub tau: [Vector3<f64>; NUM_LEGS],
+    /// World positions of the hip (thigh) pivot, knee and foot of each leg, m.
+    pub hip_world: [Vector3<f64>; NUM_LEGS],
+    pub knee_world: [Vector3<f64>; NUM_LEGS],
+    pub foot_world: [Vector3<f64>; NUM_LEGS],
+    /// Kinematics failed for this sample (IK out of reach or singular rates); values are stale.
+    pub kinematics_failed: bool,
+}
+
+impl Default for Sample {
+    fn default() -> Self {
+        let z = Vector3::zeros();
+        Sample {
+            t_s: 0.0,
+            body: BodySample {
+                phase: Phase::FourFeet,
+                com_pos_world: z,
+                com_vel_world: z,
+                theta_rad: 0.0,
+                omega_rad_s: 0.0,
+                rot_world_body: Rotation3::identity(),
+                omega_body: z,
+                grf_world: [z; NUM_LEGS],
+                contact: [true; NUM_LEGS],
+            },
+            q: [z; NUM_LEGS],
+            qd: [z; NUM_LEGS],
+            tau: [z; NUM_LEGS],
+            hip_world: [z; NUM_LEGS],
+            knee_world: [z; NUM_LEGS],
+            foot_world: [z; NUM_LEGS],
+            kinematics_failed: false,
+        }
+    }
+}
+
+/// A decoded design vector: phase times and force/trajectory polynomials.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Plan {
+    /// End of the four-feet phase, end of the two-feet phase (takeoff), touchdown, s.
+    pub t1: f64,
+    pub t2: f64,
+    pub t3: f64,
+    /// Four-feet phase: net force along s, z and net moment about the axis (linear), and the
+    /// resulting CoM and angle polynomials with their derivatives.
+    pub f1_s: Poly,
+    pub f1_z: Poly,
+    pub tau1: Poly,
+    pub c1_s: Poly,
+    pub c1_z: Poly,
+    pub th1: Poly,
+    pub v1_s: Poly,
+    pub v1_z: Poly,
+    pub om1: Poly,
+    /// Two-feet phase (local time t - t1): the pair's force (quadratic), CoM, angle.
+    pub f2_s: Poly,
+    pub f2_z: Poly,
+    pub c2_s: Poly,
+    pub c2_z: Poly,
+    pub th2: Poly,
+    pub v2_s: Poly,
+    pub v2_z: Poly,
+    pub om2: Poly,
+    /// Takeoff state.
+    pub s_to: f64,
+    pub z_to: f64,
+    pub vs_to: f64,
+    pub vz_to: f64,
+    pub th_to: f64,
+    pub om_to: f64,
+    pub tuck: f64,
+    /// Landing attitude error, rad, and missing height if the flight never reaches the landing
+    /// height, m.
+    pub landing_angle_err_rad: f64,
+    pub landing_height_short_m: f64,
+}
+
+/// Swing state of one leg: joint angles and rates at lift-off.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SwingStart {
+    pub started: bool,
+    pub t_lift: f64,
+    pub q0: Vector3<f64>,
+    pub v0: Vector3<f64>,
+}
+
+/// Sequential state of a walk over the samples (IK branch tracking, swing starts).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Walker {
+    pub q_prev: [Vector3<f64>; NUM_LEGS],
+    pub swing: [SwingStart; NUM_LEGS],
+}
+
+/// The jump problem: a task on a robot, its design vector, its bounds and its model.
+#[derive(Clone, Debug)]
+pub struct JumpProblem {
+    pub robot: RobotDescription,
+    pub task: ResolvedTask,
+    pub kin: LegKinematics,
+    pub plane: MotionPlane,
+    pub mass_kg: f64,
+    /// Inertia about the motion's axis, kg m^2.
+    pub inertia_axis_kg_m2: f64,
+    /// The two legs of the pair that pushes last, and of the pair that lifts first at t1.
+    pub last_pair: [usize; 2],
+    pub first_pair: [usize; 2],
+    /// Legs whose kinematics are computed; the others mirror them (see [`Self::mirror_of`]).
+    pub computed_legs: &'static [usize],
+    /// Stance foot positions, world, m.
+    pub foot_stance_world: [Vector3<f64>; NUM_LEGS],
+    pub start_height_m: f64,
+    /// CoM height above the landing ground at touchdown (the stand posture), m.
+    pub land_height_m: f64,
+    /// Target along the travel axis, m, and target planar angle, rad.
+    pub s_target_m: f64,
+    pub theta_target_rad: f64,
+    pub q_start: [Vector3<f64>; NUM_LEGS],
+    pub q_land: [Vector3<f64>; NUM_LEGS],
+    pub q_tuck: [Vector3<f64>; NUM_LEGS],
+    /// Largest vertical force one leg can hold at the start crouch within its torque limits, N.
+    pub f_leg_max_n: f64,
+    /// Upper bound of the takeoff speed the legs can produce, m/s.
+    pub v_max_m_s: f64,
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+    pub names: &'static [&'static str],
+    pub dt_s: f64,
+}
+
+fn rot_about(plane: MotionPlane, theta: f64) -> Rotation3<f64> {
+    let (s, c) = theta.sin_cos();
+    let m = match plane {
+        // Pitch about +y.
+        MotionPlane::Sagittal => Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c),
+        // The planar angle is about -x: R_x(-theta).
+        MotionPlane::Lateral => Matrix3::new(1.0, 0.0, 0.0, 0.0, c, s, 0.0, -s, c),
+        MotionPlane::Yaw => Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0),
+    };
+    Rotation3::from_matrix_unchecked(m)
+}
+
+impl JumpProblem {
+    /// Sets up `task` on `robot`.
+    pub fn new(robot: &RobotDescription, task: &Task) -> Result<Self, SetupError> {
+        let kin = LegKinematics::new(robot);
+        let leg_len = kin.l2_m + kin.l3_m;
+        let task = task.resolve(leg_len)?;
+        let m = task.motion;
+        let plane = m.plane();
+        let mass = robot.srb.mass_kg;
+        let inertia = robot.srb.inertia_body_diag_kg_m2;
+        let inertia_axis = match plane {
+            MotionPlane::Sagittal => inertia[1],
+            MotionPlane::Lateral => inertia[0],
+            MotionPlane::Yaw => inertia[2],
+        };
+        let bad = |reason: String| SetupError::Robot {
+            robot: robot.name.clone(),
+            reason,
+        };
+        let h0 = task.start_height_m;
+        let mut q_start = [Vector3::zeros(); NUM_LEGS];
+        let mut q_land = [Vector3::zeros(); NUM_LEGS];
+        let mut q_tuck = [Vector3::zeros(); NUM_LEGS];
+        let mut foot_stance_world = [Vector3::zeros(); NUM_LEGS];
+        let stand = Vector3::from(robot.stand_q_rad);
+        let land_foot = kin.foot_pos_hip(1, &stand);
+        let land_height = -land_foot[2];
+        // Tucked posture: knee folded to 90 % of its range, foot under the hip.
+        let qk = robot.joints.q_min_rad[2]
+            + 0.9 * (robot.joints.q_max_rad[2] - robot.joints.q_min_rad[2]);
+        let qh = -(kin.l3_m * qk.sin()).atan2(kin.l2_m + kin.l3_m * qk.cos());
+        let mut f_leg_max = f64::INFINITY;
+        for leg in 0..NUM_LEGS {
+            let lat = crate::robot::side_sign(leg) * (kin.l1_m + kin.l4_m);
+            let p = Vector3::new(0.0, lat, -h0);
+            let q = kin
+                .inverse_kinematics(leg, &p, KneeDirection::Backward)
+                .map_err(|e| bad(format!("start crouch at {h0} m is not reachable: {e}")))?;
+            q_start[leg] = q;
+            let pivot = Vector3::from(robot.abad_pivot_body_m(leg));
+            foot_stance_world[leg] = Vector3::new(0.0, 0.0, h0) + pivot + p;
+            foot_stance_world[leg][2] = 0.0;
+            q_land[leg] = stand;
+            q_tuck[leg] = Vector3::new(0.0, qh, qk);
+            let j = kin.foot_jacobian_hip(leg, &q);
+            for jt in 0..JOINTS_PER_LEG {
+                let jz = j[(2, jt)].abs();
+                if jz > 1e-9 {
+                    f_leg_max = f_leg_max.min(robot.joints.tau_max_n_m[jt] / jz);
+                }
+            }
+        }
+        let g = GRAVITY_M_S2;
+        let stroke = 0.95 * leg_len - h0;
+        let accel = 4.0 * f_leg_max / mass - g;
+        if accel <= 0.0 {
+            return Err(bad(format!(
+                "the legs cannot lift the robot: 4 x {f_leg_max:.1} N < m g = {:.1} N",
+                mass * g
+            )));
+        }
+        let v_max = (2.0 * accel * stroke).sqrt();
+        let travel = task.travel_m();
+        let dir = if travel > 0.0 {
+            1.0
+        } else if travel < 0.0 {
+            -1.0
+        } else {
+            0.0
+        };
+        let theta_target = m.rotation_sign() * task.rotation_deg.to_radians();
+        // Pairs: the pair that pushes last is the trailing one for jumps and the one the body
+        // rotates over for flips.
+        let (last_pair, first_pair) = match m {
+            MotionKind::FrontJump | MotionKind::BackFlip => ([2, 3], [0, 1]),
+            MotionKind::RearJump | MotionKind::FrontFlip => ([0, 1], [2, 3]),
+            MotionKind::LeftJump | MotionKind::RightFlip => ([0, 2], [1, 3]),
+            MotionKind::RightJump | MotionKind::LeftFlip => ([1, 3], [0, 2]),
+            MotionKind::YawSpin => ([0, 1], [2, 3]),
+        };
+        let computed_legs: &'static [usize] = match plane {
+            MotionPlane::Sagittal => &[0, 2],
+            MotionPlane::Lateral => &[0, 1],
+            MotionPlane::Yaw => &[0, 1, 2, 3],
+        };
+        let mut p = JumpProblem {
+            robot: robot.clone(),
+            task,
+            kin,
+            plane,
+            mass_kg: mass,
+            inertia_axis_kg_m2: inertia_axis,
+            last_pair,
+            first_pair,
+            computed_legs,
+            foot_stance_world,
+            start_height_m: h0,
+            land_height_m: land_height,
+            s_target_m: travel,
+            theta_target_rad: theta_target,
+            q_start,
+            q_land,
+            q_tuck,
+            f_leg_max_n: f_leg_max,
+            v_max_m_s: v_max,
+            lower: Vec::new(),
+            upper: Vec::new(),
+            names: &PLANAR_DESIGN,
+            dt_s: SAMPLE_DT_S,
+        };
+        p.set_bounds(dir);
+        Ok(p)
+    }
+
+    /// Bounds of every design variable from the robot and the motion (see docs/formulation.md).
+    fn set_bounds(&mut self, dir: f64) {
+        let l = self.kin.l2_m + self.kin.l3_m;
+        let h0 = self.start_height_m;
+        let vmax = self.v_max_m_s;
+        let mg = self.mass_kg * GRAVITY_M_S2;
+        let flip = self.task.motion.is_flip();
+        let rdir = self.theta_target_rad.signum();
+        let dur = (0.05, 0.4);
+        if self.plane == MotionPlane::Yaw {
+            self.names = &YAW_DESIGN;
+            let yaw_lim = 0.5;
+            let (ylo, yhi) = if rdir >= 0.0 {
+                (0.0, yaw_lim)
+            } else {
+                (-yaw_lim, 0.0)
+            };
+            self.lower = vec![dur.0, h0, 0.3, ylo, 0.0];
+            self.upper = vec![dur.1, 0.95 * l, vmax, yhi, 1.0];
+            return;
+        }
+        let signed = |d: f64, lo: f64, hi: f64| if d >= 0.0 { (lo, hi) } else { (-hi, -lo) };
+        let s1 = if dir == 0.0 {
+            (-0.4 * l, 0.4 * l)
+        } else {
+            signed(dir, -0.1 * l, 0.4 * l)
+        };
+        let th1 = if flip {
+            signed(rdir, -0.1, 0.6)
+        } else {
+            (-0.5, 0.5)
+        };
+        let vs1 = if dir == 0.0 {
+            (-0.5 * vmax, 0.5 * vmax)
+        } else {
+            signed(dir, -0.5, 0.5 * vmax)
+        };
+        let om1 = if flip {
+            signed(rdir, -1.0, 10.0)
+        } else {
+            (-4.0, 4.0)
+        };
+        let s_last = self.stance_s(self.last_pair[0]);
+        // Lever of a foot from the CoM across the motion plane's long side.
+        let lever = match self.plane {
+            MotionPlane::Sagittal => self.robot.legs.abad_pivot_body_m[0],
+            _ => self.foot_stance_world[1][1],
+        };
+        let s2 = if flip {
+            (s_last - 0.5 * l, s_last + 0.5 * l)
+        } else {
+            let (a, b) = signed(dir, -0.15, 0.8 * l + lever);
+            (s_last + a, s_last + b)
+        };
+        self.lower = vec![
+            dur.0,
+            dur.0,
+            s1.0,
+            h0 - 0.1 * l,
+            th1.0,
+            vs1.0,
+            -0.5,
+            om1.0,
+            s2.0,
+            0.5 * l,
+            0.3,
+            2.0 * F_Z_MIN_N,
+            -MU,
+            0.0,
+        ];
+        self.upper = vec![
+            dur.1,
+            dur.1,
+            s1.1,
+            0.95 * l,
+            th1.1,
+            vs1.1,
+            0.6 * vmax,
+            om1.1,
+            s2.1,
+            l + lever,
+            vmax,
+            mg,
+            MU,
+            1.0,
+        ];
+    }
+
+    /// The planar coordinate along the travel axis of a stance foot.
+    pub fn stance_s(&self, leg: usize) -> f64 {
+        match self.plane {
+            MotionPlane::Sagittal => self.foot_stance_world[leg][0],
+            MotionPlane::Lateral => self.foot_stance_world[leg][1],
+            MotionPlane::Yaw => 0.0,
+        }
+    }
+
+    /// Coordinate along the travel axis of a world point.
+    #[inline]
+    pub fn travel_coord(&self, p: &Vector3<f64>) -> f64 {
+        match self.plane {
+            MotionPlane::Lateral => p[1],
+            _ => p[0],
+        }
+    }
+
+    /// Height of the ground under a point at travel coordinate `s` (the platform of `dz`).
+    #[inline]
+    pub fn ground_height(&self, s: f64) -> f64 {
+        let t = &self.task;
+        if t.dz_m == 0.0 {
+            return 0.0;
+        }
+        let beyond = if t.travel_m() >= 0.0 {
+            s >= t.platform_edge_m
+        } else {
+            s <= t.platform_edge_m
+        };
+        if beyond {
+            t.dz_m
+        } else {
+            0.0
+        }
+    }
+
+    /// For a leg not in `computed_legs`: the computed leg it copies, and whether it mirrors
+    /// left/right (sagittal: legs 1, 3 mirror 0, 2) or front/back (lateral: legs 2, 3 copy 0, 1).
+    pub fn mirror_of(&self, leg: usize) -> Option<usize> {
+        match self.plane {
+            MotionPlane::Sagittal => match leg {
+                1 => Some(0),
+                3 => Some(2),
+                _ => None,
+            },
+            MotionPlane::Lateral => match leg {
+                2 => Some(0),
+                3 => Some(1),
+                _ => None,
+            },
+            MotionPlane::Yaw => None,
+        }
+    }
+
+    /// Decodes a design vector into `plan` (landing levels included). Returns false if a
+    /// phase duration is not positive (never within bounds).
+    pub fn decode(&self, x: &[f64], plan: &mut Plan) -> bool {
+        let g = GRAVITY_M_S2;
+        let m = self.mass_kg;
+        let ia = self.inertia_axis_kg_m2;
+        let z_land = self.land_height_m + self.task.dz_m;
+        if self.plane == MotionPlane::Yaw {
+            let (d1, z1, vz1, psi1, tuck) = (x[0], x[1], x[2], x[3], x[4]);
+            if d1 <= 0.0 {
+                return false;
+            }
+            plan.t1 = d1;
+            plan.t2 = d1;
+            let (a, b) = linear_force(
+                m,
+                -g,
+                d1,
+                Move1d {
+                    p0: self.start_height_m,
+                    v0: 0.0,
+                    p1: z1,
+                    v1: vz1,
+                },
+            );
+            plan.f1_z = Poly::from_coeffs(&[a, b]);
+            plan.c1_z = position_from_force(&plan.f1_z, m, -g, self.start_height_m, 0.0);
+            plan.f1_s = Poly::ZERO;
+            plan.c1_s = Poly::ZERO;
+            let tf = match flight_time(z1, vz1, z_land) {
+                Ok(tf) => {
+                    plan.landing_height_short_m = 0.0;
+                    tf
+                }
+                Err(short) => {
+                    plan.landing_height_short_m = short;
+                    plan.landing_angle_err_rad = 0.0;
+                    return true;
+                }
+            };
+            let om1 = (self.theta_target_rad - psi1) / tf;
+            let (ta, tb) = linear_force(
+                ia,
+                0.0,
+                d1,
+                Move1d {
+                    p0: 0.0,
+                    v0: 0.0,
+                    p1: psi1,
+                    v1: om1,
+                },
+            );
+            plan.tau1 = Poly::from_coeffs(&[ta, tb]);
+            plan.th1 = position_from_force(&plan.tau1, ia, 0.0, 0.0, 0.0);
+            plan.v1_s = Poly::ZERO;
+            plan.v1_z = plan.c1_z.derivative();
+            plan.om1 = plan.th1.derivative();
+            plan.s_to = 0.0;
+            plan.z_to = z1;
+            plan.vs_to = 0.0;
+            plan.vz_to = vz1;
+            plan.th_to = psi1;
+            plan.om_to = om1;
+            plan.t3 = d1 + tf;
+            plan.tuck = tuck;
+            plan.landing_angle_err_rad = (psi1 + om1 * tf - self.theta_target_rad).abs();
+            return true;
+        }
+        let (d1, d2) = (x[0], x[1]);
+        let (s1, z1, th1, vs1, vz1, om1) = (x[2], x[3], x[4], x[5], x[6], x[7]);
+        let (s2, z2, vz2, fz_end, kappa, tuck) = (x[8], x[9], x[10], x[11], x[12], x[13]);
+        if d1 <= 0.0 || d2 <= 0.0 {
+            return false;
+        }
+        plan.t1 = d1;
+        plan.t2 = d1 + d2;
+        plan.tuck = tuck;
+        // Four feet: the net planar wrench is linear; each coordinate is a 2x2 solve.
+        let (a, b) = linear_force(
+            m,
+            0.0,
+            d1,
+            Move1d {
+                p0: 0.0,
+                v0: 0.0,
+                p1: s1,
+                v1: vs1,
+            },
+        );
+        plan.f1_s = Poly::from_coeffs(&[a, b]);
+        let (a, b) = linear_force(
+            m,
+            -g,
+            d1,
+            Move1d {
+                p0: self.start_height_m,
+                v0: 0.0,
+                p1: z1,
+                v1: vz1,
+            },
+        );
+        plan.f1_z = Poly::from_coeffs(&[a, b]);
+        let (a, b) = linear_force(
+            ia,
+            0.0,
+            d1,
+            Move1d {
+                p0: 0.0,
+                v0: 0.0,
+                p1: th1,
+                v1: om1,
+            },
+        );
+        plan.tau1 = Poly::from_coeffs(&[a, b]);
+        plan.c1_s = position_from_force(&plan.f1_s, m, 0.0, 0.0, 0.0);
+        plan.c1_z = position_from_force(&plan.f1_z, m, -g, self.start_height_m, 0.0);
+        plan.th1 = position_from_force(&plan.tau1, ia, 0.0, 0.0, 0.0);
+        plan.v1_s = plan.c1_s.derivative();
+        plan.v1_z = plan.c1_z.derivative();
+        plan.om1 = plan.th1.derivative();
+        // Flight time from the takeoff height and vertical speed to the landing height; the
+        // takeoff speed along the travel axis then lands the CoM exactly on the target.
+        let tf = match flight_time(z2, vz2, z_land) {
+            Ok(tf) => tf,
+            Err(short) => {
+                plan.landing_height_short_m = short;
+                plan.landing_angle_err_rad = 0.0;
+                return true;
+            }
+        };
+        plan.landing_height_short_m = 0.0;
+        let vs2 = (self.s_target_m - s2) / tf;
+        // Two feet: quadratic pair force with its takeoff value given.
+        plan.f2_s = quadratic_force(
+            m,
+            0.0,
+            d2,
+            Move1d {
+                p0: s1,
+                v0: vs1,
+                p1: s2,
+                v1: vs2,
+            },
+            kappa * fz_end,
+        );
+        plan.f2_z = quadratic_force(
+            m,
+            -g,
+            d2,
+            Move1d {
+                p0: z1,
+                v0: vz1,
+                p1: z2,
+                v1: vz2,
+            },
+            fz_end,
+        );
+        plan.c2_s = position_from_force(&plan.f2_s, m, 0.0, s1, vs1);
+        plan.c2_z = position_from_force(&plan.f2_z, m, -g, z1, vz1);
+        plan.v2_s = plan.c2_s.derivative();
+        plan.v2_z = plan.c2_z.derivative();
+        // Moment about the axis of the pair force at the pair's feet: r_z f_s - r_s f_z, with
+        // r = foot - CoM; the pitch follows by integration (not imposed: one contact line is
+        // underactuated in pitch).
+        let s_foot = self.stance_s(self.last_pair[0]);
+        let r_z = plan.c2_z.scale(-1.0);
+        let r_s = Poly::from_coeffs(&[s_foot]).add(&plan.c2_s.scale(-1.0));
+        let tau2 = r_z.mul(&plan.f2_s).add(&r_s.mul(&plan.f2_z).scale(-1.0));
+        plan.om2 = tau2.scale(1.0 / ia).integral(om1);
+        plan.th2 = plan.om2.integral(th1);
+        plan.s_to = s2;
+        plan.z_to = z2;
+        plan.vs_to = vs2;
+        plan.vz_to = vz2;
+        plan.th_to = plan.th2.eval(d2);
+        plan.om_to = plan.om2.eval(d2);
+        plan.t3 = plan.t2 + tf;
+        plan.landing_angle_err_rad = (plan.th_to + plan.om_to * tf - self.theta_target_rad).abs();
+        true
+    }
+
+    /// The body at time `t` (0 <= t <= t3).
+    pub fn body_at(&self, plan: &Plan, t: f64) -> BodySample {
+        let zero = Vector3::zeros();
+        let mut grf = [zero; NUM_LEGS];
+        let mut contact = [false; NUM_LEGS];
+        let (phase, s, z, vs, vz, th, om);
+        if t < plan.t1 {
+            phase = Phase::FourFeet;
+            s = plan.c1_s.eval(t);
+            z = plan.c1_z.eval(t);
+            vs = plan.v1_s.eval(t);
+            vz = plan.v1_z.eval(t);
+            th = plan.th1.eval(t);
+            om = plan.om1.eval(t);
+            contact = [true; NUM_LEGS];
+            let fs = plan.f1_s.eval(t);
+            let fz = plan.f1_z.eval(t);
+            let tau = plan.tau1.eval(t);
+            if self.plane == MotionPlane::Yaw {
+                for (leg, f) in grf.iter_mut().enumerate() {
+                    let r = self.foot_stance_world[leg];
+                    let rh = r[0].hypot(r[1]);
+                    let ft = tau / (4.0 * rh);
+                    *f = Vector3::new(-r[1] / rh * ft, r[0] / rh * ft, fz / 4.0);
+                }
+            } else {
+                // Split the net wrench between the pairs: vertical split from the moment, the
+                // horizontal force in proportion to the vertical (equal friction ratio).
+                let (a, b) = (self.last_pair[0], self.first_pair[0]);
+                let ra = self.stance_s(a) - s;
+                let rb = self.stance_s(b) - s;
+                let mom = -tau - z * fs;
+                let fza = (mom - rb * fz) / (ra - rb);
+                let fzb = fz - fza;
+                let (fsa, fsb) = if fz.abs() > 1e-9 {
+                    (fs * fza / fz, fs * fzb / fz)
+                } else {
+                    (fs / 2.0, fs / 2.0)
+                };
+                for (pair, fs_p, fz_p) in [(self.last_pair, fsa, fza), (self.first_pair, fsb, fzb)]
+                {
+                    for leg in pair {
+                        grf[leg] = self.planar_vec(fs_p / 2.0, fz_p / 2.0);
+                    }
+                }
+            }
+        } else if t < plan.t2 {
+            phase = Phase::TwoFeet;
+            let tl = t - plan.t1;
+            s = plan.c2_s.eval(tl);
+            z = plan.c2_z.eval(tl);
+            vs = plan.v2_s.eval(tl);
+            vz = plan.v2_z.eval(tl);
+            th = plan.th2.eval(tl);
+            om = plan.om2.eval(tl);
+            let fs = plan.f2_s.eval(tl);
+            let fz = plan.f2_z.eval(tl);
+            for leg in self.last_pair {
+                contact[leg] = true;
+                grf[leg] = self.planar_vec(fs / 2.0, fz / 2.0);
+            }
+        } else {
+            phase = Phase::Flight;
+            let tl = t - plan.t2;
+            s = plan.s_to + plan.vs_to * tl;
+            z = plan.z_to + plan.vz_to * tl - 0.5 * GRAVITY_M_S2 * tl * tl;
+            vs = plan.vs_to;
+            vz = plan.vz_to - GRAVITY_M_S2 * tl;
+            th = plan.th_to + plan.om_to * tl;
+            om = plan.om_to;
+        }
+        let (pos, vel, omega_body) = match self.plane {
+            MotionPlane::Sagittal => (
+                Vector3::new(s, 0.0, z),
+                Vector3::new(vs, 0.0, vz),
+                Vector3::new(0.0, om, 0.0),
+            ),
+            MotionPlane::Lateral => (
+                Vector3::new(0.0, s, z),
+                Vector3::new(0.0, vs, vz),
+                Vector3::new(-om, 0.0, 0.0),
+            ),
+            MotionPlane::Yaw => (
+                Vector3::new(0.0, 0.0, z),
+                Vector3::new(0.0, 0.0, vz),
+                Vector3::new(0.0, 0.0, om),
+            ),
+        };
+        BodySample {
+            phase,
+            com_pos_world: pos,
+            com_vel_world: vel,
+            theta_rad: th,
+            omega_rad_s: om,
+            rot_world_body: rot_about(self.plane, th),
+            omega_body,
+            grf_world: grf,
+            contact,
+        }
+    }
+
+    #[inline]
+    fn planar_vec(&self, fs: f64, fz: f64) -> Vector3<f64> {
+        match self.plane {
+            MotionPlane::Lateral => Vector3::new(0.0, fs, fz),
+            _ => Vector3::new(fs, 0.0, fz),
+        }
+    }
+
+    /// A stance foot in the hip frame and its velocity relative to the body, from the body pose.
+    #[inline]
+    pub fn stance_foot_hip(&self, body: &BodySample, leg: usize) -> (Vector3<f64>, Vector3<f64>) {
+        let rel_world = self.foot_stance_world[leg] - body.com_pos_world;
+        let p_body = body.rot_world_body.inverse_transform_vector(&rel_world);
+        let v_rel = body
+            .rot_world_body
+            .inverse_transform_vector(&(-body.com_vel_world))
+            - body.omega_body.cross(&p_body);
+        (
+            p_body - Vector3::from(self.robot.abad_pivot_body_m(leg)),
+            v_rel,
+        )
+    }
+
+    /// How far a hip-frame foot target lies outside the leg's reach, m (0 inside).
+    #[inline]
+    pub fn reach_excess(&self, leg: usize, p: &Vector3<f64>) -> f64 {
+        let lat = self.kin.l1_m + self.kin.l4_m;
+        let radial = p[1].hypot(p[2]);
+        let mut ex = (lat - radial).max(0.0);
+        let a_sq = (radial * radial - lat * lat).max(0.0);
+        let d = (p[0] * p[0] + a_sq).sqrt();
+        let (l2, l3) = (self.kin.l2_m, self.kin.l3_m);
+        ex += (d - (l2 + l3)).max(0.0) + ((l2 - l3).abs() - d).max(0.0);
+        let _ = leg;
+        ex
+    }
+
+    /// Everything at time `t`: body, joint angles by IK (tracking the branch of the previous
+    /// sample), rates, torques and joint positions. `walker` carries the sequential state.
+    pub fn sample(&self, plan: &Plan, t: f64, walker: &mut Walker, out: &mut Sample) {
+        out.t_s = t;
+        out.body = self.body_at(plan, t);
+        out.kinematics_failed = false;
+        for &leg in self.computed_legs {
+            let (q, qd, tau) = if out.body.contact[leg] {
+                match self.stance_leg(&out.body, leg, &walker.q_prev[leg]) {
+                    Some(v) => v,
+                    None => {
+                        out.kinematics_failed = true;
+                        (walker.q_prev[leg], Vector3::zeros(), Vector3::zeros())
+                    }
+                }
+            } else {
+                if !walker.swing[leg].started {
+                    let t_lift = if self.first_pair.contains(&leg) && self.plane != MotionPlane::Yaw
+                    {
+                        plan.t1
+                    } else {
+                        plan.t2
+                    };
+                    // Lift-off state: the stance kinematics at the lift-off instant.
+                    let mut b = self.body_at(plan, t_lift.min(t));
+                    b.contact[leg] = true;
+                    // The swing starts from the lift-off angles at rest: carrying the stance rates
+                    // on would keep the foot moving down relative to the body, into the floor as
+                    // soon as the body decelerates in flight; frozen joints lift it with the body.
+                    let q0 = match self.stance_leg(&b, leg, &walker.q_prev[leg]) {
+                        Some((q, _, _)) => q,
+                        None => {
+                            out.kinematics_failed = true;
+                            walker.q_prev[leg]
+                        }
+                    };
+                    let v0 = Vector3::zeros();
+                    walker.swing[leg] = SwingStart {
+                        started: true,
+                        t_lift,
+                        q0,
+                        v0,
+                    };
+                }
+                let (q, qd) = self.swing_leg(plan, leg, &walker.swing[leg], t);
+                (q, qd, Vector3::zeros())
+            };
+            walker.q_prev[leg] = q;
+            out.q[leg] = q;
+            out.qd[leg] = qd;
+            out.tau[leg] = tau;
+            let body = out.body;
+            self.joint_positions(&body, leg, &q, out);
+        }
+        for leg in 0..NUM_LEGS {
+            if let Some(src) = self.mirror_of(leg) {
+                let (q, qd, tau) = (out.q[src], out.qd[src], out.tau[src]);
+                let (hip, knee, foot) =
+                    (out.hip_world[src], out.knee_world[src], out.foot_world[src]);
+                match self.plane {
+                    MotionPlane::Sagittal => {
+                        out.q[leg] = Vector3::new(-q[0], q[1], q[2]);
+                        out.qd[leg] = Vector3::new(-qd[0], qd[1], qd[2]);
+                        out.tau[leg] = Vector3::new(-tau[0], tau[1], tau[2]);
+                        let my = |v: Vector3<f64>| Vector3::new(v[0], -v[1], v[2]);
+                        out.hip_world[leg] = my(hip);
+                        out.knee_world[leg] = my(knee);
+                        out.foot_world[leg] = my(foot);
+                    }
+                    _ => {
+                        out.q[leg] = q;
+                        out.qd[leg] = qd;
+                        out.tau[leg] = tau;
+                        let mx = |v: Vector3<f64>| Vector3::new(-v[0], v[1], v[2]);
+                        out.hip_world[leg] = mx(hip);
+                        out.knee_world[leg] = mx(knee);
+                        out.foot_world[leg] = mx(foot);
+                    }
+                }
+                walker.q_prev[leg] = out.q[leg];
+            }
+        }
+    }
+
+    fn stance_leg(
+        &self,
+        body: &BodySample,
+        leg: usize,
+        q_ref: &Vector3<f64>,
+    ) -> Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
+        let (p, v) = self.stance_foot_hip(body, leg);
+        // The closed-form branch with the foot below the hip is the usual one; only when the
+        // body has turned far (a flip) is the branch nearest the previous sample searched.
+        let q = match self
+            .kin
+            .inverse_kinematics(leg, &p, KneeDirection::Backward)
+        {
+            Ok(q) if (q - q_ref).amax() < 0.5 => q,
+            _ => self.kin.inverse_kinematics_near(leg, &p, q_ref).ok()?,
+        };
+        let qd = self.kin.joint_vel_from_foot_vel(leg, &q, &v).ok()?;
+        let f_foot_hip = -body
+            .rot_world_body
+            .inverse_transform_vector(&body.grf_world[leg]);
+        let tau = self.kin.joint_torque_from_foot_force(leg, &q, &f_foot_hip);
+        Some((q, qd, tau))
+    }
+
+    /// Swing path: a quintic from the lift-off angles and rates to the landing posture at rest at
+    /// touchdown, plus a tuck bump 16 u^2 (1-u)^2 toward the folded posture.
+    pub fn swing_leg(
+        &self,
+        plan: &Plan,
+        leg: usize,
+        sw: &SwingStart,
+        t: f64,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let d = (plan.t3 - sw.t_lift).max(1e-6);
+        let tau = (t - sw.t_lift).clamp(0.0, d);
+        let u = tau / d;
+        let w = 16.0 * u * u * (1.0 - u) * (1.0 - u);
+        let wd = 32.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / d;
+        let mut q = Vector3::zeros();
+        let mut qd = Vector3::zeros();
+        for j in 0..3 {
+            let (q0, v0, ql) = (sw.q0[j], sw.v0[j], self.q_land[leg][j]);
+            let h = ql - q0;
+            let a3 = (10.0 * h - 6.0 * v0 * d) / d.powi(3);
+            let a4 = (-15.0 * h + 8.0 * v0 * d) / d.powi(4);
+            let a5 = (6.0 * h - 3.0 * v0 * d) / d.powi(5);
+            let bump = plan.tuck * (self.q_tuck[leg][j] - ql);
+            q[j] =
+                q0 + v0 * tau + a3 * tau.powi(3) + a4 * tau.powi(4) + a5 * tau.powi(5) + bump * w;
+            qd[j] = v0
+                + 3.0 * a3 * tau * tau
+                + 4.0 * a4 * tau.powi(3)
+                + 5.0 * a5 * tau.powi(4)
+                + bump * wd;
+        }
+        (q, qd)
+    }
+
+    fn joint_positions(&self, body: &BodySample, leg: usize, q: &Vector3<f64>, out: &mut Sample) {
+        let pivot = Vector3::from(self.robot.abad_pivot_body_m(leg));
+        let to_world =
+            |p_hip: Vector3<f64>| body.com_pos_world + body.rot_world_body * (p_hip + pivot);
+        out.hip_world[leg] = to_world(self.kin.hip_pos_hip(leg, q));
+        out.knee_world[leg] = to_world(self.kin.knee_pos_hip(leg, q));
+        out.foot_world[leg] = to_world(self.kin.foot_pos_hip(leg, q));
+    }
+
+    /// Number of samples up to touchdown: t_k = k dt for k in 0..n, t_k <= t3.
+    pub fn n_samples(&self, plan: &Plan) -> usize {
+        (plan.t3 / self.dt_s).floor() as usize + 1
+    }
+
+    /// World-frame corners of the trunk box in the motion plane (for obstacle checks), m.
+    pub fn trunk_corners(&self, body: &BodySample) -> [Vector3<f64>; 4] {
+        let [lx, ly, lz] = self.robot.body_size_m;
+        let (hx, hy, hz) = (lx / 2.0, ly / 2.0, lz / 2.0);
+        let pts = match self.plane {
+            MotionPlane::Lateral => [
+                Vector3::new(0.0, hy, hz),
+                Vector3::new(0.0, -hy, hz),
+                Vector3::new(0.0, hy, -hz),
+                Vector3::new(0.0, -hy, -hz),
+            ],
+            _ => [
+                Vector3::new(hx, 0.0, hz),
+                Vector3::new(-hx, 0.0, hz),
+                Vector3::new(hx, 0.0, -hz),
+                Vector3::new(-hx, 0.0, -hz),
+            ],
+        };
+        pts.map(|p| body.com_pos_world + body.rot_world_body * p)
+    }
+}
+
+/// Flight time from takeoff (z0, vz0) down to the landing height z1 (the later root), or the
+/// height the apex is short of z1, m.
+pub fn flight_time(z0: f64, vz0: f64, z1: f64) -> Result<f64, f64> {
+    let g = GRAVITY_M_S2;
+    let disc = vz0 * vz0 + 2.0 * g * (z0 - z1);
+    if disc < 0.0 {
+        return Err(-disc / (2.0 * g));
+    }
+    let tf = (vz0 + disc.sqrt()) / g;
+    if tf <= 0.0 {
+        return Err(z1 - z0);
+    }
+    Ok(tf)
+}

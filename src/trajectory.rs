@@ -1,0 +1,184 @@
+//! The trajectory file: a planned jump as frames at a fixed rate (time, phase, body pose and
+//! velocity, per-joint q, qd, tau, foot forces, contact flags) with a versioned header. JSON, written
+//! atomically, read in one call by the controller; the format is documented in
+//! `docs/task-format.md`.
+use crate::planner::model::Phase;
+use crate::planner::task::ResolvedTask;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Value of the `format` field.
+pub const TRAJECTORY_FORMAT: &str = "cheetah-jump-trajectory";
+/// Current version of the format; readers refuse other versions.
+pub const TRAJECTORY_VERSION: u32 = 1;
+
+/// One frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Frame {
+    /// Time since the start of the push, s.
+    pub t_s: f64,
+    pub phase: Phase,
+    pub com_pos_world_m: [f64; 3],
+    pub com_vel_world_m_s: [f64; 3],
+    /// Body orientation, quaternion (w, x, y, z), world from body.
+    pub quat_wxyz: [f64; 4],
+    /// Rotation about the motion's axis (`Trajectory::rotation_axis_world`), unwrapped, rad.
+    pub rotation_rad: f64,
+    pub omega_body_rad_s: [f64; 3],
+    /// Joint angles, rates and feed-forward torques, index leg * 3 + joint (0 FR, 1 FL, 2 HR, 3 HL;
+    /// ab/ad, hip, knee).
+    pub q_rad: [f64; 12],
+    pub qd_rad_s: [f64; 12],
+    pub tau_n_m: [f64; 12],
+    /// Ground reaction force on each foot (the force the ground applies), world frame, N.
+    pub grf_world_n: [[f64; 3]; 4],
+    pub contact: [bool; 4],
+}
+
+/// Phase boundaries, s.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhaseTimes {
+    /// End of the four-feet phase.
+    pub four_feet_end_s: f64,
+    /// Takeoff (end of the two-feet phase; equal to four_feet_end_s for the yaw spin).
+    pub takeoff_s: f64,
+    /// Touchdown.
+    pub touchdown_s: f64,
+    /// End of the file (touchdown plus the landing hold).
+    pub end_s: f64,
+}
+
+/// A planned jump.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Trajectory {
+    pub format: String,
+    pub version: u32,
+    /// Name of the robot description it was planned for.
+    pub robot: String,
+    /// The task with its defaults filled in.
+    pub task: ResolvedTask,
+    /// Frame period, s (frames are at t = k * dt_s).
+    pub dt_s: f64,
+    /// Unit axis (world) of `Frame::rotation_rad`.
+    pub rotation_axis_world: [f64; 3],
+    pub phase_times: PhaseTimes,
+    /// The design vector and the names of its components.
+    pub design: Vec<f64>,
+    pub design_names: Vec<String>,
+    /// Joint energy of the plan up to touchdown, J.
+    pub energy_j: f64,
+    /// Target CoM position at touchdown, world, m, and target rotation, rad.
+    pub landing_com_world_m: [f64; 3],
+    pub landing_rotation_rad: f64,
+    pub frames: Vec<Frame>,
+}
+
+/// A trajectory file could not be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum TrajectoryError {
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: not a trajectory file: {source}")]
+    Parse {
+        path: String,
+        source: serde_json::Error,
+    },
+    #[error("{path}: field `{field}`: {reason}")]
+    Invalid {
+        path: String,
+        field: String,
+        reason: String,
+    },
+}
+
+impl Trajectory {
+    /// Reads and checks a trajectory file (one read, one parse).
+    pub fn load(path: &Path) -> Result<Self, TrajectoryError> {
+        let p = path.display().to_string();
+        let bytes = std::fs::read(path).map_err(|source| TrajectoryError::Io {
+            path: p.clone(),
+            source,
+        })?;
+        let t: Trajectory =
+            serde_json::from_slice(&bytes).map_err(|source| TrajectoryError::Parse {
+                path: p.clone(),
+                source,
+            })?;
+        t.validate(&p)?;
+        Ok(t)
+    }
+
+    /// Writes the file atomically (temporary file, then rename).
+    pub fn save(&self, path: &Path) -> Result<(), TrajectoryError> {
+        let p = path.display().to_string();
+        let text = serde_json::to_string(self).map_err(|source| TrajectoryError::Parse {
+            path: p.clone(),
+            source,
+        })?;
+        crate::yaml::write_atomic(path, text.as_bytes())
+            .map_err(|source| TrajectoryError::Io { path: p, source })
+    }
+
+    /// Header and frames consistent: format and version, a positive rate, frames at k * dt, every
+    /// number finite (so no NaN reaches a motor command).
+    pub fn validate(&self, path: &str) -> Result<(), TrajectoryError> {
+        let bad = |field: &str, reason: String| TrajectoryError::Invalid {
+            path: path.to_string(),
+            field: field.to_string(),
+            reason,
+        };
+        if self.format != TRAJECTORY_FORMAT {
+            return Err(bad(
+                "format",
+                format!("expected `{TRAJECTORY_FORMAT}`, got `{}`", self.format),
+            ));
+        }
+        if self.version != TRAJECTORY_VERSION {
+            return Err(bad(
+                "version",
+                format!(
+                    "this build reads version {TRAJECTORY_VERSION}, got {}",
+                    self.version
+                ),
+            ));
+        }
+        if !(self.dt_s.is_finite() && self.dt_s > 0.0) {
+            return Err(bad("dt_s", format!("must be > 0, got {}", self.dt_s)));
+        }
+        if self.frames.is_empty() {
+            return Err(bad("frames", "no frames".into()));
+        }
+        for (k, f) in self.frames.iter().enumerate() {
+            if (f.t_s - k as f64 * self.dt_s).abs() > 1e-9 {
+                return Err(bad(
+                    &format!("frames[{k}].t_s"),
+                    format!("{} is not {k} * dt_s", f.t_s),
+                ));
+            }
+            let nums = f
+                .com_pos_world_m
+                .iter()
+                .chain(&f.com_vel_world_m_s)
+                .chain(&f.quat_wxyz)
+                .chain(&f.omega_body_rad_s)
+                .chain(&f.q_rad)
+                .chain(&f.qd_rad_s)
+                .chain(&f.tau_n_m)
+                .chain(f.grf_world_n.iter().flatten())
+                .chain(std::iter::once(&f.rotation_rad));
+            if nums.into_iter().any(|v| !v.is_finite()) {
+                return Err(bad(
+                    &format!("frames[{k}]"),
+                    "holds a non-finite number".into(),
+                ));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,123 @@
+//! End-to-end jump planning with fixed seeds: DE finds a feasible design, the trajectory file
+//! round-trips, the independent checker agrees with the planner, and the planned ground reaction
+//! forces replayed on the single rigid body at 1 kHz land on the target.
+use cheetah_jump::planner::checker;
+use cheetah_jump::planner::de::{optimize, DeSettings};
+use cheetah_jump::planner::model::{JumpProblem, Plan, GRAVITY_M_S2};
+use cheetah_jump::planner::task::{MotionKind, Obstacle, Task};
+use cheetah_jump::robot::RobotDescription;
+use cheetah_jump::srb::{Contact, SrbModel, SrbState};
+use cheetah_jump::trajectory::Trajectory;
+use nalgebra::{Rotation3, Unit, Vector3};
+
+/// Plans `task` with the default DE settings and `seed`, then checks everything.
+fn plan_and_check(robot_name: &str, task: Task, seed: u64) {
+    let robot = RobotDescription::builtin(robot_name).unwrap();
+    let problem = JumpProblem::new(&robot, &task).unwrap();
+    let settings = DeSettings {
+        seed,
+        ..DeSettings::default()
+    };
+    let r = optimize(&problem, &settings);
+    assert!(
+        r.feasible(),
+        "{:?} on {robot_name}: not feasible, violations {:?}",
+        task.motion,
+        r.best_eval.violation
+    );
+    // The file round-trips and the checker agrees.
+    let traj = problem.trajectory(&r.best_x, r.best_eval.energy_j).unwrap();
+    let dir =
+        std::env::temp_dir().join(format!("jump-test-{}-{}", std::process::id(), task.motion));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("t.json");
+    traj.save(&path).unwrap();
+    let back = Trajectory::load(&path).unwrap();
+    // JSON keeps f64 to the last ulp or so (serde_json without float_roundtrip).
+    assert_eq!(back.frames.len(), traj.frames.len());
+    let max_diff = back
+        .frames
+        .iter()
+        .zip(&traj.frames)
+        .flat_map(|(a, b)| a.q_rad.iter().zip(&b.q_rad).map(|(x, y)| (x - y).abs()))
+        .fold(0.0, f64::max);
+    assert!(max_diff < 1e-12, "{max_diff}");
+    let report = checker::check(&back, &robot);
+    assert!(
+        report.passed(),
+        "checker disagrees: {:?}",
+        report.failures()
+    );
+    assert!((report.energy_j - r.best_eval.energy_j).abs() < 1e-6 * r.best_eval.energy_j.max(1.0));
+    srb_replay_lands(&problem, &r.best_x, &robot);
+}
+
+/// Integrates the SRB at 1 kHz (RK4, forces sampled at the step midpoint) with the planned GRFs
+/// at the stance feet, through the flight, until the CoM comes down to the landing height.
+fn srb_replay_lands(problem: &JumpProblem, x: &[f64], robot: &RobotDescription) {
+    let mut plan = Plan::default();
+    assert!(problem.decode(x, &mut plan));
+    let model = SrbModel::from_description(robot);
+    let mut s = SrbState::at_rest(
+        Vector3::new(0.0, 0.0, problem.start_height_m),
+        Vector3::zeros(),
+    );
+    let dt: f64 = 0.001;
+    let target = problem.landing_com_world();
+    let mut t: f64 = 0.0;
+    let mut contacts = Vec::with_capacity(4);
+    loop {
+        let b = problem.body_at(&plan, (t + 0.5 * dt).min(plan.t3));
+        contacts.clear();
+        for leg in 0..4 {
+            if b.contact[leg] {
+                contacts.push(Contact {
+                    foot_pos_world: problem.foot_stance_world[leg],
+                    force_world: b.grf_world[leg],
+                });
+            }
+        }
+        let prev = s;
+        model.step_rk4(&mut s, &contacts, dt);
+        t += dt;
+        if t > plan.t2 && s.com_vel_world[2] < 0.0 && s.com_pos_world[2] <= target[2] {
+            // Interpolate to the crossing of the landing height.
+            let a =
+                (prev.com_pos_world[2] - target[2]) / (prev.com_pos_world[2] - s.com_pos_world[2]);
+            let p = prev.com_pos_world + a * (s.com_pos_world - prev.com_pos_world);
+            let err = (p - Vector3::from(target)).norm();
+            assert!(err < 0.02, "SRB replay lands {err} m from the target");
+            let axis = Unit::new_normalize(Vector3::from(problem.rotation_axis_world()));
+            let want = Rotation3::from_axis_angle(&axis, problem.theta_target_rad);
+            let got = s.rot_world_body.to_rotation_matrix();
+            let ang = (want.inverse() * got).angle();
+            assert!(
+                ang < 2.0f64.to_radians() + 0.5 * dt * s.omega_body.norm(),
+                "SRB replay lands {ang} rad off"
+            );
+            return;
+        }
+        assert!(
+            t < plan.t3 + 0.5,
+            "the SRB replay never came down to the landing height"
+        );
+        assert!(s.com_pos_world[2] > -1.0 && GRAVITY_M_S2 > 0.0);
+    }
+}
+
+#[test]
+fn front_jump_0_3_m() {
+    let mut t = Task::new(MotionKind::FrontJump);
+    t.dx_m = Some(0.3);
+    plan_and_check("mini-cheetah-paper", t, 1);
+}
+
+#[allow(dead_code)]
+fn obstacle(start_m: f64, end_m: f64, height_m: f64) -> Obstacle {
+    Obstacle {
+        start_m,
+        end_m,
+        height_m,
+        margin_m: 0.02,
+    }
+}

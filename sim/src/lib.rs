@@ -2,6 +2,7 @@
 //! rotors) with compliant contact against the ground and boxes, the motor-board law and the
 //! drive's torque-speed curve. The node in `main.rs` puts it on the Mini Cheetah LCM channels.
 pub mod dynamics;
+pub mod messages;
 pub mod model;
 pub mod motor;
 pub mod playback;

@@ -1,0 +1,137 @@
+//! `cheetah-sim` as a separate process in lock-step over udpm on the loopback, driven by a small
+//! test client: the initial state arrives first, every command is answered by exactly one period
+//! of data, a NaN command is rejected and counted while the simulation keeps running, and the
+//! log file holds the run. Needs a multicast route (scripts/test runs the tests inside a network
+//! namespace that has one, or use ../shared/tools/lcm-sandbox).
+use cheetah_lcm::log::LogReader;
+use cheetah_lcm::{Lcm, LegControlDataLcmt, StateEstimatorLcmt};
+use cheetah_sim::messages::{command_to_lcm, CH_COMMAND, CH_DATA, CH_ESTIMATOR};
+use cheetah_sim::LegCommand;
+use std::cell::RefCell;
+use std::process::{Command, Stdio};
+use std::rc::Rc;
+use std::time::{Duration, Instant};
+
+/// True when the routing table has a route for 224.0.0.0/4 (LCM's udpm needs one).
+fn multicast_route() -> bool {
+    let Ok(t) = std::fs::read_to_string("/proc/net/route") else {
+        return false;
+    };
+    // Destination and mask are little-endian hex: 224.0.0.0 = 000000E0, /4 = 000000F0.
+    t.lines().skip(1).any(|l| {
+        let f: Vec<&str> = l.split_whitespace().collect();
+        f.len() > 7 && f[1] == "000000E0" && f[7] == "000000F0"
+    })
+}
+
+#[test]
+fn lockstep_over_udpm_with_a_test_client() {
+    if !multicast_route() {
+        let why = "no multicast route (224.0.0.0/4) in this network namespace; run inside \
+                   ../shared/tools/lcm-sandbox";
+        if std::env::var("CHEETAH_REQUIRE_LCM").as_deref() == Ok("1") {
+            panic!("CHEETAH_REQUIRE_LCM=1 but {why}");
+        }
+        println!("skipped: {why}");
+        return;
+    }
+    // A port of our own so that parallel runs in the same namespace do not cross.
+    let url = format!(
+        "udpm://239.255.76.67:{}?ttl=0",
+        7700 + std::process::id() % 200
+    );
+    let lcm = Lcm::new(Some(&url)).unwrap();
+    let data: Rc<RefCell<Vec<LegControlDataLcmt>>> = Rc::default();
+    let est: Rc<RefCell<Vec<StateEstimatorLcmt>>> = Rc::default();
+    let d = Rc::clone(&data);
+    lcm.subscribe(CH_DATA, move |_, m: LegControlDataLcmt, _| {
+        d.borrow_mut().push(m)
+    })
+    .unwrap();
+    let e = Rc::clone(&est);
+    lcm.subscribe(CH_ESTIMATOR, move |_, m: StateEstimatorLcmt, _| {
+        e.borrow_mut().push(m)
+    })
+    .unwrap();
+    let dir = std::env::temp_dir().join(format!("cheetah-sim-node-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("run.lcmlog");
+    let periods = 100usize;
+    let rate = 500.0;
+    let child = Command::new(env!("CARGO_BIN_EXE_cheetah-sim"))
+        .args(["--lockstep", "--json", "--rate", "500", "--lcm-url", &url])
+        .args(["--duration", &format!("{}", periods as f64 / rate)])
+        .arg("--log")
+        .arg(&log)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let robot = cheetah_jump::robot::RobotDescription::resolve("mini-cheetah").unwrap();
+    let mut q = [0.0; 12];
+    for (i, v) in q.iter_mut().enumerate() {
+        *v = robot.stand_q_rad[i % 3];
+    }
+    let good = command_to_lcm(&LegCommand::joint_pd(q, 80.0, 2.0));
+    let mut nan = good.clone();
+    nan.q_des[4] = f32::NAN;
+    let wait_for = |n: usize| {
+        let t0 = Instant::now();
+        while data.borrow().len() < n {
+            assert!(
+                t0.elapsed() < Duration::from_secs(20),
+                "no reply {n} from cheetah-sim"
+            );
+            lcm.handle_timeout(Duration::from_millis(100)).unwrap();
+        }
+    };
+    wait_for(1);
+    for k in 0..periods {
+        let cmd = if k == 10 { &nan } else { &good };
+        lcm.publish(CH_COMMAND, cmd).unwrap();
+        wait_for(k + 2);
+        assert_eq!(data.borrow().len(), k + 2, "one reply per command");
+    }
+    let output = child.wait_with_output().unwrap();
+    assert!(
+        output.status.success(),
+        "cheetah-sim failed: {:?}",
+        output.status
+    );
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    let summary: serde_json::Value = stdout
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .find(|v| v["event"] == "summary")
+        .expect("a JSON summary line");
+    println!("{summary}");
+    assert_eq!(summary["commands"], periods as u64);
+    assert_eq!(summary["rejected"], 1);
+    assert_eq!(summary["periods"], periods as u64);
+    // Standing under PD: the published joint angles stay near the command, the estimator is
+    // consistent with a standing robot.
+    let last = data.borrow().last().unwrap().clone();
+    for i in 0..12 {
+        assert!(
+            (last.q[i] as f64 - q[i]).abs() < 0.1,
+            "q[{i}] = {}",
+            last.q[i]
+        );
+    }
+    let e = est.borrow().last().unwrap().clone();
+    assert!(e.p[2] > 0.2 && e.p[2] < 0.3, "trunk height {}", e.p[2]);
+    let qn: f32 = e.quat.iter().map(|v| v * v).sum();
+    assert!((qn - 1.0).abs() < 1e-5);
+    // The log holds every command and every published message.
+    let mut reader = LogReader::open(&log).unwrap();
+    let (mut n_cmd, mut n_data) = (0, 0);
+    while let Some(ev) = reader.next_event().unwrap() {
+        match ev.channel.as_str() {
+            CH_COMMAND => n_cmd += 1,
+            CH_DATA => n_data += 1,
+            _ => {}
+        }
+    }
+    assert_eq!((n_cmd, n_data), (periods, periods + 1));
+    let _ = std::fs::remove_dir_all(&dir);
+}

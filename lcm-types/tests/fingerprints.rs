@@ -58,6 +58,20 @@ fn encoded_sizes_match_the_reference() {
     assert_eq!(StateEstimatorLcmt::default().encoded_len(), 96);
     assert_eq!(GamepadLcmt::default().encoded_len(), 80);
     assert_eq!(ControlParameterRequestLcmt::default().encoded_len(), 146);
+    // docs/lcm.md
+    assert_eq!(SimulatorLcmt::default().encoded_len(), 872);
+    assert_eq!(JumpRequestLcmt::default().encoded_len(), 49);
+    let two = JumpRequestLcmt {
+        num_obstacles: 2,
+        obstacle_x_m: vec![0.0; 2],
+        obstacle_y_m: vec![0.0; 2],
+        obstacle_length_m: vec![0.0; 2],
+        obstacle_width_m: vec![0.0; 2],
+        obstacle_height_m: vec![0.0; 2],
+        ..Default::default()
+    };
+    assert_eq!(two.encoded_len(), 49 + 2 * 20);
+    assert_eq!(SimulatorLcmt::FINGERPRINT, 0x938b89fe2704e97c);
 }
 
 #[test]

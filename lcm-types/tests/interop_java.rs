@@ -58,9 +58,17 @@ fn java_classes_from_the_spy_jar_agree_with_rust() {
         .arg(&jar)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     std::fs::write(dir.path().join("Interop.java"), JAVA).unwrap();
-    let cp = format!("/usr/share/java/lcm.jar:{}:{}", jar.display(), dir.path().display());
+    let cp = format!(
+        "/usr/share/java/lcm.jar:{}:{}",
+        jar.display(),
+        dir.path().display()
+    );
     let st = Command::new("javac")
         .args(["-nowarn", "-cp", &cp, "-d"])
         .arg(dir.path())
@@ -75,7 +83,11 @@ fn java_classes_from_the_spy_jar_agree_with_rust() {
         ($t:ty) => {{
             let mut rng = SampleRng::new(<$t>::FINGERPRINT);
             let msgs: Vec<Vec<u8>> = (0..20)
-                .map(|_| <$t as wire::Sample>::sample(&mut rng).encode_to_vec().unwrap())
+                .map(|_| {
+                    <$t as wire::Sample>::sample(&mut rng)
+                        .encode_to_vec()
+                        .unwrap()
+                })
                 .collect();
             let p = dir.path().join(format!("{}.bin", <$t>::LCM_TYPE_NAME));
             let mut f = std::fs::File::create(&p).unwrap();
@@ -94,7 +106,11 @@ fn java_classes_from_the_spy_jar_agree_with_rust() {
         .args(&args)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let stdout = String::from_utf8(out.stdout).unwrap();
     let mut n = 0;
     for (line, t) in stdout.lines().zip(ALL_TYPES) {

@@ -135,7 +135,7 @@ impl Workspace {
 
     /// Clears the external forces.
     pub fn clear_forces(&mut self) {
-        self.f_ext = [Vector6::zeros(); NUM_BODIES];
+        self.f_ext.iter_mut().for_each(|f| f.fill(0.0));
     }
 
     /// Adds a force `force_world` (N) applied at `point_world` (m) to body `body`.
@@ -179,13 +179,14 @@ impl Workspace {
             let i = k + 1;
             let link = &model.links[k];
             let p = link.parent;
-            let s = link.axis.motion();
+            // The motion subspace is a unit axis: products with it pick a column or an entry.
+            let ax = link.axis.index();
             let xup = self.xup[i];
-            let u_vec = self.ia[i] * s;
+            let u_vec: Vector6<f64> = self.ia[i].column(ax).into_owned();
             self.u_tot[i] = xup.apply_force_transpose(&u_vec) + link.rotor_u_parent;
-            self.d[i] = s.dot(&u_vec) + link.rotor_d;
+            self.d[i] = u_vec[ax] + link.rotor_d;
             self.u[i] = tau[k]
-                - s.dot(&self.pa[i])
+                - self.pa[i][ax]
                 - link.rotor_s.dot(&self.pa_rot[i])
                 - u_vec.dot(&self.c[i])
                 - link.rotor_u.dot(&self.c_rot[i]);
@@ -215,7 +216,8 @@ impl Workspace {
             let utot = self.u_tot[i];
             let ap_parent = self.a[link.parent];
             qdd[k] = (self.u[i] - utot.dot(&ap_parent)) / self.d[i];
-            self.a[i] = ap + link.axis.motion() * qdd[k];
+            self.a[i] = ap;
+            self.a[i][link.axis.index()] += qdd[k];
         }
         Accel {
             base: a0_rel + a_grav,

@@ -27,6 +27,7 @@ pub enum Axis {
 
 impl Axis {
     /// The joint's motion subspace `[axis; 0]`.
+    #[inline]
     pub fn motion(self) -> Vector6<f64> {
         match self {
             Axis::X => Vector6::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
@@ -35,6 +36,7 @@ impl Axis {
     }
 
     /// Coordinate rotation of the joint at angle `q`.
+    #[inline]
     pub fn rotation(self, q: f64) -> Matrix3<f64> {
         match self {
             Axis::X => crate::spatial::rot_x(q),
@@ -42,7 +44,9 @@ impl Axis {
         }
     }
 
-    fn index(self) -> usize {
+    /// Index of the axis in a spatial vector.
+    #[inline]
+    pub fn index(self) -> usize {
         match self {
             Axis::X => 0,
             Axis::Y => 1,

@@ -4,26 +4,31 @@
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 /// Skew-symmetric cross-product matrix: `skew(a) * b == a.cross(&b)`.
+#[inline]
 pub fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
 }
 
 /// Angular part of a spatial vector.
+#[inline]
 pub fn ang(v: &Vector6<f64>) -> Vector3<f64> {
     Vector3::new(v[0], v[1], v[2])
 }
 
 /// Linear part of a spatial vector.
+#[inline]
 pub fn lin(v: &Vector6<f64>) -> Vector3<f64> {
     Vector3::new(v[3], v[4], v[5])
 }
 
 /// Builds `[a; l]`.
+#[inline]
 pub fn join(a: &Vector3<f64>, l: &Vector3<f64>) -> Vector6<f64> {
     Vector6::new(a.x, a.y, a.z, l.x, l.y, l.z)
 }
 
 /// Motion cross product `v x m` (Featherstone's `crm(v) * m`).
+#[inline]
 pub fn cross_motion(v: &Vector6<f64>, m: &Vector6<f64>) -> Vector6<f64> {
     let (w, vl) = (ang(v), lin(v));
     let (mw, ml) = (ang(m), lin(m));
@@ -31,6 +36,7 @@ pub fn cross_motion(v: &Vector6<f64>, m: &Vector6<f64>) -> Vector6<f64> {
 }
 
 /// Force cross product `v x* f` (Featherstone's `crf(v) * f`).
+#[inline]
 pub fn cross_force(v: &Vector6<f64>, f: &Vector6<f64>) -> Vector6<f64> {
     let (w, vl) = (ang(v), lin(v));
     let (fn_, fl) = (ang(f), lin(f));
@@ -46,6 +52,7 @@ pub struct Xform {
 }
 
 impl Xform {
+    #[inline]
     pub fn identity() -> Self {
         Self {
             e: Matrix3::identity(),
@@ -53,11 +60,13 @@ impl Xform {
         }
     }
 
+    #[inline]
     pub fn new(e: Matrix3<f64>, r: Vector3<f64>) -> Self {
         Self { e, r }
     }
 
     /// The 6x6 motion transform.
+    #[inline]
     pub fn to_matrix(&self) -> Matrix6<f64> {
         let mut m = Matrix6::zeros();
         let er = -self.e * skew(&self.r);
@@ -68,6 +77,7 @@ impl Xform {
     }
 
     /// Motion vector from A coordinates to B coordinates.
+    #[inline]
     pub fn apply_motion(&self, v: &Vector6<f64>) -> Vector6<f64> {
         let w = ang(v);
         let vl = lin(v) - self.r.cross(&w);
@@ -75,6 +85,7 @@ impl Xform {
     }
 
     /// Force vector from B coordinates back to A coordinates (`X^T f`).
+    #[inline]
     pub fn apply_force_transpose(&self, f: &Vector6<f64>) -> Vector6<f64> {
         let n = self.e.transpose() * ang(f);
         let fl = self.e.transpose() * lin(f);
@@ -83,6 +94,7 @@ impl Xform {
 
     /// `X^T M X` for a symmetric spatial inertia `m` in B coordinates: the same inertia in A
     /// coordinates, computed on 3x3 blocks.
+    #[inline]
     pub fn inertia_to_parent(&self, m: &Matrix6<f64>) -> Matrix6<f64> {
         let et = self.e.transpose();
         let a = m.fixed_view::<3, 3>(0, 0).into_owned();
@@ -103,6 +115,7 @@ impl Xform {
     }
 
     /// Composition: `self * other` (first `other` from A to B, then `self` from B to C).
+    #[inline]
     pub fn compose(&self, other: &Xform) -> Xform {
         Xform {
             e: self.e * other.e,
@@ -113,6 +126,7 @@ impl Xform {
 
 /// Spatial inertia of a rigid body of mass `m`, centre of mass `c` and rotational inertia `i_com`
 /// about the centre of mass, all in the body frame.
+#[inline]
 pub fn spatial_inertia(m: f64, c: &Vector3<f64>, i_com: &Matrix3<f64>) -> Matrix6<f64> {
     let cs = skew(c);
     let mut out = Matrix6::zeros();
@@ -127,18 +141,21 @@ pub fn spatial_inertia(m: f64, c: &Vector3<f64>, i_com: &Matrix3<f64>) -> Matrix
 }
 
 /// Coordinate rotation (A to B) of a frame B turned by `angle` about the x axis of A.
+#[inline]
 pub fn rot_x(angle: f64) -> Matrix3<f64> {
     let (s, c) = angle.sin_cos();
     Matrix3::new(1.0, 0.0, 0.0, 0.0, c, s, 0.0, -s, c)
 }
 
 /// Coordinate rotation (A to B) of a frame B turned by `angle` about the y axis of A.
+#[inline]
 pub fn rot_y(angle: f64) -> Matrix3<f64> {
     let (s, c) = angle.sin_cos();
     Matrix3::new(c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)
 }
 
 /// Coordinate rotation (A to B) of a frame B turned by `angle` about the z axis of A.
+#[inline]
 pub fn rot_z(angle: f64) -> Matrix3<f64> {
     let (s, c) = angle.sin_cos();
     Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0)

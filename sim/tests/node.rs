@@ -111,12 +111,8 @@ fn lockstep_over_udpm_with_a_test_client() {
     // Standing under PD: the published joint angles stay near the command, the estimator is
     // consistent with a standing robot.
     let last = data.borrow().last().unwrap().clone();
-    for i in 0..12 {
-        assert!(
-            (last.q[i] as f64 - q[i]).abs() < 0.1,
-            "q[{i}] = {}",
-            last.q[i]
-        );
+    for (i, (got, want)) in last.q.iter().zip(q.iter()).enumerate() {
+        assert!((*got as f64 - want).abs() < 0.1, "q[{i}] = {got}");
     }
     let e = est.borrow().last().unwrap().clone();
     assert!(e.p[2] > 0.2 && e.p[2] < 0.3, "trunk height {}", e.p[2]);

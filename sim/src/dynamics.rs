@@ -5,7 +5,9 @@
 //! bias (RNEA). The trunk velocity is the spatial velocity in trunk coordinates `[omega; v]`; its
 //! time derivative is the trunk's spatial acceleration in trunk coordinates.
 use crate::model::{Model, NUM_BODIES, NUM_DOF, NUM_LINKS};
-use crate::spatial::{ang, cross_force, cross_motion, join, lin, Xform};
+use crate::spatial::{
+    ang, cross_force, cross_motion, inertia_to_parent_revolute, join, lin, Xform,
+};
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, UnitQuaternion, Vector3, Vector6};
 
 pub type JointVec = SVector<f64, NUM_LINKS>;
@@ -66,6 +68,8 @@ pub struct Accel {
 pub struct Workspace {
     /// Parent to body transforms (index 0 unused).
     pub xup: [Xform; NUM_BODIES],
+    /// (cos q, sin q) of each joint.
+    cos_sin: [(f64, f64); NUM_BODIES],
     /// Body orientation and origin in the world.
     pub rot_world: [Matrix3<f64>; NUM_BODIES],
     pub pos_world: [Vector3<f64>; NUM_BODIES],
@@ -89,6 +93,7 @@ impl Default for Workspace {
     fn default() -> Self {
         Self {
             xup: [Xform::identity(); NUM_BODIES],
+            cos_sin: [(1.0, 0.0); NUM_BODIES],
             rot_world: [Matrix3::identity(); NUM_BODIES],
             pos_world: [Vector3::zeros(); NUM_BODIES],
             v: [Vector6::zeros(); NUM_BODIES],
@@ -119,6 +124,8 @@ impl Workspace {
             let p = link.parent;
             let q = state.q_rad[k];
             let qd = state.qd_rad_s[k];
+            let (sin_q, cos_q) = q.sin_cos();
+            self.cos_sin[i] = (cos_q, sin_q);
             let xup = Xform::new(link.axis.rotation(q) * link.tree.e, link.tree.r);
             self.xup[i] = xup;
             self.rot_world[i] = self.rot_world[p] * xup.e.transpose();
@@ -173,7 +180,7 @@ impl Workspace {
             self.ia[i] = link.inertia;
             self.pa[i] = cross_force(&v, &(link.inertia * v)) - self.f_ext[i];
             let vr = self.v_rot[i];
-            self.pa_rot[i] = cross_force(&vr, &(link.rotor_inertia * vr));
+            self.pa_rot[i] = cross_force(&vr, &link.rotor_inertia_diag.component_mul(&vr));
         }
         for k in (0..NUM_LINKS).rev() {
             let i = k + 1;
@@ -191,10 +198,18 @@ impl Workspace {
                 - u_vec.dot(&self.c[i])
                 - link.rotor_u.dot(&self.c_rot[i]);
             let inv_d = 1.0 / self.d[i];
-            let ia_child = xup.inertia_to_parent(&self.ia[i]) + link.rotor_inertia_parent
+            let (cos_q, sin_q) = self.cos_sin[i];
+            let ia_child = inertia_to_parent_revolute(
+                &self.ia[i],
+                ax,
+                cos_q,
+                sin_q,
+                &link.tree_diag,
+                &link.tree.r,
+            ) + link.rotor_inertia_parent
                 - self.u_tot[i] * self.u_tot[i].transpose() * inv_d;
             let pa_link = self.pa[i] + self.ia[i] * self.c[i];
-            let pa_rotor = self.pa_rot[i] + link.rotor_inertia * self.c_rot[i];
+            let pa_rotor = self.pa_rot[i] + link.rotor_inertia_diag.component_mul(&self.c_rot[i]);
             let pa_child = xup.apply_force_transpose(&pa_link)
                 + link.rotor_tree.apply_force_transpose(&pa_rotor)
                 + self.u_tot[i] * (self.u[i] * inv_d);

@@ -3,7 +3,7 @@
 //! ab/ad link (joint about x), a thigh (frame turned by pi about z, joint about its y) and a shank
 //! (joint about y), each joint with a geared rotor that is a body of the parent link. This is
 //! deliberately independent of the planner's kinematics in the root crate.
-use crate::spatial::{rot_z, spatial_inertia, Xform};
+use crate::spatial::{spatial_inertia, Xform};
 use cheetah_jump::robot::{
     front_sign, side_sign, LinkInertia, RobotDescription, JOINTS_PER_LEG, NUM_LEGS,
 };
@@ -61,6 +61,8 @@ pub struct LinkModel {
     pub parent: usize,
     /// Parent frame to the joint frame at q = 0.
     pub tree: Xform,
+    /// Diagonal of `tree.e` (every tree rotation of the model is a signed diagonal).
+    pub tree_diag: Vector3<f64>,
     pub axis: Axis,
     /// Spatial inertia in the link frame.
     pub inertia: Matrix6<f64>,
@@ -71,6 +73,9 @@ pub struct LinkModel {
     /// Rotor spatial inertia in the rotor frame (axisymmetric about its spin axis, so constant in
     /// the parent frame whatever the rotor angle).
     pub rotor_inertia: Matrix6<f64>,
+    /// Its diagonal: the rotor's centre of mass is its frame origin and its axes are principal,
+    /// so the spatial inertia is diagonal and the hot loop multiplies by this.
+    pub rotor_inertia_diag: Vector6<f64>,
     /// Rotor motion subspace: `gear_ratio * [spin axis; 0]`.
     pub rotor_s: Vector6<f64>,
     pub gear_ratio: f64,
@@ -116,6 +121,12 @@ pub struct Model {
     /// Foot in the shank frame of each leg.
     pub foot_shank_m: [Vector3<f64>; NUM_LEGS],
     pub total_mass_kg: f64,
+}
+
+/// A turn by pi about z, exact (no 1e-16 off-diagonal terms from sin(pi)), so that the tree
+/// rotations are signed diagonals for the fast inertia transform.
+fn half_turn_z() -> Matrix3<f64> {
+    Matrix3::from_diagonal(&Vector3::new(-1.0, -1.0, 1.0))
 }
 
 /// Upstream's `withLegSigns`: x flips for hind legs, y for right legs.
@@ -178,15 +189,12 @@ impl Model {
                 (
                     base + 1,
                     Xform::new(
-                        rot_z(std::f64::consts::PI),
+                        half_turn_z(),
                         with_leg_signs([0.0, g.abad_link_m, 0.0], leg),
                     ),
                     Axis::Y,
                     &r.hip_link,
-                    Xform::new(
-                        rot_z(std::f64::consts::PI),
-                        with_leg_signs(g.hip_rotor_abad_m, leg),
-                    ),
+                    Xform::new(half_turn_z(), with_leg_signs(g.hip_rotor_abad_m, leg)),
                 ),
                 (
                     base + 2,
@@ -209,15 +217,22 @@ impl Model {
                 let srot = axis.motion() * gear;
                 let xr = rotor_tree.to_matrix();
                 let urot = irot * srot;
+                let tree_diag = tree.e.diagonal();
+                assert!(
+                    (tree.e - Matrix3::from_diagonal(&tree_diag)).norm() == 0.0,
+                    "tree rotations must be signed diagonals"
+                );
                 links.push(LinkModel {
                     parent,
                     tree,
+                    tree_diag,
                     axis,
                     inertia: i6,
                     mass_kg: inertia.mass_kg,
                     com_link_m: com,
                     rotor_tree,
                     rotor_inertia: irot,
+                    rotor_inertia_diag: irot.diagonal(),
                     rotor_s: srot,
                     gear_ratio: gear,
                     rotor_inertia_parent: xr.transpose() * irot * xr,
@@ -225,7 +240,7 @@ impl Model {
                     rotor_u_parent: xr.transpose() * urot,
                     rotor_d: srot.dot(&urot),
                 });
-                debug_assert_eq!(axis.motion()[axis.index()], 1.0);
+                debug_assert!((irot - Matrix6::from_diagonal(&irot.diagonal())).norm() == 0.0);
             }
         }
         let mut points = [PointDef {

@@ -124,6 +124,90 @@ impl Xform {
     }
 }
 
+/// `E^T A E` for the coordinate rotation `E` about one axis, where rotating mixes columns (and
+/// rows) `i` and `j`: `(i, j) = (1, 2)` about x, `(2, 0)` about y, `(0, 1)` about z. About 24
+/// multiplications instead of 54.
+#[inline]
+fn axis_congruence(a: &Matrix3<f64>, i: usize, j: usize, c: f64, s: f64) -> Matrix3<f64> {
+    let mut b = *a;
+    for r in 0..3 {
+        let (ai, aj) = (a[(r, i)], a[(r, j)]);
+        b[(r, i)] = c * ai - s * aj;
+        b[(r, j)] = s * ai + c * aj;
+    }
+    let mut o = b;
+    for col in 0..3 {
+        let (bi, bj) = (b[(i, col)], b[(j, col)]);
+        o[(i, col)] = c * bi - s * bj;
+        o[(j, col)] = s * bi + c * bj;
+    }
+    o
+}
+
+/// `r^ M` by columns: `r x M[:, k]`.
+#[inline]
+fn skew_mul(r: &Vector3<f64>, m: &Matrix3<f64>) -> Matrix3<f64> {
+    let mut o = Matrix3::zeros();
+    for k in 0..3 {
+        let col = Vector3::new(m[(0, k)], m[(1, k)], m[(2, k)]);
+        o.set_column(k, &r.cross(&col));
+    }
+    o
+}
+
+/// The parent-coordinates inertia `X^T M X` of a revolute link whose transform is `X = XJ(q) *
+/// Xtree`, with the joint rotation about coordinate axis `axis` (0 x, 1 y, 2 z) at angle `q`
+/// given as `(cos q, sin q)`, and a tree transform whose rotation is diagonal (entries +-1):
+/// the fast path of [`Xform::inertia_to_parent`] for the legs.
+#[inline]
+pub fn inertia_to_parent_revolute(
+    m: &Matrix6<f64>,
+    axis: usize,
+    cos_q: f64,
+    sin_q: f64,
+    tree_diag: &Vector3<f64>,
+    tree_r: &Vector3<f64>,
+) -> Matrix6<f64> {
+    let (i, j) = match axis {
+        0 => (1, 2),
+        1 => (2, 0),
+        _ => (0, 1),
+    };
+    let t = tree_diag;
+    let flip = |a: Matrix3<f64>| Matrix3::from_fn(|r, c| a[(r, c)] * t[r] * t[c]);
+    let a = flip(axis_congruence(
+        &m.fixed_view::<3, 3>(0, 0).into_owned(),
+        i,
+        j,
+        cos_q,
+        sin_q,
+    ));
+    let b = flip(axis_congruence(
+        &m.fixed_view::<3, 3>(0, 3).into_owned(),
+        i,
+        j,
+        cos_q,
+        sin_q,
+    ));
+    let c = flip(axis_congruence(
+        &m.fixed_view::<3, 3>(3, 3).into_owned(),
+        i,
+        j,
+        cos_q,
+        sin_q,
+    ));
+    let r = tree_r;
+    let b2 = b + skew_mul(r, &c);
+    // a + r^ b^T - b2 r^, with M r^ = -(r^ M^T)^T.
+    let tl = a + skew_mul(r, &b.transpose()) + skew_mul(r, &b2.transpose()).transpose();
+    let mut out = Matrix6::zeros();
+    out.fixed_view_mut::<3, 3>(0, 0).copy_from(&tl);
+    out.fixed_view_mut::<3, 3>(0, 3).copy_from(&b2);
+    out.fixed_view_mut::<3, 3>(3, 0).copy_from(&b2.transpose());
+    out.fixed_view_mut::<3, 3>(3, 3).copy_from(&c);
+    out
+}
+
 /// Spatial inertia of a rigid body of mass `m`, centre of mass `c` and rotational inertia `i_com`
 /// about the centre of mass, all in the body frame.
 #[inline]
@@ -189,6 +273,32 @@ mod tests {
         let y = Xform::new(rot_y(0.4), Vector3::new(0.0, 0.2, -0.1));
         let c = x.compose(&y);
         assert!((c.to_matrix() - m * y.to_matrix()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn revolute_fast_path_matches_the_generic_transform() {
+        let i = spatial_inertia(
+            1.3,
+            &Vector3::new(0.01, 0.03, -0.02),
+            &Matrix3::new(0.02, 0.001, 0.0, 0.001, 0.03, 0.002, 0.0, 0.002, 0.01),
+        );
+        // A general symmetric matrix, like an articulated inertia.
+        let u = Vector6::new(0.3, -0.1, 0.2, 0.5, -0.4, 0.1);
+        let m = i - u * u.transpose() * 0.7;
+        let r = Vector3::new(0.02, -0.062, -0.209);
+        for (axis, rot) in [
+            (0usize, rot_x as fn(f64) -> Matrix3<f64>),
+            (1, rot_y),
+            (2, rot_z),
+        ] {
+            for diag in [Vector3::new(1.0, 1.0, 1.0), Vector3::new(-1.0, -1.0, 1.0)] {
+                let q = 0.83;
+                let x = Xform::new(rot(q) * Matrix3::from_diagonal(&diag), r);
+                let want = x.inertia_to_parent(&m);
+                let got = inertia_to_parent_revolute(&m, axis, q.cos(), q.sin(), &diag, &r);
+                assert!((got - want).norm() < 1e-14, "axis {axis}");
+            }
+        }
     }
 
     #[test]

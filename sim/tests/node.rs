@@ -24,15 +24,41 @@ fn multicast_route() -> bool {
     })
 }
 
+/// False (after printing why) when the test must be skipped; panics instead when
+/// `CHEETAH_REQUIRE_LCM=1`.
+fn lcm_available() -> bool {
+    if multicast_route() {
+        return true;
+    }
+    let why = "no multicast route (224.0.0.0/4) in this network namespace; run inside \
+               ../shared/tools/lcm-sandbox";
+    if std::env::var("CHEETAH_REQUIRE_LCM").as_deref() == Ok("1") {
+        panic!("CHEETAH_REQUIRE_LCM=1 but {why}");
+    }
+    println!("skipped: {why}");
+    false
+}
+
+fn stand_q() -> [f64; 12] {
+    let robot = cheetah_jump::robot::RobotDescription::resolve("mini-cheetah").unwrap();
+    let mut q = [0.0; 12];
+    for (i, v) in q.iter_mut().enumerate() {
+        *v = robot.stand_q_rad[i % 3];
+    }
+    q
+}
+
+/// JSON lines of the node's stdout.
+fn json_lines(stdout: &[u8]) -> Vec<serde_json::Value> {
+    String::from_utf8_lossy(stdout)
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .collect()
+}
+
 #[test]
 fn lockstep_over_udpm_with_a_test_client() {
-    if !multicast_route() {
-        let why = "no multicast route (224.0.0.0/4) in this network namespace; run inside \
-                   ../shared/tools/lcm-sandbox";
-        if std::env::var("CHEETAH_REQUIRE_LCM").as_deref() == Ok("1") {
-            panic!("CHEETAH_REQUIRE_LCM=1 but {why}");
-        }
-        println!("skipped: {why}");
+    if !lcm_available() {
         return;
     }
     // A port of our own so that parallel runs in the same namespace do not cross.
@@ -67,11 +93,7 @@ fn lockstep_over_udpm_with_a_test_client() {
         .stderr(Stdio::inherit())
         .spawn()
         .unwrap();
-    let robot = cheetah_jump::robot::RobotDescription::resolve("mini-cheetah").unwrap();
-    let mut q = [0.0; 12];
-    for (i, v) in q.iter_mut().enumerate() {
-        *v = robot.stand_q_rad[i % 3];
-    }
+    let q = stand_q();
     let good = command_to_lcm(&LegCommand::joint_pd(q, 80.0, 2.0));
     let mut nan = good.clone();
     nan.q_des[4] = f32::NAN;
@@ -98,10 +120,8 @@ fn lockstep_over_udpm_with_a_test_client() {
         "cheetah-sim failed: {:?}",
         output.status
     );
-    let stdout = String::from_utf8(output.stdout).unwrap();
-    let summary: serde_json::Value = stdout
-        .lines()
-        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+    let summary = json_lines(&output.stdout)
+        .into_iter()
         .find(|v| v["event"] == "summary")
         .expect("a JSON summary line");
     println!("{summary}");
@@ -130,4 +150,64 @@ fn lockstep_over_udpm_with_a_test_client() {
     }
     assert_eq!((n_cmd, n_data), (periods, periods + 1));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn realtime_watchdog_zeroes_the_torque_once_commands_stop() {
+    if !lcm_available() {
+        return;
+    }
+    let url = format!(
+        "udpm://239.255.76.67:{}?ttl=0",
+        7900 + std::process::id() % 90
+    );
+    let lcm = Lcm::new(Some(&url)).unwrap();
+    let data: Rc<RefCell<Vec<LegControlDataLcmt>>> = Rc::default();
+    let d = Rc::clone(&data);
+    lcm.subscribe(CH_DATA, move |_, m: LegControlDataLcmt, _| {
+        d.borrow_mut().push(m)
+    })
+    .unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_cheetah-sim"))
+        .args(["--realtime", "--json", "--rate", "500", "--lcm-url", &url])
+        .args(["--duration", "0.8"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let cmd = command_to_lcm(&LegCommand::joint_pd(stand_q(), 80.0, 2.0));
+    // Answer every published period with a command for 0.2 s of wall time, then go silent.
+    let t0 = Instant::now();
+    let mut answered = 0;
+    let mut first = None;
+    while t0.elapsed() < Duration::from_secs(20) {
+        lcm.handle_timeout(Duration::from_millis(20)).unwrap();
+        let n = data.borrow().len();
+        if n > 0 && first.is_none() {
+            first = Some(Instant::now());
+        }
+        if let Some(f) = first {
+            if f.elapsed() > Duration::from_millis(200) {
+                break;
+            }
+        }
+        while answered < n {
+            lcm.publish(CH_COMMAND, &cmd).unwrap();
+            answered += 1;
+        }
+    }
+    assert!(answered > 10, "only {answered} periods published in 0.2 s");
+    let output = child.wait_with_output().unwrap();
+    assert!(output.status.success());
+    let lines = json_lines(&output.stdout);
+    let trips: Vec<_> = lines.iter().filter(|v| v["event"] == "watchdog").collect();
+    assert_eq!(
+        trips.len(),
+        1,
+        "the watchdog must trip exactly once: {lines:?}"
+    );
+    let summary = lines.iter().find(|v| v["event"] == "summary").unwrap();
+    assert_eq!(summary["watchdog_trips"], 1);
+    assert!(summary["commands"].as_u64().unwrap() > 10);
+    println!("{summary}");
 }

@@ -59,3 +59,22 @@ fn robot_stands_on_the_desk() {
     assert!((z - (0.27 + stand_h)).abs() < 0.01, "trunk at {z} m");
     assert!(sim.contacts[..4].iter().all(|c| c.in_contact));
 }
+
+#[test]
+fn lying_posture_rests_on_the_ground_without_motors() {
+    // Folded legs, motors off: the robot settles on its trunk and knees and stays put; a collision
+    // is reported for every trunk corner or knee that comes to rest on the ground.
+    let r = RobotDescription::resolve("mini-cheetah").unwrap();
+    let mut w = World::flat();
+    w.initial.posture = Posture::Lying;
+    let mut sim = Simulator::new(&r, &w).unwrap();
+    let z0 = sim.state.pos_world_m.z;
+    let mut hits = 0;
+    sim.advance(2.0, |_| hits += 1);
+    assert!(sim.state.is_finite());
+    let z = sim.state.pos_world_m.z;
+    assert!(z > 0.0 && z <= z0 + 1e-3, "trunk from {z0} to {z} m");
+    let speed = sim.state.twist_body.norm() + sim.state.qd_rad_s.norm();
+    assert!(speed < 1e-2, "still moving after 2 s: {speed}");
+    assert!(hits > 0 && sim.collision_count as usize == hits);
+}

@@ -2,7 +2,8 @@
 //! round-trips, the independent checker agrees with the planner, and the planned ground reaction
 //! forces replayed on the single rigid body at 1 kHz land on the target.
 use cheetah_jump::planner::checker;
-use cheetah_jump::planner::de::{optimize, DeSettings};
+use cheetah_jump::planner::constraints::planner_de_settings;
+use cheetah_jump::planner::de::optimize;
 use cheetah_jump::planner::model::{JumpProblem, Plan, GRAVITY_M_S2};
 use cheetah_jump::planner::task::{MotionKind, Obstacle, Task};
 use cheetah_jump::robot::RobotDescription;
@@ -14,10 +15,7 @@ use nalgebra::{Rotation3, Unit, Vector3};
 fn plan_and_check(robot_name: &str, task: Task, seed: u64) {
     let robot = RobotDescription::builtin(robot_name).unwrap();
     let problem = JumpProblem::new(&robot, &task).unwrap();
-    let settings = DeSettings {
-        seed,
-        ..DeSettings::default()
-    };
+    let settings = planner_de_settings(seed);
     let r = optimize(&problem, &settings);
     assert!(
         r.feasible(),
@@ -58,28 +56,32 @@ fn srb_replay_lands(problem: &JumpProblem, x: &[f64], robot: &RobotDescription) 
     let mut plan = Plan::default();
     assert!(problem.decode(x, &mut plan));
     let model = SrbModel::from_description(robot);
-    let mut s = SrbState::at_rest(
-        Vector3::new(0.0, 0.0, problem.start_height_m),
-        Vector3::zeros(),
-    );
+    let mut s = SrbState::at_rest(Vector3::new(0.0, 0.0, plan.h0), Vector3::zeros());
     let dt: f64 = 0.001;
     let target = problem.landing_com_world();
     let mut t: f64 = 0.0;
     let mut contacts = Vec::with_capacity(4);
     loop {
-        let b = problem.body_at(&plan, (t + 0.5 * dt).min(plan.t3));
+        // 1 kHz steps, cut at the contact changes (t1, t2) so no step straddles a force jump.
+        let mut h = dt;
+        for tb in [plan.t1, plan.t2] {
+            if t < tb - 1e-12 && t + h > tb {
+                h = tb - t;
+            }
+        }
+        let b = problem.body_at(&plan, (t + 0.5 * h).min(plan.t3));
         contacts.clear();
         for leg in 0..4 {
             if b.contact[leg] {
                 contacts.push(Contact {
-                    foot_pos_world: problem.foot_stance_world[leg],
+                    foot_pos_world: plan.foot_world[leg],
                     force_world: b.grf_world[leg],
                 });
             }
         }
         let prev = s;
-        model.step_rk4(&mut s, &contacts, dt);
-        t += dt;
+        model.step_rk4(&mut s, &contacts, h);
+        t += h;
         if t > plan.t2 && s.com_vel_world[2] < 0.0 && s.com_pos_world[2] <= target[2] {
             // Interpolate to the crossing of the landing height.
             let a =
@@ -110,6 +112,23 @@ fn front_jump_0_3_m() {
     let mut t = Task::new(MotionKind::FrontJump);
     t.dx_m = Some(0.3);
     plan_and_check("mini-cheetah-paper", t, 1);
+}
+
+#[test]
+fn rear_jump_0_2_m() {
+    let mut t = Task::new(MotionKind::RearJump);
+    t.dx_m = Some(-0.2);
+    plan_and_check("mini-cheetah-paper", t, 1);
+}
+
+#[test]
+fn back_flip() {
+    plan_and_check("mini-cheetah-paper", Task::new(MotionKind::BackFlip), 1);
+}
+
+#[test]
+fn front_flip() {
+    plan_and_check("mini-cheetah-paper", Task::new(MotionKind::FrontFlip), 1);
 }
 
 #[allow(dead_code)]

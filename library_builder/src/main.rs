@@ -3,7 +3,7 @@
 //! with the independent checker.
 use anyhow::{bail, Context};
 use cheetah_jump::planner::checker;
-use cheetah_jump::planner::constraints::JumpScratch;
+use cheetah_jump::planner::constraints::{planner_de_settings, JumpScratch};
 use cheetah_jump::planner::de::{optimize, DeSettings, Evaluation, Strategy};
 use cheetah_jump::planner::fitness::FitnessKind;
 use cheetah_jump::planner::model::{JumpProblem, SetupError, LEVELS, N_LEVELS};
@@ -82,8 +82,8 @@ struct PlanArgs {
     #[arg(long, default_value = "priority-sum")]
     fitness: FitnessKind,
     /// DE strategy: rand1bin, best1bin, current-to-best1bin, jde.
-    #[arg(long)]
-    strategy: Option<Strategy>,
+    #[arg(long, default_value = "jde")]
+    strategy: Strategy,
     /// DE population size.
     #[arg(long, default_value_t = 112)]
     population: usize,
@@ -168,17 +168,15 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
         }
         Err(e) => bail!("{e}"),
     };
-    let mut settings = DeSettings {
+    let settings = DeSettings {
+        strategy: a.strategy,
         seed: a.seed,
         fitness: a.fitness,
         population: a.population,
         max_generations: a.generations,
         time_budget: a.time_budget.map(Duration::from_secs_f64),
-        ..DeSettings::default()
+        ..planner_de_settings(a.seed)
     };
-    if let Some(s) = a.strategy {
-        settings.strategy = s;
-    }
     let result = optimize(&problem, &settings);
     let motion = problem.task.motion;
     let out = a

@@ -98,7 +98,7 @@ impl JumpProblem {
                 contact.add(F_Z_MIN_N - f[2]);
                 friction.add(ft - MU * f[2].max(0.0));
                 if self.mirror_of(leg).is_none() {
-                    let (p, _) = self.stance_foot_hip(&body, leg);
+                    let (p, _) = self.stance_foot_hip(plan, &body, leg);
                     reach.add(self.reach_excess(leg, &p));
                 }
             }
@@ -218,5 +218,16 @@ impl Objective for JumpProblem {
     fn evaluate(&self, x: &[f64], scratch: &mut JumpScratch, shortcut: bool, out: &mut Evaluation) {
         let mut worst = [0.0; N_LEVELS];
         self.evaluate_detailed(x, scratch, shortcut, out, &mut worst);
+    }
+}
+
+/// The DE settings `jump-library plan` uses by default: jDE (self-adaptive F and CR), which on
+/// this problem reached a feasible design where rand/1/bin stalled (docs/benchmarks.md), with the
+/// other settings at the optimizer's defaults.
+pub fn planner_de_settings(seed: u64) -> super::de::DeSettings {
+    super::de::DeSettings {
+        strategy: super::de::Strategy::JDE,
+        seed,
+        ..super::de::DeSettings::default()
     }
 }

@@ -1,7 +1,7 @@
 //! Turns a design vector into the trajectory file the controller plays, with the very sampling
 //! code the fitness uses ([`JumpProblem::sample`]), then appends the landing hold.
 use super::model::*;
-use super::task::MotionPlane;
+use super::task::{MotionPlane, ResolvedTask};
 use crate::robot::{JOINTS_PER_LEG, NUM_LEGS};
 use crate::trajectory::{Frame, PhaseTimes, Trajectory, TRAJECTORY_FORMAT, TRAJECTORY_VERSION};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -57,13 +57,14 @@ impl JumpProblem {
         hold.body.rot_world_body = rot;
         hold.body.contact = [true; NUM_LEGS];
         for leg in 0..NUM_LEGS {
-            hold.q[leg] = self.q_land[leg];
+            // The swing has arrived (at rest) at the landing posture by the last flight sample.
+            hold.q[leg] = s.q[leg];
             hold.qd[leg] = Vector3::zeros();
             hold.body.grf_world[leg] = grf;
             let f_foot_hip = -rot.inverse_transform_vector(&grf);
-            hold.tau[leg] =
-                self.kin
-                    .joint_torque_from_foot_force(leg, &self.q_land[leg], &f_foot_hip);
+            hold.tau[leg] = self
+                .kin
+                .joint_torque_from_foot_force(leg, &hold.q[leg], &f_foot_hip);
         }
         let mut k = n;
         while (k as f64) * self.dt_s <= plan.t3 + LANDING_HOLD_S {
@@ -75,7 +76,10 @@ impl JumpProblem {
             format: TRAJECTORY_FORMAT.to_string(),
             version: TRAJECTORY_VERSION,
             robot: self.robot.name.clone(),
-            task: self.task.clone(),
+            task: ResolvedTask {
+                start_height_m: Some(plan.h0),
+                ..self.task.clone()
+            },
             dt_s: self.dt_s,
             rotation_axis_world: self.rotation_axis_world(),
             phase_times: PhaseTimes {

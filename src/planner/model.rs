@@ -62,7 +62,7 @@ pub const L_OBSTACLE: usize = 9;
 pub const N_LEVELS: usize = LEVELS.len();
 
 /// Names of the design variables of the planar motions (sagittal and lateral).
-pub const PLANAR_DESIGN: [&str; 14] = [
+pub const PLANAR_DESIGN: [&str; 17] = [
     "four_feet_duration_s",
     "two_feet_duration_s",
     "s_t1_m",
@@ -77,14 +77,18 @@ pub const PLANAR_DESIGN: [&str; 14] = [
     "fz_takeoff_pair_n",
     "friction_ratio_takeoff",
     "tuck",
+    "start_height_m",
+    "foot_offset_last_pair_m",
+    "foot_offset_first_pair_m",
 ];
 /// Names of the design variables of the yaw spin.
-pub const YAW_DESIGN: [&str; 5] = [
+pub const YAW_DESIGN: [&str; 6] = [
     "four_feet_duration_s",
     "z_takeoff_m",
     "vz_takeoff_m_s",
     "yaw_takeoff_rad",
     "tuck",
+    "start_height_m",
 ];
 
 /// A task could not be set up for this robot.
@@ -190,6 +194,10 @@ pub struct Plan {
     pub th_to: f64,
     pub om_to: f64,
     pub tuck: f64,
+    /// CoM height of the start crouch, m.
+    pub h0: f64,
+    /// Stance foot positions, world, m (under the hips, shifted by the foot offsets).
+    pub foot_world: [Vector3<f64>; NUM_LEGS],
     /// Landing attitude error, rad, and missing height if the flight never reaches the landing
     /// height, m.
     pub landing_angle_err_rad: f64,
@@ -203,6 +211,10 @@ pub struct SwingStart {
     pub t_lift: f64,
     pub q0: Vector3<f64>,
     pub v0: Vector3<f64>,
+    /// Landing posture: the stand foot position, dropped onto the landing ground at the actual
+    /// touchdown pose (so a landing within the attitude tolerance puts every foot exactly on the
+    /// ground at touchdown, none below it before).
+    pub q_land: Vector3<f64>,
 }
 
 /// Sequential state of a walk over the samples (IK branch tracking, swing starts).
@@ -229,7 +241,8 @@ pub struct JumpProblem {
     pub computed_legs: &'static [usize],
     /// Stance foot positions, world, m.
     pub foot_stance_world: [Vector3<f64>; NUM_LEGS],
-    pub start_height_m: f64,
+    /// Range of the start crouch height (a design variable unless the task fixes it), m.
+    pub start_height_range_m: (f64, f64),
     /// CoM height above the landing ground at touchdown (the stand posture), m.
     pub land_height_m: f64,
     /// Target along the travel axis, m, and target planar angle, rad.
@@ -279,7 +292,12 @@ impl JumpProblem {
             robot: robot.name.clone(),
             reason,
         };
-        let h0 = task.start_height_m;
+        let h_range = match task.start_height_m {
+            Some(h) => (h, h),
+            None => (0.4 * leg_len, 0.7 * leg_len),
+        };
+        // The reference crouch for the IK seed and the force capacity: the middle of the range.
+        let h0 = 0.5 * (h_range.0 + h_range.1);
         let mut q_start = [Vector3::zeros(); NUM_LEGS];
         let mut q_land = [Vector3::zeros(); NUM_LEGS];
         let mut q_tuck = [Vector3::zeros(); NUM_LEGS];
@@ -356,7 +374,7 @@ impl JumpProblem {
             first_pair,
             computed_legs,
             foot_stance_world,
-            start_height_m: h0,
+            start_height_range_m: h_range,
             land_height_m: land_height,
             s_target_m: travel,
             theta_target_rad: theta_target,
@@ -377,7 +395,8 @@ impl JumpProblem {
     /// Bounds of every design variable from the robot and the motion (see docs/formulation.md).
     fn set_bounds(&mut self, dir: f64) {
         let l = self.kin.l2_m + self.kin.l3_m;
-        let h0 = self.start_height_m;
+        let (h_lo, h_hi) = self.start_height_range_m;
+        let h0 = h_lo;
         let vmax = self.v_max_m_s;
         let mg = self.mass_kg * GRAVITY_M_S2;
         let flip = self.task.motion.is_flip();
@@ -391,8 +410,8 @@ impl JumpProblem {
             } else {
                 (-yaw_lim, 0.0)
             };
-            self.lower = vec![dur.0, h0, 0.3, ylo, 0.0];
-            self.upper = vec![dur.1, 0.95 * l, vmax, yhi, 1.0];
+            self.lower = vec![dur.0, h_hi, 0.3, ylo, 0.0, h_lo];
+            self.upper = vec![dur.1, 0.95 * l, vmax, yhi, 1.0, h_hi];
             return;
         }
         let signed = |d: f64, lo: f64, hi: f64| if d >= 0.0 { (lo, hi) } else { (-hi, -lo) };
@@ -422,6 +441,10 @@ impl JumpProblem {
             MotionPlane::Sagittal => self.robot.legs.abad_pivot_body_m[0],
             _ => self.foot_stance_world[1][1],
         };
+        // Feet may be placed behind their hips (never ahead: the knee bends backward, so a foot
+        // ahead of its hip lowers the knee toward the floor), as far as the leg reaches at 80 %
+        // of its length from the deepest crouch.
+        let foot_reach = ((0.8 * l).powi(2) - h_lo * h_lo).max(0.0).sqrt();
         let s2 = if flip {
             (s_last - 0.5 * l, s_last + 0.5 * l)
         } else {
@@ -443,6 +466,9 @@ impl JumpProblem {
             2.0 * F_Z_MIN_N,
             -MU,
             0.0,
+            h_lo,
+            -foot_reach,
+            -foot_reach,
         ];
         self.upper = vec![
             dur.1,
@@ -459,10 +485,23 @@ impl JumpProblem {
             mg,
             MU,
             1.0,
+            h_hi,
+            0.0,
+            0.0,
         ];
     }
 
-    /// The planar coordinate along the travel axis of a stance foot.
+    /// The planar coordinate along the travel axis of a stance foot of a plan.
+    #[inline]
+    pub fn plan_s(&self, plan: &Plan, leg: usize) -> f64 {
+        match self.plane {
+            MotionPlane::Sagittal => plan.foot_world[leg][0],
+            MotionPlane::Lateral => plan.foot_world[leg][1],
+            MotionPlane::Yaw => 0.0,
+        }
+    }
+
+    /// The planar coordinate along the travel axis of a nominal stance foot (under its hip).
     pub fn stance_s(&self, leg: usize) -> f64 {
         match self.plane {
             MotionPlane::Sagittal => self.foot_stance_world[leg][0],
@@ -525,7 +564,9 @@ impl JumpProblem {
         let ia = self.inertia_axis_kg_m2;
         let z_land = self.land_height_m + self.task.dz_m;
         if self.plane == MotionPlane::Yaw {
-            let (d1, z1, vz1, psi1, tuck) = (x[0], x[1], x[2], x[3], x[4]);
+            let (d1, z1, vz1, psi1, tuck, h0) = (x[0], x[1], x[2], x[3], x[4], x[5]);
+            plan.h0 = h0;
+            plan.foot_world = self.foot_stance_world;
             if d1 <= 0.0 {
                 return false;
             }
@@ -536,14 +577,14 @@ impl JumpProblem {
                 -g,
                 d1,
                 Move1d {
-                    p0: self.start_height_m,
+                    p0: h0,
                     v0: 0.0,
                     p1: z1,
                     v1: vz1,
                 },
             );
             plan.f1_z = Poly::from_coeffs(&[a, b]);
-            plan.c1_z = position_from_force(&plan.f1_z, m, -g, self.start_height_m, 0.0);
+            plan.c1_z = position_from_force(&plan.f1_z, m, -g, h0, 0.0);
             plan.f1_s = Poly::ZERO;
             plan.c1_s = Poly::ZERO;
             let tf = match flight_time(z1, vz1, z_land) {
@@ -588,6 +629,25 @@ impl JumpProblem {
         let (d1, d2) = (x[0], x[1]);
         let (s1, z1, th1, vs1, vz1, om1) = (x[2], x[3], x[4], x[5], x[6], x[7]);
         let (s2, z2, vz2, fz_end, kappa, tuck) = (x[8], x[9], x[10], x[11], x[12], x[13]);
+        let h0 = x[14];
+        plan.h0 = h0;
+        plan.foot_world = self.foot_stance_world;
+        for (pair, off) in [(self.last_pair, x[15]), (self.first_pair, x[16])] {
+            for leg in pair {
+                let axis = if self.plane == MotionPlane::Lateral {
+                    1
+                } else {
+                    0
+                };
+                // Lateral: positive offsets widen the stance (outward of each side).
+                let sign = if axis == 1 {
+                    crate::robot::side_sign(leg)
+                } else {
+                    1.0
+                };
+                plan.foot_world[leg][axis] += sign * off;
+            }
+        }
         if d1 <= 0.0 || d2 <= 0.0 {
             return false;
         }
@@ -612,7 +672,7 @@ impl JumpProblem {
             -g,
             d1,
             Move1d {
-                p0: self.start_height_m,
+                p0: h0,
                 v0: 0.0,
                 p1: z1,
                 v1: vz1,
@@ -632,7 +692,7 @@ impl JumpProblem {
         );
         plan.tau1 = Poly::from_coeffs(&[a, b]);
         plan.c1_s = position_from_force(&plan.f1_s, m, 0.0, 0.0, 0.0);
-        plan.c1_z = position_from_force(&plan.f1_z, m, -g, self.start_height_m, 0.0);
+        plan.c1_z = position_from_force(&plan.f1_z, m, -g, h0, 0.0);
         plan.th1 = position_from_force(&plan.tau1, ia, 0.0, 0.0, 0.0);
         plan.v1_s = plan.c1_s.derivative();
         plan.v1_z = plan.c1_z.derivative();
@@ -681,7 +741,7 @@ impl JumpProblem {
         // Moment about the axis of the pair force at the pair's feet: r_z f_s - r_s f_z, with
         // r = foot - CoM; the pitch follows by integration (not imposed: one contact line is
         // underactuated in pitch).
-        let s_foot = self.stance_s(self.last_pair[0]);
+        let s_foot = self.plan_s(plan, self.last_pair[0]);
         let r_z = plan.c2_z.scale(-1.0);
         let r_s = Poly::from_coeffs(&[s_foot]).add(&plan.c2_s.scale(-1.0));
         let tau2 = r_z.mul(&plan.f2_s).add(&r_s.mul(&plan.f2_z).scale(-1.0));
@@ -718,7 +778,7 @@ impl JumpProblem {
             let tau = plan.tau1.eval(t);
             if self.plane == MotionPlane::Yaw {
                 for (leg, f) in grf.iter_mut().enumerate() {
-                    let r = self.foot_stance_world[leg];
+                    let r = plan.foot_world[leg];
                     let rh = r[0].hypot(r[1]);
                     let ft = tau / (4.0 * rh);
                     *f = Vector3::new(-r[1] / rh * ft, r[0] / rh * ft, fz / 4.0);
@@ -727,8 +787,8 @@ impl JumpProblem {
                 // Split the net wrench between the pairs: vertical split from the moment, the
                 // horizontal force in proportion to the vertical (equal friction ratio).
                 let (a, b) = (self.last_pair[0], self.first_pair[0]);
-                let ra = self.stance_s(a) - s;
-                let rb = self.stance_s(b) - s;
+                let ra = self.plan_s(plan, a) - s;
+                let rb = self.plan_s(plan, b) - s;
                 let mom = -tau - z * fs;
                 let fza = (mom - rb * fz) / (ra - rb);
                 let fzb = fz - fza;
@@ -809,8 +869,13 @@ impl JumpProblem {
 
     /// A stance foot in the hip frame and its velocity relative to the body, from the body pose.
     #[inline]
-    pub fn stance_foot_hip(&self, body: &BodySample, leg: usize) -> (Vector3<f64>, Vector3<f64>) {
-        let rel_world = self.foot_stance_world[leg] - body.com_pos_world;
+    pub fn stance_foot_hip(
+        &self,
+        plan: &Plan,
+        body: &BodySample,
+        leg: usize,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let rel_world = plan.foot_world[leg] - body.com_pos_world;
         let p_body = body.rot_world_body.inverse_transform_vector(&rel_world);
         let v_rel = body
             .rot_world_body
@@ -844,7 +909,7 @@ impl JumpProblem {
         out.kinematics_failed = false;
         for &leg in self.computed_legs {
             let (q, qd, tau) = if out.body.contact[leg] {
-                match self.stance_leg(&out.body, leg, &walker.q_prev[leg]) {
+                match self.stance_leg(plan, &out.body, leg, &walker.q_prev[leg]) {
                     Some(v) => v,
                     None => {
                         out.kinematics_failed = true;
@@ -865,7 +930,7 @@ impl JumpProblem {
                     // The swing starts from the lift-off angles at rest: carrying the stance rates
                     // on would keep the foot moving down relative to the body, into the floor as
                     // soon as the body decelerates in flight; frozen joints lift it with the body.
-                    let q0 = match self.stance_leg(&b, leg, &walker.q_prev[leg]) {
+                    let q0 = match self.stance_leg(plan, &b, leg, &walker.q_prev[leg]) {
                         Some((q, _, _)) => q,
                         None => {
                             out.kinematics_failed = true;
@@ -873,11 +938,19 @@ impl JumpProblem {
                         }
                     };
                     let v0 = Vector3::zeros();
+                    let q_land = match self.landing_posture(plan, leg) {
+                        Some(q) => q,
+                        None => {
+                            out.kinematics_failed = true;
+                            self.q_land[leg]
+                        }
+                    };
                     walker.swing[leg] = SwingStart {
                         started: true,
                         t_lift,
                         q0,
                         v0,
+                        q_land,
                     };
                 }
                 let (q, qd) = self.swing_leg(plan, leg, &walker.swing[leg], t);
@@ -922,11 +995,12 @@ impl JumpProblem {
 
     fn stance_leg(
         &self,
+        plan: &Plan,
         body: &BodySample,
         leg: usize,
         q_ref: &Vector3<f64>,
     ) -> Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
-        let (p, v) = self.stance_foot_hip(body, leg);
+        let (p, v) = self.stance_foot_hip(plan, body, leg);
         // The closed-form branch with the foot below the hip is the usual one; only when the
         // body has turned far (a flip) is the branch nearest the previous sample searched.
         let q = match self
@@ -961,7 +1035,7 @@ impl JumpProblem {
         let mut q = Vector3::zeros();
         let mut qd = Vector3::zeros();
         for j in 0..3 {
-            let (q0, v0, ql) = (sw.q0[j], sw.v0[j], self.q_land[leg][j]);
+            let (q0, v0, ql) = (sw.q0[j], sw.v0[j], sw.q_land[j]);
             let h = ql - q0;
             let a3 = (10.0 * h - 6.0 * v0 * d) / d.powi(3);
             let a4 = (-15.0 * h + 8.0 * v0 * d) / d.powi(4);
@@ -976,6 +1050,23 @@ impl JumpProblem {
                 + bump * wd;
         }
         (q, qd)
+    }
+
+    /// Joint angles that put the foot of `leg` on the landing ground below where the stand posture
+    /// would put it, at the touchdown pose of `plan`.
+    pub fn landing_posture(&self, plan: &Plan, leg: usize) -> Option<Vector3<f64>> {
+        let body = self.body_at(plan, plan.t3);
+        let pivot = Vector3::from(self.robot.abad_pivot_body_m(leg));
+        let stand = self.kin.foot_pos_hip(leg, &self.q_land[leg]);
+        let mut foot = body.com_pos_world + body.rot_world_body * (pivot + stand);
+        foot[2] = self.ground_height(self.travel_coord(&foot));
+        let p = body
+            .rot_world_body
+            .inverse_transform_vector(&(foot - body.com_pos_world))
+            - pivot;
+        self.kin
+            .inverse_kinematics_near(leg, &p, &self.q_land[leg])
+            .ok()
     }
 
     fn joint_positions(&self, body: &BodySample, leg: usize, q: &Vector3<f64>, out: &mut Sample) {

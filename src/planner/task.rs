@@ -237,7 +237,8 @@ pub struct Task {
     /// start and the landing position.
     #[serde(default)]
     pub platform_edge_m: Option<f64>,
-    /// CoM height of the start crouch above the floor, m; default half the leg length l2 + l3.
+    /// CoM height of the start crouch above the floor, m; default: chosen by the planner (a
+    /// design variable within 0.4 to 0.7 of the leg length l2 + l3).
     #[serde(default)]
     pub start_height_m: Option<f64>,
     #[serde(default)]
@@ -280,7 +281,8 @@ pub struct ResolvedTask {
     pub dz_m: f64,
     pub rotation_deg: f64,
     pub platform_edge_m: f64,
-    pub start_height_m: f64,
+    /// Fixed start crouch height, m; None: a design variable.
+    pub start_height_m: Option<f64>,
     pub ground_obstacles: Vec<Obstacle>,
     pub aerial_obstacles: Vec<Obstacle>,
 }
@@ -329,20 +331,21 @@ impl Task {
         let dz = finite("dz_m", self.dz_m)?.unwrap_or(0.0);
         let rot = finite("rotation_deg", self.rotation_deg)?.unwrap_or(m.default_rotation_deg());
         let edge = finite("platform_edge_m", self.platform_edge_m)?;
-        let h0 = finite("start_height_m", self.start_height_m)?.unwrap_or(0.5 * leg_length_m);
+        let h0 = finite("start_height_m", self.start_height_m)?;
         if dz.abs() > MAX_DZ_M {
             return Err(task_err(
                 "dz_m",
                 format!("|dz| must be at most {MAX_DZ_M} m, got {dz}"),
             ));
         }
-        if !(0.3 * leg_length_m..=0.75 * leg_length_m).contains(&h0) {
+        if h0.is_some_and(|h0| !(0.3 * leg_length_m..=0.75 * leg_length_m).contains(&h0)) {
             return Err(task_err(
                 "start_height_m",
                 format!(
-                    "must lie in [{:.3}, {:.3}] m (0.3 to 0.75 of the leg length), got {h0}",
+                    "must lie in [{:.3}, {:.3}] m (0.3 to 0.75 of the leg length), got {}",
                     0.3 * leg_length_m,
-                    0.75 * leg_length_m
+                    0.75 * leg_length_m,
+                    h0.unwrap_or_default()
                 ),
             ));
         }
@@ -605,7 +608,7 @@ mod tests {
         assert_eq!(r.dx_m, -DEFAULT_FLIP_TRAVEL_M);
         let r = Task::new(MotionKind::YawSpin).resolve(0.4).unwrap();
         assert_eq!(r.rotation_deg, 180.0);
-        assert!((r.start_height_m - 0.2).abs() < 1e-12);
+        assert_eq!(r.start_height_m, None);
         let t: Task = serde_json::from_str(r#"{"motion":"front-jump","dx_m":0.3}"#).unwrap();
         assert_eq!(t.resolve(0.4).unwrap().dx_m, 0.3);
     }

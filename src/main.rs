@@ -1,2 +1,432 @@
-//! `cheetah-jump`: the jump controller node (for now a placeholder until the LCM layer lands).
-fn main() {}
+//! `cheetah-jump`: the jump controller node. A thin LCM edge around the pure state machine
+//! (`cheetah_jump::controller`): it subscribes to `leg_control_data`, `state_estimator` and
+//! `jump_request`, ticks the controller on every `leg_control_data` (lock-step with the
+//! simulator) or on a wall-clock fallback when data stop, and publishes `leg_control_command` and
+//! `jump_status`. All mapping between the f32 wire types and the f64 controller types is here.
+use anyhow::{bail, Context, Result};
+use cheetah_jump::controller::{
+    Controller, ControllerConfig, DatPlayback, JumpRequest, LegData, Playable, RequestMotion,
+    StateEstimate, StateId, TickInput, TickOutput,
+};
+use cheetah_jump::dat::DatPlan;
+use cheetah_jump::robot::RobotDescription;
+use cheetah_jump::trajectory::Trajectory;
+use cheetah_lcm::{
+    JumpRequestLcmt, JumpStatusLcmt, Lcm, LegControlCommandLcmt, LegControlDataLcmt,
+    StateEstimatorLcmt,
+};
+use clap::Parser;
+use std::cell::RefCell;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::rc::Rc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+const CH_COMMAND: &str = "leg_control_command";
+const CH_DATA: &str = "leg_control_data";
+const CH_ESTIMATOR: &str = "state_estimator";
+const CH_REQUEST: &str = "jump_request";
+const CH_STATUS: &str = "jump_status";
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "cheetah-jump",
+    about = "Mini Cheetah jump controller: passive -> stand up -> stand -> (jump_request) crouch -> \
+             jump playback -> soft landing -> stand, with safety checks on throughout. Subscribes \
+             leg_control_data, state_estimator, jump_request; publishes leg_control_command, \
+             jump_status (see docs/controller.md, docs/lcm.md)."
+)]
+struct Args {
+    /// Robot: a built-in name (mini-cheetah, mini-cheetah-paper) or a description file (YAML).
+    #[arg(long, value_name = "NAME|FILE", default_value = "mini-cheetah")]
+    robot: String,
+    /// LCM URL; default: $LCM_DEFAULT_URL or udpm://239.255.76.67:7667?ttl=0.
+    #[arg(long, value_name = "URL")]
+    lcm_url: Option<String>,
+    /// Upstream offline plan to play (Cheetah-Software .dat: 22 float32 columns, 1 ms frames),
+    /// with the stock timeline (back flip: frames 0..600; front jump: 0..610).
+    #[arg(long, value_name = "FILE", conflicts_with = "trajectory")]
+    dat: Option<PathBuf>,
+    /// Play a .dat up to this frame instead of the stock hand-over frame.
+    #[arg(long, value_name = "FRAME", requires = "dat")]
+    dat_end_frame: Option<usize>,
+    /// Planner trajectory file (JSON, docs/task-format.md) to play.
+    #[arg(long, value_name = "FILE")]
+    trajectory: Option<PathBuf>,
+    /// Control rate, Hz: the controller clock advances 1/rate per tick.
+    #[arg(long, value_name = "HZ", default_value_t = 500.0)]
+    rate: f64,
+    /// Wall-clock fallback: tick anyway after this long without leg_control_data, ms (this is
+    /// what lets the watchdog fire when the robot goes silent).
+    #[arg(long, value_name = "MS", default_value_t = 10.0)]
+    fallback_ms: f64,
+    /// Controller configuration (YAML, every field of ControllerConfig; see --print-config).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Print the effective configuration as YAML and exit.
+    #[arg(long)]
+    print_config: bool,
+    /// Jump once by itself after standing for --auto-jump-delay seconds (no jump_request needed).
+    #[arg(long)]
+    auto_jump: bool,
+    /// Standing time before the automatic jump, s.
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    auto_jump_delay: f64,
+    /// Stop after this much controller time, s (default: run until killed).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Machine-readable output: one JSON object per line on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+fn now_us() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as i64)
+}
+
+fn f64s<const N: usize>(a: &[f32; N]) -> [f64; N] {
+    a.map(|v| v as f64)
+}
+
+fn leg_from_lcm(m: &LegControlDataLcmt) -> LegData {
+    LegData {
+        q_rad: f64s(&m.q),
+        qd_rad_s: f64s(&m.qd),
+        foot_pos_hip_m: f64s(&m.p),
+        foot_vel_hip_m_s: f64s(&m.v),
+    }
+}
+
+fn est_from_lcm(m: &StateEstimatorLcmt) -> StateEstimate {
+    StateEstimate {
+        pos_world_m: f64s(&m.p),
+        vel_world_m_s: f64s(&m.v_world),
+        rpy_rad: f64s(&m.rpy),
+        omega_body_rad_s: f64s(&m.omega_body),
+        quat_wxyz: f64s(&m.quat),
+    }
+}
+
+fn request_from_lcm(m: &JumpRequestLcmt) -> JumpRequest {
+    let n = m.num_obstacles;
+    let arrays = [
+        &m.obstacle_x_m,
+        &m.obstacle_y_m,
+        &m.obstacle_length_m,
+        &m.obstacle_width_m,
+        &m.obstacle_height_m,
+    ];
+    let obstacles_valid = n >= 0
+        && arrays.iter().all(|a| a.len() == n as usize)
+        && arrays.iter().all(|a| a.iter().all(|v| v.is_finite()))
+        && arrays[2..].iter().all(|a| a.iter().all(|v| *v >= 0.0));
+    JumpRequest {
+        request_number: m.request_number,
+        motion: RequestMotion::from_code(m.motion),
+        target_dx_m: m.target_dx_m as f64,
+        target_dy_m: m.target_dy_m as f64,
+        target_dz_m: m.target_dz_m as f64,
+        target_yaw_rad: m.target_yaw_rad as f64,
+        target_pitch_rad: m.target_pitch_rad as f64,
+        obstacles_valid,
+    }
+}
+
+fn command_to_lcm(out: &TickOutput, msg: &mut LegControlCommandLcmt) {
+    let c = &out.command;
+    let f = |a: &[f64; 12]| a.map(|v| v as f32);
+    msg.tau_ff = f(&c.tau_ff_n_m);
+    msg.f_ff = f(&c.f_ff_n);
+    msg.q_des = f(&c.q_des_rad);
+    msg.qd_des = f(&c.qd_des_rad_s);
+    msg.p_des = f(&c.p_des_m);
+    msg.v_des = f(&c.v_des_m_s);
+    msg.kp_cartesian = f(&c.kp_cartesian_n_m);
+    msg.kd_cartesian = f(&c.kd_cartesian_n_s_m);
+    msg.kp_joint = f(&c.kp_joint_n_m_rad);
+    msg.kd_joint = f(&c.kd_joint_n_m_s_rad);
+}
+
+/// Text or JSON lines on stdout.
+struct Out {
+    json: bool,
+}
+
+impl Out {
+    fn event(&self, kind: &str, text: &str, fields: serde_json::Value) {
+        if self.json {
+            let mut v = serde_json::json!({ "event": kind });
+            if let (Some(o), serde_json::Value::Object(f)) = (v.as_object_mut(), fields) {
+                o.extend(f);
+            }
+            println!("{v}");
+        } else {
+            println!("[{kind}] {text}");
+        }
+    }
+}
+
+/// What the LCM handlers leave for the loop.
+#[derive(Default)]
+struct Inbox {
+    leg: Option<LegControlDataLcmt>,
+    leg_new: bool,
+    est: Option<StateEstimatorLcmt>,
+    est_new: bool,
+    requests: Vec<JumpRequestLcmt>,
+}
+
+fn load_playable(args: &Args) -> Result<(Option<Box<dyn Playable>>, String)> {
+    if let Some(p) = &args.dat {
+        let plan = DatPlan::load(p).with_context(|| format!("--dat {}", p.display()))?;
+        let mut pb = DatPlayback::stock(plan);
+        if let Some(k) = args.dat_end_frame {
+            pb = pb.with_end_frame(k);
+        }
+        let name = p
+            .file_name()
+            .map_or("dat".into(), |s| s.to_string_lossy().into_owned());
+        return Ok((Some(Box::new(pb)), name));
+    }
+    if let Some(p) = &args.trajectory {
+        let t = Trajectory::load(p).with_context(|| format!("--trajectory {}", p.display()))?;
+        let name = p
+            .file_name()
+            .map_or("trajectory".into(), |s| s.to_string_lossy().into_owned());
+        return Ok((Some(Box::new(t)), name));
+    }
+    Ok((None, String::new()))
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    let out = Out { json: args.json };
+    if !(args.rate.is_finite() && args.rate > 0.0 && args.rate <= 10_000.0) {
+        bail!("--rate {}: must be in (0, 10000] Hz", args.rate);
+    }
+    if !(args.fallback_ms.is_finite() && args.fallback_ms > 0.0) {
+        bail!("--fallback-ms {}: must be > 0", args.fallback_ms);
+    }
+    if !(args.auto_jump_delay.is_finite() && args.auto_jump_delay >= 0.0) {
+        bail!("--auto-jump-delay {}: must be >= 0 s", args.auto_jump_delay);
+    }
+    let period_s = 1.0 / args.rate;
+    let mut cfg = match &args.config {
+        Some(p) => cheetah_jump::yaml::load::<ControllerConfig>(p)
+            .with_context(|| format!("--config {}", p.display()))?,
+        None => ControllerConfig::default(),
+    };
+    cfg.dt_s = period_s;
+    if args.print_config {
+        print!(
+            "{}",
+            cheetah_jump::yaml::to_string(&cfg, std::path::Path::new("<config>"))?
+        );
+        return Ok(());
+    }
+    let robot = RobotDescription::resolve(&args.robot)
+        .with_context(|| format!("--robot {}", args.robot))?;
+    let (playable, traj_name) = load_playable(&args)?;
+    let duration = playable.as_ref().map(|p| p.duration_s());
+    let mut ctrl = Controller::new(&robot, cfg, playable).context("building the controller")?;
+
+    let lcm = Lcm::new(args.lcm_url.as_deref())?;
+    let inbox: Rc<RefCell<Inbox>> = Rc::default();
+    let ib = Rc::clone(&inbox);
+    let sub_data = lcm.subscribe(CH_DATA, move |_, m: LegControlDataLcmt, _| {
+        let mut b = ib.borrow_mut();
+        b.leg = Some(m);
+        b.leg_new = true;
+    })?;
+    let ib = Rc::clone(&inbox);
+    let sub_est = lcm.subscribe(CH_ESTIMATOR, move |_, m: StateEstimatorLcmt, _| {
+        let mut b = ib.borrow_mut();
+        b.est = Some(m);
+        b.est_new = true;
+    })?;
+    let ib = Rc::clone(&inbox);
+    let sub_req = lcm.subscribe(CH_REQUEST, move |_, m: JumpRequestLcmt, _| {
+        ib.borrow_mut().requests.push(m);
+    })?;
+    out.event(
+        "start",
+        &format!(
+            "robot {} on {}, {:.0} Hz, trajectory {} ({})",
+            robot.name,
+            lcm.url(),
+            args.rate,
+            if traj_name.is_empty() {
+                "none"
+            } else {
+                &traj_name
+            },
+            duration.map_or("-".into(), |d| format!("{d:.3} s")),
+        ),
+        serde_json::json!({"robot": robot.name, "url": lcm.url(), "rate_hz": args.rate,
+                           "trajectory": traj_name, "trajectory_duration_s": duration}),
+    );
+
+    let fallback = Duration::from_secs_f64(args.fallback_ms / 1000.0);
+    let mut t_s = 0.0_f64;
+    let mut leg_t_s = f64::NEG_INFINITY;
+    let mut est_t_s = f64::NEG_INFINITY;
+    let mut last_tick = Instant::now();
+    let mut output = TickOutput::default();
+    let mut cmd_msg = LegControlCommandLcmt::default();
+    let mut status_msg = JumpStatusLcmt {
+        trajectory_name: traj_name.clone(),
+        ..Default::default()
+    };
+    let mut last_status_s = f64::NEG_INFINITY;
+    let mut ticks: u64 = 0;
+    let mut fallback_ticks: u64 = 0;
+    let mut stand_since: Option<f64> = None;
+    let mut auto_sent = false;
+    let mut last_number: i64 = 0;
+    let mut pending: Vec<JumpRequest> = Vec::new();
+    let mut reason = String::new();
+    loop {
+        if args.duration.is_some_and(|d| t_s >= d - 1e-9) {
+            break;
+        }
+        // Wait for leg data (and, in the same period, the state estimate), or the fallback.
+        let deadline = last_tick + fallback;
+        let mut data_tick = false;
+        loop {
+            let now = Instant::now();
+            if inbox.borrow().leg_new {
+                // The simulator publishes state_estimator right after leg_control_data: wait
+                // briefly for it so that both are of the same period.
+                let wait_until = now + Duration::from_millis(2);
+                while !inbox.borrow().est_new && Instant::now() < wait_until {
+                    lcm.handle_timeout(wait_until - Instant::now())?;
+                }
+                data_tick = true;
+                break;
+            }
+            if now >= deadline {
+                break;
+            }
+            lcm.handle_timeout(deadline - now)?;
+        }
+        // The controller clock: one period per data tick, the wall time on a fallback tick.
+        let wall = last_tick.elapsed().as_secs_f64();
+        last_tick = Instant::now();
+        t_s += if data_tick {
+            period_s
+        } else {
+            wall.max(period_s)
+        };
+        if !data_tick {
+            fallback_ticks += 1;
+        }
+        let mut input = TickInput {
+            t_s,
+            ..Default::default()
+        };
+        {
+            let mut b = inbox.borrow_mut();
+            if b.leg_new {
+                leg_t_s = t_s;
+                b.leg_new = false;
+            }
+            if b.est_new {
+                est_t_s = t_s;
+                b.est_new = false;
+            }
+            if let Some(m) = &b.leg {
+                input.leg = leg_from_lcm(m);
+            }
+            if let Some(m) = &b.est {
+                input.est = est_from_lcm(m);
+            }
+            for r in b.requests.drain(..) {
+                pending.push(request_from_lcm(&r));
+            }
+        }
+        input.leg_age_s = t_s - leg_t_s;
+        input.est_age_s = t_s - est_t_s;
+        // Automatic jump: once, after standing for the delay.
+        if ctrl.state() == StateId::Stand {
+            let since = *stand_since.get_or_insert(t_s);
+            if args.auto_jump && !auto_sent && t_s - since >= args.auto_jump_delay {
+                auto_sent = true;
+                pending.push(JumpRequest::new(last_number + 1, RequestMotion::Loaded));
+            }
+        } else {
+            stand_since = None;
+        }
+        // One request per tick, oldest first.
+        if !pending.is_empty() {
+            let r = pending.remove(0);
+            last_number = last_number.max(r.request_number);
+            input.request = Some(r);
+        }
+        ctrl.tick(&input, &mut output);
+        ticks += 1;
+        command_to_lcm(&output, &mut cmd_msg);
+        lcm.publish(CH_COMMAND, &cmd_msg)?;
+
+        let st = &output.status;
+        if let Some(reply) = &output.reply {
+            reason.clear();
+            let _ = write!(reason, "{}", reply.detail);
+            status_msg.utime = now_us();
+            status_msg.request_number = reply.request_number;
+            status_msg.state = st.wire_state as i8;
+            status_msg.progress = st.progress as f32;
+            status_msg.fault_code = reply.code as i8;
+            status_msg.reason.clone_from(&reason);
+            lcm.publish(CH_STATUS, &status_msg)?;
+            out.event(
+                "reply",
+                &format!("request {}: {reason}", reply.request_number),
+                serde_json::json!({"t_s": t_s, "request_number": reply.request_number,
+                                   "accepted": reply.accepted, "fault_code": reply.code as i8,
+                                   "reason": reason}),
+            );
+        }
+        if output.state_changed || t_s - last_status_s >= 0.1 - 1e-9 {
+            last_status_s = t_s;
+            reason.clear();
+            let _ = write!(reason, "{}: {}", st.state.name(), st.detail);
+            status_msg.utime = now_us();
+            status_msg.request_number = st.request_number;
+            status_msg.state = st.wire_state as i8;
+            status_msg.progress = st.progress as f32;
+            status_msg.fault_code = st.fault_code as i8;
+            status_msg.reason.clone_from(&reason);
+            lcm.publish(CH_STATUS, &status_msg)?;
+            if output.state_changed {
+                out.event(
+                    "state",
+                    &format!("t {t_s:.3} s: {reason}"),
+                    serde_json::json!({"t_s": t_s, "state": st.state.name(),
+                                       "wire_state": st.wire_state as i8,
+                                       "fault_code": st.fault_code as i8, "reason": reason,
+                                       "body_z_m": input.est.pos_world_m[2],
+                                       "body_rpy_rad": input.est.rpy_rad}),
+                );
+            }
+        }
+    }
+    let st = &output.status;
+    out.event(
+        "end",
+        &format!(
+            "{ticks} ticks ({fallback_ticks} on the fallback clock), {:.3} s, final state {}, {} faults, {} ticks with clamped feed-forward, data decode errors {}",
+            t_s,
+            st.state.name(),
+            st.faults,
+            st.torque_clamps,
+            sub_data.decode_errors() + sub_est.decode_errors() + sub_req.decode_errors()
+        ),
+        serde_json::json!({"ticks": ticks, "fallback_ticks": fallback_ticks, "t_s": t_s,
+                           "state": st.state.name(), "faults": st.faults,
+                           "torque_clamp_ticks": st.torque_clamps,
+                           "decode_errors": sub_data.decode_errors() + sub_est.decode_errors() + sub_req.decode_errors()}),
+    );
+    Ok(())
+}

@@ -1,0 +1,713 @@
+//! The state machine: configuration, the per-tick order (input checks, requests, the state's
+//! command, limit checks, the final guard, the status) and the transitions
+//! passive -> stand_up -> stand -> crouch -> jump -> landing -> stand, any -> fault -> passive.
+use super::crouch::Crouch;
+use super::fault::Fault;
+use super::jump::Jump;
+use super::landing::Landing;
+use super::passive::Passive;
+use super::playable::{Playable, PlaybackSample};
+use super::safety::{self, JointBounds};
+use super::stand::Stand;
+use super::stand_up::StandUp;
+use super::{
+    Detail, FaultCode, JumpRequest, LegCommand, Reply, RequestMotion, StateId, Status, TickInput,
+    TickOutput, WireState, NUM_JOINTS,
+};
+use crate::robot::{LegKinematics, RobotDescription, NUM_LEGS};
+use nalgebra::Rotation3;
+
+/// Joint PD gains per joint kind (ab/ad, hip, knee).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Gains {
+    /// N m / rad.
+    pub kp: [f64; 3],
+    /// N m s / rad.
+    pub kd: [f64; 3],
+}
+
+impl Gains {
+    pub const fn uniform(kp: f64, kd: f64) -> Self {
+        Self {
+            kp: [kp; 3],
+            kd: [kd; 3],
+        }
+    }
+
+    pub fn apply(&self, cmd: &mut LegCommand) {
+        for i in 0..NUM_JOINTS {
+            cmd.kp_joint_n_m_rad[i] = self.kp[i % 3];
+            cmd.kd_joint_n_m_s_rad[i] = self.kd[i % 3];
+        }
+    }
+}
+
+/// Every tunable of the controller. SI units; defaults in [`ControllerConfig::default`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ControllerConfig {
+    /// Nominal control period, s (the first tick's dt).
+    pub dt_s: f64,
+    /// Passive: inputs good and body upright for this long before standing up, s.
+    pub passive_settle_s: f64,
+    /// Faults after which passive no longer stands up by itself.
+    pub max_faults: u32,
+    /// Stand-up ramp, s.
+    pub stand_up_s: f64,
+    /// Stand: ramp from the previous posture to the stand posture, s.
+    pub stand_ramp_s: f64,
+    pub stand_gains: Gains,
+    /// Feed-forward torque for a quarter of the weight per foot in stand-up, stand and crouch.
+    pub gravity_feed_forward: bool,
+    /// Crouch ramp to the first frame, then a hold, s.
+    pub crouch_s: f64,
+    pub crouch_hold_s: f64,
+    pub crouch_gains: Gains,
+    /// Playback gains (upstream's back flip: Kp 10, Kd 1).
+    pub jump_gains: Gains,
+    /// Touchdown detection: feet needed, foot height above z = 0 (m), planned flight before it
+    /// is armed (s).
+    pub contact_min_feet: u8,
+    pub contact_height_m: f64,
+    pub min_flight_s: f64,
+    /// Landing: gains (the paper's kp diag(25, 45, 45), kd diag(1.5, 2.5, 2.5)), low-pass time
+    /// constant (s) and duration before stand (s).
+    pub landing_gains: Gains,
+    pub landing_filter_tau_s: f64,
+    pub landing_s: f64,
+    /// Fault: damping per joint kind (N m s / rad) and time before passive (s).
+    pub fault_kd: [f64; 3],
+    pub fault_hold_s: f64,
+    /// Watchdog: oldest acceptable leg data and state estimate, s.
+    pub leg_stale_s: f64,
+    pub est_stale_s: f64,
+    /// Tilt from upright allowed in stand-up, stand, crouch (and to leave passive), rad.
+    pub tilt_limit_rad: f64,
+    /// Tilt from the planned attitude allowed during the jump, rad.
+    pub attitude_tol_rad: f64,
+    /// Landing: tilt from the planned end attitude or upright (the smaller counts), rad.
+    pub landing_tilt_limit_rad: f64,
+    /// Measured joint angles may exceed the robot's limits by this much, rad.
+    pub joint_limit_margin_rad: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            dt_s: 0.002,
+            passive_settle_s: 0.5,
+            max_faults: 3,
+            stand_up_s: 1.5,
+            stand_ramp_s: 0.5,
+            stand_gains: Gains::uniform(40.0, 1.5),
+            gravity_feed_forward: true,
+            crouch_s: 1.0,
+            crouch_hold_s: 0.3,
+            crouch_gains: Gains::uniform(40.0, 1.5),
+            jump_gains: Gains::uniform(10.0, 1.0),
+            contact_min_feet: 2,
+            contact_height_m: 0.02,
+            min_flight_s: 0.05,
+            landing_gains: Gains {
+                kp: [25.0, 45.0, 45.0],
+                kd: [1.5, 2.5, 2.5],
+            },
+            landing_filter_tau_s: 0.05,
+            landing_s: 1.0,
+            fault_kd: [1.0, 1.0, 1.0],
+            fault_hold_s: 2.0,
+            leg_stale_s: 0.02,
+            est_stale_s: 0.05,
+            tilt_limit_rad: 0.6,
+            attitude_tol_rad: 1.0,
+            landing_tilt_limit_rad: 1.2,
+            joint_limit_margin_rad: 0.3,
+        }
+    }
+}
+
+/// The controller could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerError {
+    #[error("controller config field `{field}`: {reason}")]
+    Config { field: &'static str, reason: String },
+    #[error("trajectory: {0}")]
+    Trajectory(String),
+}
+
+impl ControllerConfig {
+    pub fn validate(&self) -> Result<(), ControllerError> {
+        let pos = |field: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(ControllerError::Config {
+                    field,
+                    reason: format!("must be finite and > 0, got {v}"),
+                })
+            }
+        };
+        let nonneg = |field: &'static str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(ControllerError::Config {
+                    field,
+                    reason: format!("must be finite and >= 0, got {v}"),
+                })
+            }
+        };
+        pos("dt_s", self.dt_s)?;
+        nonneg("passive_settle_s", self.passive_settle_s)?;
+        pos("stand_up_s", self.stand_up_s)?;
+        nonneg("stand_ramp_s", self.stand_ramp_s)?;
+        nonneg("crouch_s", self.crouch_s)?;
+        nonneg("crouch_hold_s", self.crouch_hold_s)?;
+        nonneg("contact_height_m", self.contact_height_m)?;
+        nonneg("min_flight_s", self.min_flight_s)?;
+        pos("landing_filter_tau_s", self.landing_filter_tau_s)?;
+        pos("landing_s", self.landing_s)?;
+        pos("fault_hold_s", self.fault_hold_s)?;
+        pos("leg_stale_s", self.leg_stale_s)?;
+        pos("est_stale_s", self.est_stale_s)?;
+        pos("tilt_limit_rad", self.tilt_limit_rad)?;
+        pos("attitude_tol_rad", self.attitude_tol_rad)?;
+        pos("landing_tilt_limit_rad", self.landing_tilt_limit_rad)?;
+        nonneg("joint_limit_margin_rad", self.joint_limit_margin_rad)?;
+        for (name, g) in [
+            ("stand_gains", &self.stand_gains),
+            ("crouch_gains", &self.crouch_gains),
+            ("jump_gains", &self.jump_gains),
+            ("landing_gains", &self.landing_gains),
+        ] {
+            for v in g.kp.iter().chain(&g.kd) {
+                nonneg(name, *v)?;
+            }
+        }
+        for v in &self.fault_kd {
+            nonneg("fault_kd", *v)?;
+        }
+        if self.contact_min_feet == 0 || self.contact_min_feet > 4 {
+            return Err(ControllerError::Config {
+                field: "contact_min_feet",
+                reason: format!("must be 1..4, got {}", self.contact_min_feet),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// What a state hands back after its tick.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Step {
+    pub next: Option<StateId>,
+    pub detail: Detail,
+}
+
+impl Step {
+    pub fn stay(detail: Detail) -> Self {
+        Self { next: None, detail }
+    }
+    pub fn go(next: StateId) -> Self {
+        Self {
+            next: Some(next),
+            detail: Detail::None,
+        }
+    }
+}
+
+/// Read-only data of one tick, shared by the states.
+pub(crate) struct Ctx<'a> {
+    pub cfg: &'a ControllerConfig,
+    pub kin: &'a LegKinematics,
+    pub bounds: &'a JointBounds,
+    pub stand_q_rad: [f64; NUM_JOINTS],
+    pub weight_per_foot_n: f64,
+    pub pivots_body_m: [[f64; 3]; NUM_LEGS],
+    pub foot_radius_m: f64,
+    pub playable: Option<&'a dyn Playable>,
+    /// Measured attitude (identity when the estimate is unusable).
+    pub rot: Rotation3<f64>,
+    pub tilt_rad: f64,
+    pub inputs_fresh: bool,
+    pub faults: u32,
+}
+
+#[derive(Clone, Copy, Debug)]
+enum State {
+    Passive(Passive),
+    StandUp(StandUp),
+    Stand(Stand),
+    Crouch(Crouch),
+    Jump(Jump),
+    Landing(Landing),
+    Fault(Fault),
+}
+
+impl State {
+    fn id(&self) -> StateId {
+        match self {
+            State::Passive(_) => StateId::Passive,
+            State::StandUp(_) => StateId::StandUp,
+            State::Stand(_) => StateId::Stand,
+            State::Crouch(_) => StateId::Crouch,
+            State::Jump(_) => StateId::Jump,
+            State::Landing(_) => StateId::Landing,
+            State::Fault(_) => StateId::Fault,
+        }
+    }
+}
+
+/// What does not change after construction.
+struct Fixed {
+    cfg: ControllerConfig,
+    kin: LegKinematics,
+    bounds: JointBounds,
+    stand_q_rad: [f64; NUM_JOINTS],
+    weight_per_foot_n: f64,
+    pivots_body_m: [[f64; 3]; NUM_LEGS],
+    foot_radius_m: f64,
+    playable: Option<Box<dyn Playable>>,
+    first_frame_q_rad: [f64; NUM_JOINTS],
+}
+
+impl Fixed {
+    fn ctx(&self, rot: Rotation3<f64>, inputs_fresh: bool, faults: u32) -> Ctx<'_> {
+        Ctx {
+            cfg: &self.cfg,
+            kin: &self.kin,
+            bounds: &self.bounds,
+            stand_q_rad: self.stand_q_rad,
+            weight_per_foot_n: self.weight_per_foot_n,
+            pivots_body_m: self.pivots_body_m,
+            foot_radius_m: self.foot_radius_m,
+            playable: self.playable.as_deref(),
+            tilt_rad: safety::tilt_from_upright(&rot),
+            rot,
+            inputs_fresh,
+            faults,
+        }
+    }
+}
+
+/// The jump controller. Build once (this allocates), then call [`Controller::tick`] every control
+/// period (this does not).
+pub struct Controller {
+    fixed: Fixed,
+    state: State,
+    t_prev_s: Option<f64>,
+    last_q_des_rad: [f64; NUM_JOINTS],
+    last_good_q_rad: [f64; NUM_JOINTS],
+    last_request_number: Option<i64>,
+    active_request: i64,
+    faults: u32,
+    torque_clamps: u64,
+}
+
+impl Controller {
+    /// A controller for `robot`, playing `playable` on request (none: requests are refused).
+    /// Checks the configuration, and that the trajectory is finite and inside the joint limits at
+    /// every millisecond.
+    pub fn new(
+        robot: &RobotDescription,
+        cfg: ControllerConfig,
+        playable: Option<Box<dyn Playable>>,
+    ) -> Result<Self, ControllerError> {
+        cfg.validate()?;
+        let bounds = JointBounds::from_robot(robot);
+        let mut first_frame_q_rad = [0.0; NUM_JOINTS];
+        if let Some(p) = playable.as_deref() {
+            check_playable(p, &bounds)?;
+            let mut s = PlaybackSample::default();
+            p.sample(0.0, &mut s);
+            first_frame_q_rad = s.joints.q_rad;
+        }
+        let stand_q_rad = std::array::from_fn(|i| robot.stand_q_rad[i % 3]);
+        Ok(Self {
+            fixed: Fixed {
+                kin: LegKinematics::new(robot),
+                weight_per_foot_n: robot.srb.mass_kg * 9.81 / NUM_LEGS as f64,
+                pivots_body_m: std::array::from_fn(|leg| robot.abad_pivot_body_m(leg)),
+                foot_radius_m: robot.legs.foot_radius_m,
+                bounds,
+                stand_q_rad,
+                playable,
+                first_frame_q_rad,
+                cfg,
+            },
+            state: State::Passive(Passive::enter()),
+            t_prev_s: None,
+            last_q_des_rad: stand_q_rad,
+            last_good_q_rad: stand_q_rad,
+            last_request_number: None,
+            active_request: 0,
+            faults: 0,
+            torque_clamps: 0,
+        })
+    }
+
+    pub fn config(&self) -> &ControllerConfig {
+        &self.fixed.cfg
+    }
+
+    pub fn state(&self) -> StateId {
+        self.state.id()
+    }
+
+    pub fn bounds(&self) -> &JointBounds {
+        &self.fixed.bounds
+    }
+
+    pub fn playable(&self) -> Option<&dyn Playable> {
+        self.fixed.playable.as_deref()
+    }
+
+    /// One control tick: no allocation, no panic on any input.
+    pub fn tick(&mut self, input: &TickInput, out: &mut TickOutput) {
+        let state_before = self.state.id();
+        out.reply = None;
+        // A non-finite clock is a fault below; time the states with a synthetic one meanwhile.
+        let mut inp = *input;
+        let t_prev = self.t_prev_s.unwrap_or(input.t_s - self.fixed.cfg.dt_s);
+        if !inp.t_s.is_finite() {
+            inp.t_s = if t_prev.is_finite() {
+                t_prev + self.fixed.cfg.dt_s
+            } else {
+                0.0
+            };
+        }
+        self.t_prev_s = Some(inp.t_s);
+
+        // 1. Inputs: finite, a unit quaternion. Failing either is a zero-torque fault.
+        let bad_input = safety::non_finite_input(input).map(Err).unwrap_or(Ok(()));
+        let rot = match bad_input.and_then(|_| safety::measured_attitude(&inp)) {
+            Ok(r) => Some(r),
+            Err(detail) => {
+                self.fault(&inp, FaultCode::Internal, detail, true);
+                None
+            }
+        };
+        if rot.is_some() {
+            self.last_good_q_rad = inp.leg.q_rad;
+        }
+        let rot_m = rot.unwrap_or_else(Rotation3::identity);
+        let stale =
+            safety::stale_input(&inp, self.fixed.cfg.leg_stale_s, self.fixed.cfg.est_stale_s);
+        let active = !matches!(self.state.id(), StateId::Passive | StateId::Fault);
+        if let (Some(detail), true) = (stale, active) {
+            self.fault(&inp, FaultCode::StaleInput, detail, false);
+        }
+
+        // 2. Requests.
+        if let Some(req) = inp.request {
+            out.reply = self.handle_request(&req, &inp, rot_m);
+        }
+
+        // 3. The state's command (a transition runs the new state's first tick at once).
+        let mut cmd = LegCommand::zero_torque();
+        let mut detail = Detail::None;
+        for _ in 0..4 {
+            let ctx = self
+                .fixed
+                .ctx(rot_m, stale.is_none() && rot.is_some(), self.faults);
+            let step = match &mut self.state {
+                State::Passive(s) => s.run(&ctx, &inp, &mut cmd),
+                State::StandUp(s) => s.run(&ctx, &inp, &mut cmd),
+                State::Stand(s) => s.run(&ctx, &inp, &mut cmd),
+                State::Crouch(s) => s.run(&ctx, &inp, &mut cmd),
+                State::Jump(s) => s.run(&ctx, &inp, &mut cmd),
+                State::Landing(s) => s.run(&ctx, &inp, &mut cmd),
+                State::Fault(s) => s.run(&ctx, &inp, &mut cmd),
+            };
+            detail = step.detail;
+            match step.next {
+                None => break,
+                Some(next) => self.transition(next, &inp, rot_m, &cmd),
+            }
+        }
+
+        // 4. Limits in the active states: joint angles, attitude against the state's reference.
+        let active = !matches!(self.state.id(), StateId::Passive | StateId::Fault);
+        if active {
+            let ctx = self.ctx(rot_m, true);
+            let reference = match &self.state {
+                State::StandUp(s) => s.attitude_reference(&ctx),
+                State::Stand(s) => s.attitude_reference(&ctx),
+                State::Crouch(s) => s.attitude_reference(&ctx),
+                State::Jump(s) => s.attitude_reference(&ctx),
+                State::Landing(s) => s.attitude_reference(&ctx),
+                State::Passive(s) => s.attitude_reference(),
+                State::Fault(s) => s.attitude_reference(),
+            };
+            let violation = safety::joint_out_of_limits(
+                &inp.leg.q_rad,
+                &self.fixed.bounds,
+                self.fixed.cfg.joint_limit_margin_rad,
+            )
+            .or_else(|| safety::attitude_violation(&reference, &rot_m));
+            if let Some(d) = violation {
+                self.fault(&inp, FaultCode::Limit, d, false);
+                detail = self.run_fault(&inp, rot_m, &mut cmd);
+            }
+        }
+
+        // 5. The final guard: clamp to the robot, and no NaN ever leaves.
+        match safety::guard_command(&mut cmd, &self.fixed.bounds) {
+            Ok(n) => self.torque_clamps += (n > 0) as u64,
+            Err((field, index)) => {
+                let d = Detail::NonFiniteCommand { field, index };
+                self.fault(&inp, FaultCode::Internal, d, true);
+                detail = d;
+                cmd = LegCommand::zero_torque();
+            }
+        }
+        self.last_q_des_rad = cmd.q_des_rad;
+
+        out.command = cmd;
+        out.status = self.status(detail);
+        out.state_changed = self.state.id() != state_before;
+    }
+
+    fn ctx(&self, rot: Rotation3<f64>, inputs_fresh: bool) -> Ctx<'_> {
+        self.fixed.ctx(rot, inputs_fresh, self.faults)
+    }
+
+    fn run_fault(&mut self, inp: &TickInput, rot: Rotation3<f64>, cmd: &mut LegCommand) -> Detail {
+        let ctx = self.fixed.ctx(rot, false, self.faults);
+        match &mut self.state {
+            State::Fault(f) => f.run(&ctx, inp, cmd).detail,
+            _ => Detail::None,
+        }
+    }
+
+    /// Enters the fault state (or, already there, switches it to zero torque if asked).
+    fn fault(&mut self, inp: &TickInput, code: FaultCode, detail: Detail, zero_torque: bool) {
+        if let State::Fault(f) = &mut self.state {
+            if zero_torque && !f.zero_torque {
+                f.zero_torque = true;
+                f.code = code;
+                f.detail = detail;
+            }
+            return;
+        }
+        self.faults = self.faults.saturating_add(1);
+        self.state = State::Fault(Fault::enter(
+            inp,
+            code,
+            detail,
+            zero_torque,
+            &self.last_good_q_rad,
+        ));
+    }
+
+    fn transition(
+        &mut self,
+        next: StateId,
+        inp: &TickInput,
+        rot: Rotation3<f64>,
+        cmd: &LegCommand,
+    ) {
+        let ctx = self.ctx(rot, true);
+        let new = match (next, &self.state) {
+            (StateId::Passive, _) => State::Passive(Passive::enter()),
+            (StateId::StandUp, _) => State::StandUp(StandUp::enter(&ctx, inp)),
+            (StateId::Stand, prev) => {
+                let after_jump = matches!(prev, State::Landing(_));
+                State::Stand(Stand::enter(&ctx, inp, &cmd.q_des_rad, after_jump))
+            }
+            (StateId::Crouch, _) => State::Crouch(Crouch::enter(
+                &ctx,
+                inp,
+                &self.last_q_des_rad,
+                &self.fixed.first_frame_q_rad,
+            )),
+            (StateId::Jump, _) => State::Jump(Jump::enter(&ctx, inp)),
+            (StateId::Landing, prev) => {
+                let (end_rot, by_contact, feet) = match prev {
+                    State::Jump(j) => (j.planned_rot(), j.by_contact, j.feet_down),
+                    _ => (Rotation3::identity(), false, Jump::feet_down(&ctx, inp)),
+                };
+                State::Landing(Landing::enter(&ctx, inp, end_rot, by_contact, feet))
+            }
+            (StateId::Fault, _) => State::Fault(Fault::enter(
+                inp,
+                FaultCode::Internal,
+                Detail::None,
+                false,
+                &self.last_good_q_rad,
+            )),
+        };
+        self.state = new;
+    }
+
+    fn handle_request(
+        &mut self,
+        req: &JumpRequest,
+        inp: &TickInput,
+        rot: Rotation3<f64>,
+    ) -> Option<Reply> {
+        if self
+            .last_request_number
+            .is_some_and(|n| req.request_number <= n)
+        {
+            // Acted on once: a repeated or older number is ignored without a reply.
+            return None;
+        }
+        self.last_request_number = Some(req.request_number);
+        let reply = |accepted, code, detail| {
+            Some(Reply {
+                request_number: req.request_number,
+                accepted,
+                code,
+                detail,
+            })
+        };
+        let state = self.state.id();
+        if let RequestMotion::Unknown(code) = req.motion {
+            return reply(false, FaultCode::BadRequest, Detail::UnknownMotion { code });
+        }
+        let targets = [
+            ("target_dx_m", req.target_dx_m),
+            ("target_dy_m", req.target_dy_m),
+            ("target_dz_m", req.target_dz_m),
+            ("target_yaw_rad", req.target_yaw_rad),
+            ("target_pitch_rad", req.target_pitch_rad),
+        ];
+        if let Some((field, _)) = targets.iter().find(|(_, v)| !v.is_finite()) {
+            return reply(
+                false,
+                FaultCode::BadRequest,
+                Detail::NonFiniteTarget { field },
+            );
+        }
+        if !req.obstacles_valid {
+            return reply(
+                false,
+                FaultCode::BadRequest,
+                Detail::NonFiniteTarget {
+                    field: "obstacle_*",
+                },
+            );
+        }
+        if req.motion == RequestMotion::Cancel {
+            if state == StateId::Crouch {
+                let ctx = self.ctx(rot, true);
+                self.state = State::Stand(Stand::enter(&ctx, inp, &self.last_q_des_rad, false));
+                return reply(true, FaultCode::None, Detail::Cancelled);
+            }
+            return reply(false, FaultCode::None, Detail::NothingToCancel { state });
+        }
+        if state != StateId::Stand {
+            return reply(false, FaultCode::Busy, Detail::NotReady { state });
+        }
+        let Some(p) = self.fixed.playable.as_deref() else {
+            return reply(false, FaultCode::NoTrajectory, Detail::NoTrajectoryLoaded);
+        };
+        let loaded = p.motion();
+        if req.motion != RequestMotion::Loaded && Some(req.motion) != loaded {
+            return reply(
+                false,
+                FaultCode::NoTrajectory,
+                Detail::MotionMismatch {
+                    requested: req.motion,
+                    loaded,
+                },
+            );
+        }
+        self.active_request = req.request_number;
+        let ctx = self.ctx(rot, true);
+        self.state = State::Crouch(Crouch::enter(
+            &ctx,
+            inp,
+            &self.last_q_des_rad,
+            &self.fixed.first_frame_q_rad,
+        ));
+        reply(
+            true,
+            FaultCode::None,
+            Detail::Accepted { motion: req.motion },
+        )
+    }
+
+    fn status(&self, detail: Detail) -> Status {
+        let duration = self
+            .fixed
+            .playable
+            .as_deref()
+            .map_or(0.0, |p| p.duration_s());
+        let (wire_state, progress, fault_code) = match &self.state {
+            State::Passive(_) | State::StandUp(_) => (WireState::Idle, 0.0, FaultCode::None),
+            State::Stand(s) if s.after_jump => (WireState::Done, 1.0, FaultCode::None),
+            State::Stand(_) => (WireState::Idle, 0.0, FaultCode::None),
+            State::Crouch(_) => (WireState::Prepare, 0.0, FaultCode::None),
+            State::Jump(j) => {
+                let progress = if duration > 0.0 {
+                    (j.t_play_s / duration).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                let w = if j.in_planned_flight() {
+                    WireState::Flight
+                } else {
+                    WireState::Takeoff
+                };
+                (w, progress, FaultCode::None)
+            }
+            State::Landing(_) => (WireState::Landing, 1.0, FaultCode::None),
+            State::Fault(f) => (WireState::Fault, 0.0, f.code),
+        };
+        let detail = match &self.state {
+            State::Fault(f) => f.detail,
+            _ => detail,
+        };
+        Status {
+            state: self.state.id(),
+            wire_state,
+            request_number: self.active_request,
+            progress,
+            fault_code,
+            detail,
+            faults: self.faults,
+            torque_clamps: self.torque_clamps,
+        }
+    }
+}
+
+/// The trajectory is finite and inside the joint limits at every millisecond (and at its end).
+fn check_playable(p: &dyn Playable, bounds: &JointBounds) -> Result<(), ControllerError> {
+    let duration = p.duration_s();
+    if !(duration.is_finite() && duration >= 0.0) {
+        return Err(ControllerError::Trajectory(format!(
+            "duration {duration} s is not finite and >= 0"
+        )));
+    }
+    let n = (duration / 0.001).ceil() as usize;
+    let mut s = PlaybackSample::default();
+    for k in 0..=n {
+        let t = (k as f64 * 0.001).min(duration);
+        p.sample(t, &mut s);
+        let j = &s.joints;
+        let all = j.q_rad.iter().chain(&j.qd_rad_s).chain(&j.tau_n_m);
+        if all.into_iter().any(|v| !v.is_finite()) {
+            return Err(ControllerError::Trajectory(format!(
+                "non-finite target at t = {t:.3} s"
+            )));
+        }
+        for i in 0..NUM_JOINTS {
+            let q = j.q_rad[i];
+            if q < bounds.q_min_rad[i] - 1e-9 || q > bounds.q_max_rad[i] + 1e-9 {
+                return Err(ControllerError::Trajectory(format!(
+                    "joint {i} at {q:.4} rad at t = {t:.3} s is outside the robot's limits [{}, {}] rad",
+                    bounds.q_min_rad[i], bounds.q_max_rad[i]
+                )));
+            }
+        }
+    }
+    for (i, q) in p.landing_q_rad().iter().enumerate() {
+        if !(q.is_finite() && *q >= bounds.q_min_rad[i] && *q <= bounds.q_max_rad[i]) {
+            return Err(ControllerError::Trajectory(format!(
+                "landing posture joint {i} = {q} rad is outside the robot's limits"
+            )));
+        }
+    }
+    Ok(())
+}

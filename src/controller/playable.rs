@@ -1,0 +1,226 @@
+//! What the jump state plays: a trajectory sampled at any time with joint targets, the planned body
+//! attitude (for the attitude envelope check) and the planned contacts (for touchdown detection).
+//! Implemented for upstream's imported `.dat` plans and for the planner's trajectory files.
+use super::{JointTargets, RequestMotion, NUM_JOINTS};
+use crate::dat::{DatPlan, DAT_FRAME_DT_S, STOCK_TAU_SCALE};
+use crate::planner::task::MotionKind;
+use crate::robot::NUM_LEGS;
+use crate::trajectory::Trajectory;
+use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
+
+/// One instant of a trajectory.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlaybackSample {
+    pub joints: JointTargets,
+    /// Planned body attitude, world from body, in the trajectory's start frame (yaw 0 at the start
+    /// for the stock plans).
+    pub rot_world_body: Rotation3<f64>,
+    /// Planned ground contact per leg.
+    pub contact: [bool; NUM_LEGS],
+}
+
+impl Default for PlaybackSample {
+    fn default() -> Self {
+        Self {
+            joints: JointTargets::default(),
+            rot_world_body: Rotation3::identity(),
+            contact: [true; NUM_LEGS],
+        }
+    }
+}
+
+/// A playable jump. `sample` must not allocate (it runs in the control tick) and clamps `t_s` to
+/// `[0, duration_s]`; all values are finite (implementations validate at load time).
+pub trait Playable: Send {
+    /// Time from the first frame to the end of the playback, s.
+    fn duration_s(&self) -> f64;
+    /// Targets at `t_s` after the first frame, linearly interpolated between frames.
+    fn sample(&self, t_s: f64, out: &mut PlaybackSample);
+    /// The request motion this trajectory serves (`None`: only `RequestMotion::Loaded`).
+    fn motion(&self) -> Option<RequestMotion>;
+    /// Joint posture the landing filter converges to, rad.
+    fn landing_q_rad(&self) -> [f64; NUM_JOINTS];
+}
+
+/// Fractional frame index: (lower frame, upper frame, weight of the upper).
+fn frame_weights(t_s: f64, dt_s: f64, last: usize) -> (usize, usize, f64) {
+    let x = (t_s / dt_s).clamp(0.0, last as f64);
+    let x = if x.is_finite() { x } else { 0.0 };
+    let k0 = (x.floor() as usize).min(last);
+    let k1 = (k0 + 1).min(last);
+    (k0, k1, x - k0 as f64)
+}
+
+fn lerp12(a: &[f64; NUM_JOINTS], b: &[f64; NUM_JOINTS], w: f64, out: &mut [f64; NUM_JOINTS]) {
+    for i in 0..NUM_JOINTS {
+        out[i] = a[i] + w * (b[i] - a[i]);
+    }
+}
+
+/// An imported `.dat` plan played with the stock per-leg mapping.
+#[derive(Clone, Debug)]
+pub struct DatPlayback {
+    plan: DatPlan,
+    /// Feed-forward multiplier (`STOCK_TAU_SCALE` = 1.2 upstream).
+    pub tau_scale: f64,
+    /// The last frame played; the landing state takes over after it.
+    end_frame: usize,
+    motion: Option<RequestMotion>,
+    landing_q: [f64; NUM_JOINTS],
+}
+
+/// Frame at which the stock back flip hands over to its landing ramp.
+pub const STOCK_BACKFLIP_LANDING_FRAME: usize = 600;
+/// Frame at which the stock front jump hands over to its landing ramp.
+pub const STOCK_FRONT_JUMP_LANDING_FRAME: usize = 610;
+
+impl DatPlayback {
+    /// The stock timeline of the plan's motion: a back flip (final pitch below -pi) ends at frame
+    /// 600 and lands on front (0, -0.8425, 1.70), rear (0, -1.0525, 1.65); a jump (|pitch| < pi)
+    /// ends at frame 610 and lands on (0, -0.45, 1.3); anything else plays every frame and lands
+    /// on its last frame.
+    pub fn stock(plan: DatPlan) -> Self {
+        let last = plan.len() - 1;
+        let pitch_end = plan.pitch_rad(last);
+        let pi = std::f64::consts::PI;
+        let (motion, end_frame, front, rear) = if pitch_end < -pi {
+            (
+                Some(RequestMotion::BackFlip),
+                STOCK_BACKFLIP_LANDING_FRAME,
+                [0.0, -0.8425, 1.70],
+                [0.0, -1.0525, 1.65],
+            )
+        } else if pitch_end.abs() < pi {
+            (
+                Some(RequestMotion::FrontJump),
+                STOCK_FRONT_JUMP_LANDING_FRAME,
+                [0.0, -0.45, 1.3],
+                [0.0, -0.45, 1.3],
+            )
+        } else {
+            let mut t = JointTargets::default();
+            plan.leg_targets(last, 0.0, &mut t);
+            let f = [t.q_rad[0], t.q_rad[1], t.q_rad[2]];
+            let r = [t.q_rad[6], t.q_rad[7], t.q_rad[8]];
+            (None, last, f, r)
+        };
+        let mut landing_q = [0.0; NUM_JOINTS];
+        for leg in 0..NUM_LEGS {
+            let src = if leg < 2 { &front } else { &rear };
+            landing_q[leg * 3..leg * 3 + 3].copy_from_slice(src);
+        }
+        Self {
+            end_frame: end_frame.min(last),
+            plan,
+            tau_scale: STOCK_TAU_SCALE,
+            motion,
+            landing_q,
+        }
+    }
+
+    /// Plays up to frame `k` (clamped to the last frame) instead of the stock hand-over frame.
+    pub fn with_end_frame(mut self, k: usize) -> Self {
+        self.end_frame = k.min(self.plan.len() - 1);
+        self
+    }
+
+    pub fn plan(&self) -> &DatPlan {
+        &self.plan
+    }
+
+    pub fn end_frame(&self) -> usize {
+        self.end_frame
+    }
+}
+
+impl Playable for DatPlayback {
+    fn duration_s(&self) -> f64 {
+        self.end_frame as f64 * DAT_FRAME_DT_S
+    }
+
+    fn sample(&self, t_s: f64, out: &mut PlaybackSample) {
+        let (k0, k1, w) = frame_weights(t_s, DAT_FRAME_DT_S, self.end_frame);
+        let mut a = JointTargets::default();
+        let mut b = JointTargets::default();
+        self.plan.leg_targets(k0, self.tau_scale, &mut a);
+        self.plan.leg_targets(k1, self.tau_scale, &mut b);
+        lerp12(&a.q_rad, &b.q_rad, w, &mut out.joints.q_rad);
+        lerp12(&a.qd_rad_s, &b.qd_rad_s, w, &mut out.joints.qd_rad_s);
+        lerp12(&a.tau_n_m, &b.tau_n_m, w, &mut out.joints.tau_n_m);
+        let p0 = self.plan.pitch_rad(k0);
+        let pitch = p0 + w * (self.plan.pitch_rad(k1) - p0);
+        out.rot_world_body = Rotation3::from_axis_angle(&Vector3::y_axis(), pitch);
+        out.contact = self.plan.contact(if w < 0.5 { k0 } else { k1 });
+    }
+
+    fn motion(&self) -> Option<RequestMotion> {
+        self.motion
+    }
+
+    fn landing_q_rad(&self) -> [f64; NUM_JOINTS] {
+        self.landing_q
+    }
+}
+
+/// The request motion a planner motion answers to.
+pub fn request_motion_of(kind: MotionKind) -> Option<RequestMotion> {
+    match kind {
+        MotionKind::FrontJump | MotionKind::RearJump => Some(RequestMotion::FrontJump),
+        MotionKind::LeftJump | MotionKind::RightJump => Some(RequestMotion::SideJump),
+        MotionKind::YawSpin => Some(RequestMotion::SpinJump),
+        MotionKind::BackFlip => Some(RequestMotion::BackFlip),
+        MotionKind::FrontFlip | MotionKind::LeftFlip | MotionKind::RightFlip => None,
+    }
+}
+
+fn unit_quat(q: &[f64; 4]) -> UnitQuaternion<f64> {
+    let raw = Quaternion::new(q[0], q[1], q[2], q[3]);
+    if raw.norm() > 1e-9 {
+        UnitQuaternion::from_quaternion(raw)
+    } else {
+        UnitQuaternion::identity()
+    }
+}
+
+/// The planner's trajectory file (validated by `Trajectory::load`: finite, frames at k dt).
+impl Playable for Trajectory {
+    fn duration_s(&self) -> f64 {
+        self.frames.len().saturating_sub(1) as f64 * self.dt_s
+    }
+
+    fn sample(&self, t_s: f64, out: &mut PlaybackSample) {
+        if self.frames.is_empty() {
+            // Refused by `Trajectory::validate` and `Controller::new`; never index an empty file.
+            *out = PlaybackSample::default();
+            return;
+        }
+        let (k0, k1, w) = frame_weights(t_s, self.dt_s, self.frames.len() - 1);
+        let (a, b) = (&self.frames[k0], &self.frames[k1]);
+        lerp12(&a.q_rad, &b.q_rad, w, &mut out.joints.q_rad);
+        lerp12(&a.qd_rad_s, &b.qd_rad_s, w, &mut out.joints.qd_rad_s);
+        lerp12(&a.tau_n_m, &b.tau_n_m, w, &mut out.joints.tau_n_m);
+        let qa = unit_quat(&a.quat_wxyz);
+        let mut qb = unit_quat(&b.quat_wxyz);
+        if qa.coords.dot(&qb.coords) < 0.0 {
+            qb = UnitQuaternion::new_unchecked(-qb.into_inner());
+        }
+        // Normalised linear interpolation: frames are close, and unlike slerp it has no
+        // antipodal failure case.
+        let mixed = qa.coords * (1.0 - w) + qb.coords * w;
+        let q = Quaternion::from(mixed);
+        out.rot_world_body = if q.norm() > 1e-9 {
+            UnitQuaternion::from_quaternion(q).to_rotation_matrix()
+        } else {
+            qa.to_rotation_matrix()
+        };
+        out.contact = if w < 0.5 { a.contact } else { b.contact };
+    }
+
+    fn motion(&self) -> Option<RequestMotion> {
+        request_motion_of(self.task.motion)
+    }
+
+    fn landing_q_rad(&self) -> [f64; NUM_JOINTS] {
+        self.frames.last().map_or([0.0; NUM_JOINTS], |f| f.q_rad)
+    }
+}

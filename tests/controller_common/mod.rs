@@ -1,0 +1,190 @@
+//! A synthetic robot for the controller tests: joints track the previous command perfectly, the
+//! body stands on its lowest foot (or floats while the plan is in flight), and the attitude
+//! follows the plan during the jump unless a test overrides it.
+#![allow(dead_code)]
+use cheetah_jump::controller::{
+    Controller, ControllerConfig, DatPlayback, JumpRequest, Playable, PlaybackSample,
+    RequestMotion, StateId, TickInput, TickOutput, WireState,
+};
+use cheetah_jump::dat::DatPlan;
+use cheetah_jump::robot::{quat_wxyz_from_rot_world_body, LegKinematics, RobotDescription};
+use nalgebra::{Rotation3, Vector3};
+use std::path::PathBuf;
+
+/// `../shared/data` beside the workspace, or `CHEETAH_SHARED_DATA`. A missing copy is an error.
+pub fn shared_data() -> PathBuf {
+    let dir = std::env::var_os("CHEETAH_SHARED_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
+    assert!(
+        dir.join("cheetah-software/mc_flip.dat").is_file(),
+        "{}: cheetah-software/mc_flip.dat is missing (set CHEETAH_SHARED_DATA)",
+        dir.display()
+    );
+    dir
+}
+
+pub fn mc_flip() -> DatPlan {
+    DatPlan::load(&shared_data().join("cheetah-software/mc_flip.dat")).unwrap()
+}
+
+pub fn robot() -> RobotDescription {
+    RobotDescription::builtin("mini-cheetah").unwrap()
+}
+
+/// Joint angles of a robot lying on its belly with folded legs.
+pub const LYING_Q: [f64; 3] = [0.0, -1.3, 2.6];
+
+pub struct Rig {
+    pub ctrl: Controller,
+    pub out: TickOutput,
+    pub input: TickInput,
+    pub kin: LegKinematics,
+    pub robot: RobotDescription,
+    pub dt_s: f64,
+    /// Reference copy of the loaded plan (to make the attitude follow it).
+    pub plan: Option<DatPlayback>,
+    pub jump_start_s: Option<f64>,
+    /// Attitude override (None: upright, or the plan during the jump).
+    pub attitude: Option<Rotation3<f64>>,
+    /// Body height override.
+    pub body_z_m: Option<f64>,
+    pub track: bool,
+    /// Lift the body 0.3 m while the plan is in flight (no touchdown before the plan ends).
+    pub float_in_flight: bool,
+    pub history: Vec<(f64, StateId, WireState)>,
+}
+
+impl Rig {
+    pub fn new(cfg: ControllerConfig, plan: Option<DatPlayback>) -> Self {
+        let robot = robot();
+        let playable: Option<Box<dyn Playable>> =
+            plan.clone().map(|p| Box::new(p) as Box<dyn Playable>);
+        let dt_s = cfg.dt_s;
+        let ctrl = Controller::new(&robot, cfg, playable).unwrap();
+        let mut input = TickInput::default();
+        for i in 0..12 {
+            input.leg.q_rad[i] = LYING_Q[i % 3];
+        }
+        Self {
+            ctrl,
+            out: TickOutput::default(),
+            input,
+            kin: LegKinematics::new(&robot),
+            robot,
+            dt_s,
+            plan,
+            jump_start_s: None,
+            attitude: None,
+            body_z_m: None,
+            track: true,
+            float_in_flight: true,
+            history: Vec::new(),
+        }
+    }
+
+    pub fn flip() -> Self {
+        Self::new(
+            ControllerConfig::default(),
+            Some(DatPlayback::stock(mc_flip())),
+        )
+    }
+
+    pub fn state(&self) -> StateId {
+        self.out.status.state
+    }
+
+    /// Prepares the next input from the last command, then ticks.
+    pub fn tick_with(&mut self, request: Option<JumpRequest>) -> &TickOutput {
+        let c = &self.out.command;
+        if self.track && c.kp_joint_n_m_rad.iter().any(|&k| k > 0.0) {
+            self.input.leg.q_rad = c.q_des_rad;
+            self.input.leg.qd_rad_s = c.qd_des_rad_s;
+        }
+        let t = self.input.t_s + self.dt_s;
+        self.input.t_s = t;
+        if self.state() == StateId::Jump {
+            self.jump_start_s.get_or_insert(t - self.dt_s);
+        }
+        let planned = match (&self.plan, self.jump_start_s, self.state()) {
+            (Some(p), Some(t0), StateId::Jump) => {
+                let mut s = PlaybackSample::default();
+                p.sample(t - t0, &mut s);
+                Some(s.rot_world_body)
+            }
+            _ => None,
+        };
+        let rot = self
+            .attitude
+            .or(planned)
+            .unwrap_or_else(Rotation3::identity);
+        let mut lowest = f64::INFINITY;
+        for leg in 0..4 {
+            let o = leg * 3;
+            let q = Vector3::new(
+                self.input.leg.q_rad[o],
+                self.input.leg.q_rad[o + 1],
+                self.input.leg.q_rad[o + 2],
+            );
+            let p = self.kin.foot_pos_hip(leg, &q);
+            for j in 0..3 {
+                self.input.leg.foot_pos_hip_m[o + j] = p[j];
+            }
+            let piv = self.robot.abad_pivot_body_m(leg);
+            let pb = Vector3::new(piv[0] + p[0], piv[1] + p[1], piv[2] + p[2]);
+            lowest = lowest.min((rot * pb).z);
+        }
+        let airborne = self.float_in_flight && self.out.status.wire_state == WireState::Flight;
+        let z = self
+            .body_z_m
+            .unwrap_or(-lowest + if airborne { 0.3 } else { 0.0 });
+        self.input.est.pos_world_m = [0.0, 0.0, z];
+        self.input.est.quat_wxyz = quat_wxyz_from_rot_world_body(&rot);
+        self.input.request = request;
+        self.ctrl.tick(&self.input, &mut self.out);
+        if self.history.last().map(|h| h.1) != Some(self.out.status.state) {
+            self.history
+                .push((t, self.out.status.state, self.out.status.wire_state));
+        }
+        &self.out
+    }
+
+    pub fn tick(&mut self) -> &TickOutput {
+        self.tick_with(None)
+    }
+
+    /// Ticks until `state` (at most `max_s` of controller time); returns the time it took.
+    pub fn run_until(&mut self, state: StateId, max_s: f64) -> f64 {
+        let t0 = self.input.t_s;
+        while self.state() != state {
+            assert!(
+                self.input.t_s - t0 <= max_s,
+                "not in {state:?} after {max_s} s; now {:?}: {}",
+                self.state(),
+                self.out.status.detail
+            );
+            self.tick();
+        }
+        self.input.t_s - t0
+    }
+
+    /// Asserts that a timed exit after `expect_s` happened at the first tick at or after it.
+    pub fn assert_timed(&self, took_s: f64, expect_s: f64, what: &str) {
+        assert!(
+            took_s >= expect_s - 1e-9 && took_s <= expect_s + self.dt_s + 1e-9,
+            "{what} took {took_s} s, expected {expect_s} s (one tick of {} s late at most)",
+            self.dt_s
+        );
+    }
+
+    pub fn run_for(&mut self, s: f64) {
+        let n = (s / self.dt_s).round() as usize;
+        for _ in 0..n {
+            self.tick();
+        }
+    }
+
+    pub fn request(&mut self, n: i64, motion: RequestMotion) -> &TickOutput {
+        self.tick_with(Some(JumpRequest::new(n, motion)))
+    }
+}

@@ -126,7 +126,14 @@ impl Workspace {
             let qd = state.qd_rad_s[k];
             let (sin_q, cos_q) = q.sin_cos();
             self.cos_sin[i] = (cos_q, sin_q);
-            let xup = Xform::new(link.axis.rotation(q) * link.tree.e, link.tree.r);
+            // The tree rotation is a signed diagonal: scale the columns.
+            let mut e = link.axis.rotation_cs(cos_q, sin_q);
+            for c in 0..3 {
+                if link.tree_diag[c] < 0.0 {
+                    e.column_mut(c).neg_mut();
+                }
+            }
+            let xup = Xform::new(e, link.tree.r);
             self.xup[i] = xup;
             self.rot_world[i] = self.rot_world[p] * xup.e.transpose();
             self.pos_world[i] = self.pos_world[p] + self.rot_world[p] * xup.r;
@@ -171,13 +178,13 @@ impl Workspace {
     pub fn aba(&mut self, model: &Model, tau: &JointVec, gravity_world: &Vector3<f64>) -> Accel {
         // Gravity enters as a fictitious acceleration of the trunk, so the recursions below work
         // with accelerations relative to free fall.
-        self.ia[0] = model.trunk_inertia;
+        self.ia[0] = model.body_inertia_with_rotors[0];
         let v0 = self.v[0];
         self.pa[0] = cross_force(&v0, &(model.trunk_inertia * v0)) - self.f_ext[0];
         for (k, link) in model.links.iter().enumerate() {
             let i = k + 1;
             let v = self.v[i];
-            self.ia[i] = link.inertia;
+            self.ia[i] = model.body_inertia_with_rotors[i];
             self.pa[i] = cross_force(&v, &(link.inertia * v)) - self.f_ext[i];
             let vr = self.v_rot[i];
             self.pa_rot[i] = cross_force(&vr, &link.rotor_inertia_diag.component_mul(&vr));
@@ -206,8 +213,7 @@ impl Workspace {
                 sin_q,
                 &link.tree_diag,
                 &link.tree.r,
-            ) + link.rotor_inertia_parent
-                - self.u_tot[i] * self.u_tot[i].transpose() * inv_d;
+            ) - (self.u_tot[i] * inv_d) * self.u_tot[i].transpose();
             let pa_link = self.pa[i] + self.ia[i] * self.c[i];
             let pa_rotor = self.pa_rot[i] + link.rotor_inertia_diag.component_mul(&self.c_rot[i]);
             let pa_child = xup.apply_force_transpose(&pa_link)

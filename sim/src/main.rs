@@ -103,7 +103,17 @@ fn stand_command(robot: &RobotDescription) -> LegCommand {
     LegCommand::joint_pd(q, 80.0, 2.0)
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("cheetah-sim: error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> Result<()> {
     let args = Args::parse();
     let out = Out { json: args.json };
     let robot = RobotDescription::resolve(&args.robot)

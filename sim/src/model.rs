@@ -44,6 +44,15 @@ impl Axis {
         }
     }
 
+    /// Coordinate rotation of the joint from `(cos q, sin q)`.
+    #[inline]
+    pub fn rotation_cs(self, c: f64, s: f64) -> Matrix3<f64> {
+        match self {
+            Axis::X => Matrix3::new(1.0, 0.0, 0.0, 0.0, c, s, 0.0, -s, c),
+            Axis::Y => Matrix3::new(c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c),
+        }
+    }
+
     /// Index of the axis in a spatial vector.
     #[inline]
     pub fn index(self) -> usize {
@@ -112,6 +121,9 @@ pub struct PointDef {
 pub struct Model {
     pub robot: RobotDescription,
     pub trunk_inertia: Matrix6<f64>,
+    /// Spatial inertia of each body (0 = trunk) with the rotors it carries added, own frame:
+    /// the constant start of the articulated inertias.
+    pub body_inertia_with_rotors: [Matrix6<f64>; NUM_BODIES],
     pub trunk_mass_kg: f64,
     pub trunk_com_m: Vector3<f64>,
     pub links: Vec<LinkModel>,
@@ -278,9 +290,17 @@ impl Model {
         }
         let i_body = Matrix3::from_fn(|a, b| r.body.inertia_com_kg_m2[a][b]);
         let trunk_com = Vector3::from(r.body.com_link_m);
+        let trunk_inertia = spatial_inertia(r.body.mass_kg, &trunk_com, &i_body);
+        let mut with_rotors = [Matrix6::zeros(); NUM_BODIES];
+        with_rotors[0] = trunk_inertia;
+        for (k, l) in links.iter().enumerate() {
+            with_rotors[k + 1] += l.inertia;
+            with_rotors[l.parent] += l.rotor_inertia_parent;
+        }
         Self {
             robot: r.clone(),
-            trunk_inertia: spatial_inertia(r.body.mass_kg, &trunk_com, &i_body),
+            trunk_inertia,
+            body_inertia_with_rotors: with_rotors,
             trunk_mass_kg: r.body.mass_kg,
             trunk_com_m: trunk_com,
             links,

@@ -39,7 +39,8 @@ pub enum FitnessKind {
     /// Paper, second reading: every violated level adds its term `10^(L-1-i) (beta + v_i)`.
     #[serde(rename = "priority-sum")]
     PriorityCumulative,
-    /// Energy plus `FLAT_WEIGHT_PER_UNIT` times the total violation (plus the infeasible floor).
+    /// Energy plus `FLAT_WEIGHT_PER_UNIT` times the total violation (ranked behind feasible ones, and
+    /// by the number of levels left unevaluated first).
     Flat,
     /// Deb's rules: feasible beats infeasible; infeasible by total violation; feasible by energy.
     Deb,
@@ -99,10 +100,13 @@ impl FitnessKind {
                         sum
                     }
                     FitnessKind::Flat => {
-                        let penalty = FLAT_WEIGHT_PER_UNIT * total_violation(eval);
-                        INFEASIBLE_FLOOR + feasible_scalar(eval.energy_j) + finite_or_max(penalty)
+                        let penalty = feasible_scalar(eval.energy_j)
+                            + FLAT_WEIGHT_PER_UNIT * total_violation(eval);
+                        penalty_tier(unevaluated_levels(eval), penalty)
                     }
-                    FitnessKind::Deb => INFEASIBLE_FLOOR + finite_or_max(total_violation(eval)),
+                    FitnessKind::Deb => {
+                        penalty_tier(unevaluated_levels(eval), total_violation(eval))
+                    }
                 }
             }
         }
@@ -165,19 +169,36 @@ pub fn is_feasible(eval: &Evaluation) -> bool {
     first_violated(eval).is_none()
 }
 
-/// Sum of the violations of the evaluated levels, each in its own unit (may be infinite). A level
-/// left unevaluated while no earlier one failed adds infinity.
+/// Sum of the violations of the evaluated levels, each in its own unit (may be infinite).
 pub fn total_violation(eval: &Evaluation) -> f64 {
-    let n = levels(eval);
-    let evaluated = eval.evaluated_levels.min(n);
-    let sum: f64 = (0..evaluated)
+    let evaluated = eval.evaluated_levels.min(levels(eval));
+    (0..evaluated)
         .map(|level| level_violation(eval, level))
-        .sum();
-    if sum == 0.0 && evaluated < n {
+        .sum()
+}
+
+/// Levels the problem did not evaluate (after a violated one, or because they are undefined, like
+/// a trajectory's constraints when the candidate never touches down).
+pub fn unevaluated_levels(eval: &Evaluation) -> usize {
+    levels(eval) - eval.evaluated_levels.min(levels(eval))
+}
+
+/// Infeasible scalar of the flat and Deb variants: `INFEASIBLE_FLOOR + TIER (u + p / (p + P0))`.
+/// The summed penalty `p` cannot see constraints that were never evaluated, so without the tier a
+/// candidate that skips most levels (no touchdown, hence no trajectory to check) would look better
+/// than one that lands and violates a little everywhere. Candidates with fewer unevaluated levels
+/// `u` therefore come first; within a tier the order is exactly that of `p`, since
+/// `p / (p + P0)` is strictly increasing and DE's selection only compares.
+fn penalty_tier(unevaluated: usize, penalty: f64) -> f64 {
+    const TIER: f64 = BETA;
+    const P0: f64 = 10.0 * BETA;
+    let p = if penalty.is_nan() {
         f64::INFINITY
     } else {
-        sum
-    }
+        penalty.max(0.0)
+    };
+    let within = if p.is_infinite() { 1.0 } else { p / (p + P0) };
+    INFEASIBLE_FLOOR + TIER * (unevaluated as f64 + within)
 }
 
 /// `10^(MAX_LEVELS-1-level) (beta + squash(v))`: level 0, the highest priority, weighs most.
@@ -211,14 +232,6 @@ pub fn feasible_scalar(energy_j: f64) -> f64 {
         // c1 = 2A keeps value and slope continuous at e = A; 2A equals the infeasible floor, and the
         // value only approaches it, clamped one ulp below for infinite energies.
         (2.0 * A - A * A / e).min(INFEASIBLE_FLOOR * (1.0 - f64::EPSILON))
-    }
-}
-
-fn finite_or_max(x: f64) -> f64 {
-    if x.is_finite() {
-        x
-    } else {
-        f64::MAX / 4.0
     }
 }
 
@@ -280,6 +293,23 @@ mod tests {
         let e = eval_with(&[0.0, 0.0, 0.0], 2, 5.0);
         assert!(!is_feasible(&e));
         assert_eq!(first_violated(&e), Some(2));
+    }
+
+    #[test]
+    fn flat_and_deb_rank_unevaluated_levels_last() {
+        // Lands and violates a lot at every level, against one that fails the first level a little
+        // and leaves the rest unevaluated.
+        let landed = eval_with(&[0.0, 50.0, 80.0, 900.0], 4, 300.0);
+        let skipped = eval_with(&[0.01, 0.0, 0.0, 0.0], 1, 0.0);
+        for kind in [FitnessKind::Flat, FitnessKind::Deb] {
+            assert!(kind.better(&landed, &skipped), "{kind}");
+        }
+        // Within a tier the flat order is that of E + w * total violation: 1100 < 1200 < 2010.
+        let a = eval_with(&[0.0, 2.0], 2, 10.0);
+        let b = eval_with(&[0.0, 1.0], 2, 200.0);
+        let c = eval_with(&[0.0, 1.0], 2, 100.0);
+        assert!(FitnessKind::Flat.better(&c, &b) && FitnessKind::Flat.better(&b, &a));
+        assert!(FitnessKind::Deb.better(&c, &a) && !FitnessKind::Deb.better(&c, &b));
     }
 
     fn arb_eval() -> impl Strategy<Value = Evaluation> {

@@ -91,8 +91,14 @@ impl FitnessKind {
                     FitnessKind::PriorityFirst => level_term(first, v_first),
                     FitnessKind::PriorityCumulative => {
                         let mut sum = level_term(first, v_first);
-                        for level in first + 1..evaluated {
-                            let v = level_violation(eval, level);
+                        // Unevaluated levels count as fully violated, so that skipping the
+                        // later checks never pays (the first violated level still dominates).
+                        for level in first + 1..levels(eval) {
+                            let v = if level < evaluated {
+                                level_violation(eval, level)
+                            } else {
+                                f64::INFINITY
+                            };
                             if v > 0.0 {
                                 sum += level_term(level, v);
                             }
@@ -296,7 +302,7 @@ mod tests {
     }
 
     #[test]
-    fn flat_and_deb_rank_unevaluated_levels_last() {
+    fn unevaluated_levels_never_pay() {
         // Lands and violates a lot at every level, against one that fails the first level a little
         // and leaves the rest unevaluated.
         let landed = eval_with(&[0.0, 50.0, 80.0, 900.0], 4, 300.0);
@@ -304,6 +310,10 @@ mod tests {
         for kind in [FitnessKind::Flat, FitnessKind::Deb] {
             assert!(kind.better(&landed, &skipped), "{kind}");
         }
+        let k = FitnessKind::PriorityCumulative;
+        let evaluated = eval_with(&[0.5, 50.0, 80.0, 900.0], 4, 300.0);
+        let skipped = eval_with(&[0.5, 0.0, 0.0, 0.0], 1, 0.0);
+        assert!(k.better(&evaluated, &skipped));
         // Within a tier the flat order is that of E + w * total violation: 1100 < 1200 < 2010.
         let a = eval_with(&[0.0, 2.0], 2, 10.0);
         let b = eval_with(&[0.0, 1.0], 2, 200.0);

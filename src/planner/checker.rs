@@ -245,7 +245,8 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
                 }
             } else {
                 anchor[leg] = None;
-                if !landing {
+                // A foot reaching the floor in the last 20 ms before touchdown has landed early.
+                if !landing && t < traj.phase_times.touchdown_s - 0.02 {
                     clear.see(ground_at(task, &world[2]) - world[2][2], t);
                 }
             }

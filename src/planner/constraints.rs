@@ -149,7 +149,7 @@ impl JumpProblem {
                 for p in [&s.hip_world[leg], &s.knee_world[leg]] {
                     clear.add(JOINT_Z_MIN_M - (p[2] - self.ground_height(self.travel_coord(p))));
                 }
-                if !s.body.contact[leg] {
+                if !s.body.contact[leg] && t < scratch.plan.t3 - LANDING_WINDOW_S {
                     let p = &s.foot_world[leg];
                     clear.add(self.ground_height(self.travel_coord(p)) - p[2]);
                 }

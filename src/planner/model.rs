@@ -23,6 +23,9 @@ pub const JOINT_Z_MIN_M: f64 = 0.05;
 pub const LANDING_ANGLE_TOL_RAD: f64 = 1.0 * std::f64::consts::PI / 180.0;
 /// Sample period of the fitness and of the trajectory file, s (500 Hz, the controller tick).
 pub const SAMPLE_DT_S: f64 = 0.002;
+/// Window before touchdown in which a swing foot reaching the floor counts as landing early (the
+/// body still turns, so one side lands first), not as a collision, s (10 control ticks).
+pub const LANDING_WINDOW_S: f64 = 0.02;
 /// Duration of the landing hold appended to the trajectory file, s.
 pub const LANDING_HOLD_S: f64 = 0.3;
 
@@ -68,6 +71,26 @@ pub const PLANAR_DESIGN: [&str; 17] = [
     "s_t1_m",
     "z_t1_m",
     "theta_t1_rad",
+    "vs_t1_m_s",
+    "vz_t1_m_s",
+    "omega_t1_rad_s",
+    "s_takeoff_m",
+    "z_takeoff_m",
+    "vz_takeoff_m_s",
+    "fz_takeoff_pair_n",
+    "friction_ratio_takeoff",
+    "tuck",
+    "start_height_m",
+    "foot_offset_last_pair_m",
+    "foot_offset_first_pair_m",
+];
+/// Names of the design variables of the flips (the angle at t1 as a fraction of omega1 t1).
+pub const FLIP_DESIGN: [&str; 17] = [
+    "four_feet_duration_s",
+    "two_feet_duration_s",
+    "s_t1_m",
+    "z_t1_m",
+    "theta_t1_over_omega_t1_t1",
     "vs_t1_m_s",
     "vz_t1_m_s",
     "omega_t1_rad_s",
@@ -414,14 +437,20 @@ impl JumpProblem {
             self.upper = vec![dur.1, 0.95 * l, vmax, yhi, 1.0, h_hi];
             return;
         }
+        if flip {
+            self.names = &FLIP_DESIGN;
+        }
         let signed = |d: f64, lo: f64, hi: f64| if d >= 0.0 { (lo, hi) } else { (-hi, -lo) };
         let s1 = if dir == 0.0 {
             (-0.4 * l, 0.4 * l)
         } else {
             signed(dir, -0.1 * l, 0.4 * l)
         };
+        // Flips: the angle at t1 as the fraction theta1 / (omega1 t1), which lies in [1/3, 2/3]
+        // exactly when the linear moment from rest never turns the body backwards (see
+        // docs/formulation.md); jumps may counter-rotate and keep the angle itself.
         let th1 = if flip {
-            signed(rdir, -0.1, 0.6)
+            (1.0 / 3.0, 2.0 / 3.0)
         } else {
             (-0.5, 0.5)
         };
@@ -431,7 +460,7 @@ impl JumpProblem {
             signed(dir, -0.5, 0.5 * vmax)
         };
         let om1 = if flip {
-            signed(rdir, -1.0, 10.0)
+            signed(rdir, 0.0, 10.0)
         } else {
             (-4.0, 4.0)
         };
@@ -627,7 +656,12 @@ impl JumpProblem {
             return true;
         }
         let (d1, d2) = (x[0], x[1]);
-        let (s1, z1, th1, vs1, vz1, om1) = (x[2], x[3], x[4], x[5], x[6], x[7]);
+        let (s1, z1, vs1, vz1, om1) = (x[2], x[3], x[5], x[6], x[7]);
+        let th1 = if self.task.motion.is_flip() {
+            x[4] * om1 * d1
+        } else {
+            x[4]
+        };
         let (s2, z2, vz2, fz_end, kappa, tuck) = (x[8], x[9], x[10], x[11], x[12], x[13]);
         let h0 = x[14];
         plan.h0 = h0;
@@ -1019,7 +1053,7 @@ impl JumpProblem {
     }
 
     /// Swing path: a quintic from the lift-off angles and rates to the landing posture at rest at
-    /// touchdown, plus a tuck bump 16 u^2 (1-u)^2 toward the folded posture.
+    /// touchdown, plus a tuck bump 27/4 u (1-u)^2 toward the folded posture.
     pub fn swing_leg(
         &self,
         plan: &Plan,
@@ -1030,8 +1064,10 @@ impl JumpProblem {
         let d = (plan.t3 - sw.t_lift).max(1e-6);
         let tau = (t - sw.t_lift).clamp(0.0, d);
         let u = tau / d;
-        let w = 16.0 * u * u * (1.0 - u) * (1.0 - u);
-        let wd = 32.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / d;
+        // w = 27/4 u (1-u)^2: starts retracting at once (so a lifted foot leaves the floor even
+        // while the body still sinks), peaks at u = 1/3, arrives with zero value and slope.
+        let w = 6.75 * u * (1.0 - u) * (1.0 - u);
+        let wd = 6.75 * (1.0 - u) * (1.0 - 3.0 * u) / d;
         let mut q = Vector3::zeros();
         let mut qd = Vector3::zeros();
         for j in 0..3 {

@@ -103,13 +103,11 @@ impl MotionKind {
     /// Front flip: nose down (+pitch); back flip: nose up (-pitch); left flip: over the left feet
     /// (-roll); right flip: over the right feet (+roll); spin: counter-clockwise seen from above.
     pub fn rotation_sign(self) -> f64 {
+        // The planar angle is pitch for sagittal motions and minus roll for lateral ones (it turns
+        // about e_z x e_travel, see docs/formulation.md): left flip = roll -360 = planar +360.
         match self {
-            MotionKind::FrontFlip | MotionKind::FrontJump | MotionKind::RearJump => 1.0,
-            MotionKind::BackFlip => -1.0,
-            MotionKind::LeftFlip => -1.0,
-            MotionKind::RightFlip => 1.0,
-            MotionKind::LeftJump | MotionKind::RightJump => 1.0,
-            MotionKind::YawSpin => 1.0,
+            MotionKind::BackFlip | MotionKind::RightFlip => -1.0,
+            _ => 1.0,
         }
     }
 

@@ -201,3 +201,41 @@ fn obstacle(start_m: f64, end_m: f64, height_m: f64) -> Obstacle {
         margin_m: 0.02,
     }
 }
+
+/// The checker is not a rubber stamp: corrupting a feasible file in the ways a planner bug would is
+/// caught by the matching check.
+#[test]
+fn checker_catches_corrupted_trajectories() {
+    let robot = RobotDescription::builtin("mini-cheetah-paper").unwrap();
+    let problem = JumpProblem::new(&robot, &Task::new(MotionKind::YawSpin)).unwrap();
+    let r = optimize(&problem, &planner_de_settings(1));
+    assert!(r.feasible());
+    let good = problem.trajectory(&r.best_x, r.best_eval.energy_j).unwrap();
+    assert!(checker::check(&good, &robot).passed());
+    let failing = |t: &Trajectory| -> Vec<&'static str> {
+        checker::check(t, &robot)
+            .failures()
+            .iter()
+            .map(|c| c.name)
+            .collect()
+    };
+    let mut t = good.clone();
+    t.frames[10].tau_n_m[2] = robot.joints.tau_max_n_m[2] + 1.0;
+    let f = failing(&t);
+    assert!(
+        f.contains(&"joint torque limits") && f.contains(&"tau = J^T f consistency"),
+        "{f:?}"
+    );
+    let mut t = good.clone();
+    t.frames[20].q_rad[4] += 0.05;
+    assert!(failing(&t).contains(&"stance feet fixed on the ground"));
+    let mut t = good.clone();
+    t.frames[5].grf_world_n[0][0] = 10.0 * t.frames[5].grf_world_n[0][2];
+    assert!(failing(&t).contains(&"friction cone mu = 0.7"));
+    let mut t = good.clone();
+    t.energy_j *= 0.5;
+    assert!(failing(&t).contains(&"energy integral |tau qd| dt matches the header"));
+    let mut t = good.clone();
+    t.landing_rotation_rad += 0.1;
+    assert!(failing(&t).contains(&"landing attitude error"));
+}

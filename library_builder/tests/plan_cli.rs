@@ -1,0 +1,83 @@
+//! `jump-library plan` as a user runs it: JSON output, the trajectory file, refusals.
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_jump-library"))
+}
+
+#[test]
+fn yaw_spin_plans_writes_the_file_and_reports_json() {
+    let dir = std::env::temp_dir().join(format!("jump-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("spin.json");
+    let hist = dir.join("spin.csv");
+    let o = bin()
+        .args([
+            "plan", "--motion", "yaw-spin", "--seed", "1", "--json", "--out",
+        ])
+        .arg(&out)
+        .arg("--history")
+        .arg(&hist)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["feasible"], true);
+    assert_eq!(v["checker_passed"], true);
+    assert!(v["energy_j"].as_f64().unwrap() > 0.0);
+    assert!(
+        v["evaluations_to_first_feasible"].as_u64().unwrap() <= v["evaluations"].as_u64().unwrap()
+    );
+    let t = cheetah_jump::trajectory::Trajectory::load(&out).unwrap();
+    assert_eq!(
+        t.task.motion,
+        cheetah_jump::planner::task::MotionKind::YawSpin
+    );
+    let csv = std::fs::read_to_string(&hist).unwrap();
+    assert!(csv.starts_with("generation,evaluations,best_fitness"));
+    assert!(csv.lines().count() >= 2);
+}
+
+#[test]
+fn invalid_task_is_refused_naming_the_flag() {
+    let o = bin()
+        .args(["plan", "--motion", "front-jump", "--dx", "-0.3"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--dx") && err.contains("dx_m"), "{err}");
+    let o = bin().args(["plan", "--motion", "hop"]).output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown motion"));
+    let o = bin()
+        .args(["plan", "--motion", "front-jump", "--dx", "NaN"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+}
+
+#[test]
+fn infeasible_task_exits_nonzero_naming_the_level() {
+    // Two generations of a small population cannot find a back flip.
+    let o = bin()
+        .args([
+            "plan",
+            "--motion",
+            "back-flip",
+            "--population",
+            "8",
+            "--generations",
+            "2",
+            "--out",
+        ])
+        .arg(std::env::temp_dir().join("never-written.json"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(3));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("stopped at level") && err.contains("worst excess"),
+        "{err}"
+    );
+}

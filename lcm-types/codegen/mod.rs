@@ -470,7 +470,7 @@ pub fn validate(structs: &[Struct]) -> Result<(), ParseError> {
             if seen.contains_key(m.name.as_str()) {
                 return Err(err(m.line, format!("member {} declared twice", m.name)));
             }
-            if !rust_names.insert(snake_case(&m.name)) {
+            if !rust_names.insert(rust_ident(&m.name)) {
                 return Err(err(
                     m.line,
                     format!("member {} collides with another after snake_case", m.name),
@@ -624,7 +624,10 @@ const RUST_KEYWORDS: [&str; 39] = [
 
 fn rust_ident(name: &str) -> String {
     let s = snake_case(name);
-    if RUST_KEYWORDS.contains(&s.as_str()) {
+    if matches!(s.as_str(), "self" | "crate" | "super") {
+        // Not allowed as raw identifiers.
+        format!("{s}_")
+    } else if RUST_KEYWORDS.contains(&s.as_str()) {
         format!("r#{s}")
     } else {
         s

@@ -6,7 +6,10 @@ use cheetah_lcm::wire::{Sample, SampleRng};
 use cheetah_lcm::LcmMessage;
 use proptest::prelude::*;
 
+static CASES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
 fn roundtrip<T: LcmMessage>(seed: u64) -> Result<(), TestCaseError> {
+    CASES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let m = T::sample(&mut SampleRng::new(seed));
     let b = m
         .encode_to_vec()
@@ -33,7 +36,16 @@ macro_rules! roundtrip_test {
 
 #[test]
 fn every_type_round_trips() {
+    let mut types = 0;
+    macro_rules! count {
+        ($t:ty) => {
+            types += 1;
+        };
+    }
+    for_each_type_with_tests!(count);
     for_each_type_with_tests!(roundtrip_test);
+    // proptest's default of 256 cases per type really ran.
+    assert!(CASES.load(std::sync::atomic::Ordering::Relaxed) >= 256 * types);
 }
 
 #[test]

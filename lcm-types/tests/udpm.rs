@@ -161,27 +161,29 @@ fn lcm_logger_records_what_rust_publishes() {
         }
         assert!(Instant::now() < end, "lcm-logger never wrote the probe");
     }
+    // lcm-logger 1.3.1 flushes when the next message arrives, so the file is complete only once
+    // it has exited (SIGINT closes the log).
     let mut rng = SampleRng::new(5);
     let sent: Vec<StateEstimatorLcmt> = (0..30)
         .map(|_| StateEstimatorLcmt::sample(&mut rng))
         .collect();
     for m in &sent {
         lcm.publish("state_estimator", m).unwrap();
-        std::thread::sleep(Duration::from_millis(2));
+        std::thread::sleep(Duration::from_millis(5));
     }
-    lcm.publish_raw("done", b"").unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    let mut reap = reap;
+    let mut logger = reap.0.take().unwrap();
+    sigint(&logger);
     let end = Instant::now() + Duration::from_secs(10);
-    let got = loop {
-        std::thread::sleep(Duration::from_millis(50));
-        let evs: Vec<_> = LogReader::open(&path)
-            .unwrap()
-            .filter_map(|e| e.ok())
-            .collect();
-        if evs.iter().any(|e| e.channel == "done") || Instant::now() > end {
-            break evs;
-        }
-    };
-    sigint(reap.0.as_ref().unwrap());
+    while logger.try_wait().unwrap().is_none() {
+        assert!(Instant::now() < end, "lcm-logger did not exit on SIGINT");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let got: Vec<_> = LogReader::open(&path)
+        .unwrap()
+        .map(|e| e.expect("lcm-logger's file reads cleanly"))
+        .collect();
     let decoded: Vec<StateEstimatorLcmt> = got
         .iter()
         .filter(|e| e.channel == "state_estimator")

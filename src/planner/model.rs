@@ -1044,11 +1044,18 @@ impl JumpProblem {
             Ok(q) if (q - q_ref).amax() < 0.5 => q,
             _ => self.kin.inverse_kinematics_near(leg, &p, q_ref).ok()?,
         };
-        let qd = self.kin.joint_vel_from_foot_vel(leg, &q, &v).ok()?;
+        // One Jacobian for both the rates and the torques.
+        let (_, j) = self.kin.foot_pos_and_jacobian_hip(leg, &q);
+        let det = j.determinant();
+        let scale = self.kin.l2_m * self.kin.l3_m * (self.kin.l2_m + self.kin.l3_m);
+        if det.abs() <= 1e-9 * scale {
+            return None;
+        }
+        let qd = j.try_inverse()? * v;
         let f_foot_hip = -body
             .rot_world_body
             .inverse_transform_vector(&body.grf_world[leg]);
-        let tau = self.kin.joint_torque_from_foot_force(leg, &q, &f_foot_hip);
+        let tau = j.tr_mul(&f_foot_hip);
         Some((q, qd, tau))
     }
 
@@ -1106,12 +1113,25 @@ impl JumpProblem {
     }
 
     fn joint_positions(&self, body: &BodySample, leg: usize, q: &Vector3<f64>, out: &mut Sample) {
+        // The kinematics module's hip, knee and foot formulas, sharing one set of sines.
+        let k = &self.kin;
+        let side = crate::robot::side_sign(leg);
+        let (s0, c0) = q[0].sin_cos();
+        let (s1, c1) = q[1].sin_cos();
+        let (s12, c12) = (q[1] + q[2]).sin_cos();
+        let l = side * (k.l1_m + k.l4_m);
+        let l1 = side * k.l1_m;
+        let in_plane =
+            |a: f64, b: f64, lat: f64| Vector3::new(b, lat * c0 + s0 * a, lat * s0 - c0 * a);
+        let hip = Vector3::new(0.0, l1 * c0, l1 * s0);
+        let knee = in_plane(k.l2_m * c1, k.l2_m * s1, l);
+        let foot = in_plane(k.l3_m * c12 + k.l2_m * c1, k.l3_m * s12 + k.l2_m * s1, l);
         let pivot = Vector3::from(self.robot.abad_pivot_body_m(leg));
         let to_world =
             |p_hip: Vector3<f64>| body.com_pos_world + body.rot_world_body * (p_hip + pivot);
-        out.hip_world[leg] = to_world(self.kin.hip_pos_hip(leg, q));
-        out.knee_world[leg] = to_world(self.kin.knee_pos_hip(leg, q));
-        out.foot_world[leg] = to_world(self.kin.foot_pos_hip(leg, q));
+        out.hip_world[leg] = to_world(hip);
+        out.knee_world[leg] = to_world(knee);
+        out.foot_world[leg] = to_world(foot);
     }
 
     /// Number of samples up to touchdown: t_k = k dt for k in 0..n, t_k <= t3.

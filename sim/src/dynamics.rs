@@ -5,10 +5,19 @@
 //! bias (RNEA). The trunk velocity is the spatial velocity in trunk coordinates `[omega; v]`; its
 //! time derivative is the trunk's spatial acceleration in trunk coordinates.
 use crate::model::{Model, NUM_BODIES, NUM_DOF, NUM_LINKS};
-use crate::spatial::{
-    ang, cross_force, cross_motion, inertia_to_parent_revolute, join, lin, Xform,
-};
+use crate::spatial::{ang, cross_force, inertia_to_parent_revolute, join, lin, Xform};
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, UnitQuaternion, Vector3, Vector6};
+
+/// `v x m` for `m = [w e_ax; 0]` (a joint's velocity about a unit axis): the motion cross
+/// product with the zero entries skipped.
+#[inline]
+fn cross_motion_axis(v: &Vector6<f64>, ax: usize, w: f64) -> Vector6<f64> {
+    match ax {
+        0 => Vector6::new(0.0, v[2] * w, -v[1] * w, 0.0, v[5] * w, -v[4] * w),
+        1 => Vector6::new(-v[2] * w, 0.0, v[0] * w, -v[5] * w, 0.0, v[3] * w),
+        _ => Vector6::new(v[1] * w, -v[0] * w, 0.0, v[4] * w, -v[3] * w, 0.0),
+    }
+}
 
 pub type JointVec = SVector<f64, NUM_LINKS>;
 pub type DofVec = SVector<f64, NUM_DOF>;
@@ -129,21 +138,22 @@ impl Workspace {
             // The tree rotation is a signed diagonal: scale the columns.
             let mut e = link.axis.rotation_cs(cos_q, sin_q);
             for c in 0..3 {
-                if link.tree_diag[c] < 0.0 {
-                    e.column_mut(c).neg_mut();
-                }
+                e.column_mut(c).scale_mut(link.tree_diag[c]);
             }
             let xup = Xform::new(e, link.tree.r);
             self.xup[i] = xup;
             self.rot_world[i] = self.rot_world[p] * xup.e.transpose();
             self.pos_world[i] = self.pos_world[p] + self.rot_world[p] * xup.r;
-            let s = link.axis.motion();
-            let vj = s * qd;
-            self.v[i] = xup.apply_motion(&self.v[p]) + vj;
-            self.c[i] = cross_motion(&self.v[i], &vj);
-            let vr = link.rotor_s * qd;
-            self.v_rot[i] = link.rotor_tree.apply_motion(&self.v[p]) + vr;
-            self.c_rot[i] = cross_motion(&self.v_rot[i], &vr);
+            let ax = link.axis.index();
+            let mut v = xup.apply_motion(&self.v[p]);
+            v[ax] += qd;
+            self.v[i] = v;
+            self.c[i] = cross_motion_axis(&v, ax, qd);
+            let mut vr = link.rotor_tree.apply_motion(&self.v[p]);
+            let wr = link.gear_ratio * qd;
+            vr[ax] += wr;
+            self.v_rot[i] = vr;
+            self.c_rot[i] = cross_motion_axis(&vr, ax, wr);
         }
     }
 
@@ -193,33 +203,39 @@ impl Workspace {
             let i = k + 1;
             let link = &model.links[k];
             let p = link.parent;
-            // The motion subspace is a unit axis: products with it pick a column or an entry.
+            // The motion subspaces are unit axes (times the gear ratio for the rotor, whose axis
+            // is the joint's): products with them pick a column or an entry.
             let ax = link.axis.index();
-            let xup = self.xup[i];
-            let u_vec: Vector6<f64> = self.ia[i].column(ax).into_owned();
-            self.u_tot[i] = xup.apply_force_transpose(&u_vec) + link.rotor_u_parent;
-            self.d[i] = u_vec[ax] + link.rotor_d;
-            self.u[i] = tau[k]
+            let xup = &self.xup[i];
+            let ia = &self.ia[i];
+            let u_vec: Vector6<f64> = ia.column(ax).into_owned();
+            let u_tot = xup.apply_force_transpose(&u_vec) + link.rotor_u_parent;
+            self.u_tot[i] = u_tot;
+            let d = u_vec[ax] + link.rotor_d;
+            self.d[i] = d;
+            let u = tau[k]
                 - self.pa[i][ax]
-                - link.rotor_s.dot(&self.pa_rot[i])
+                - link.gear_ratio * self.pa_rot[i][ax]
                 - u_vec.dot(&self.c[i])
-                - link.rotor_u.dot(&self.c_rot[i]);
-            let inv_d = 1.0 / self.d[i];
+                - link.rotor_u[ax] * self.c_rot[i][ax];
+            self.u[i] = u;
+            let inv_d = 1.0 / d;
             let (cos_q, sin_q) = self.cos_sin[i];
-            let ia_child = inertia_to_parent_revolute(
-                &self.ia[i],
-                ax,
-                cos_q,
-                sin_q,
-                &link.tree_diag,
-                &link.tree.r,
-            ) - (self.u_tot[i] * inv_d) * self.u_tot[i].transpose();
-            let pa_link = self.pa[i] + self.ia[i] * self.c[i];
+            let child =
+                inertia_to_parent_revolute(ia, ax, cos_q, sin_q, &link.tree_diag, &link.tree.r);
+            let pa_link = self.pa[i] + ia * self.c[i];
             let pa_rotor = self.pa_rot[i] + link.rotor_inertia_diag.component_mul(&self.c_rot[i]);
             let pa_child = xup.apply_force_transpose(&pa_link)
                 + link.rotor_tree.apply_force_transpose(&pa_rotor)
-                + self.u_tot[i] * (self.u[i] * inv_d);
-            self.ia[p] += ia_child;
+                + u_tot * (u * inv_d);
+            // ia[p] += child - u_tot u_tot^T / d, column by column.
+            let w = u_tot * inv_d;
+            let parent = &mut self.ia[p].data.0;
+            for ((pc, cc), wc) in parent.iter_mut().zip(child.data.0.iter()).zip(w.iter()) {
+                for ((pv, cv), ur) in pc.iter_mut().zip(cc.iter()).zip(u_tot.iter()) {
+                    *pv += cv - wc * ur;
+                }
+            }
             self.pa[p] += pa_child;
         }
         let rt = self.rot_world[0].transpose();
@@ -233,12 +249,11 @@ impl Workspace {
         let mut qdd = JointVec::zeros();
         for (k, link) in model.links.iter().enumerate() {
             let i = k + 1;
-            let ap = self.xup[i].apply_motion(&self.a[link.parent]) + self.c[i];
-            let utot = self.u_tot[i];
             let ap_parent = self.a[link.parent];
-            qdd[k] = (self.u[i] - utot.dot(&ap_parent)) / self.d[i];
-            self.a[i] = ap;
-            self.a[i][link.axis.index()] += qdd[k];
+            let mut a = self.xup[i].apply_motion(&ap_parent) + self.c[i];
+            qdd[k] = (self.u[i] - self.u_tot[i].dot(&ap_parent)) / self.d[i];
+            a[link.axis.index()] += qdd[k];
+            self.a[i] = a;
         }
         Accel {
             base: a0_rel + a_grav,

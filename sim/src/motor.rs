@@ -39,6 +39,16 @@ impl LegCommand {
         .all(|a| a.iter().all(|v| v.is_finite()))
     }
 
+    /// True when the Cartesian terms of `leg` (`f_ff`, `kp_cartesian`, `kd_cartesian`) are not
+    /// all zero. When they are, `J^T` multiplies an exact zero force, so the foot kinematics
+    /// need not be evaluated.
+    pub fn uses_cartesian(&self, leg: usize) -> bool {
+        let o = leg * 3;
+        (o..o + 3).any(|i| {
+            self.f_ff[i] != 0.0 || self.kp_cartesian[i] != 0.0 || self.kd_cartesian[i] != 0.0
+        })
+    }
+
     /// Joint PD to `q_des` with gains `kp`, `kd` on all joints, nothing else.
     pub fn joint_pd(q_des: [f64; 12], kp: f64, kd: f64) -> Self {
         Self {
@@ -164,6 +174,32 @@ mod tests {
             let jt_f: f64 = (0..3).map(|r| j[(r, k)] * f[r]).sum();
             let want = 0.1 * k as f64 + jt_f + 10.0 * (0.5 - q[k]) + 1.0 * (0.0 - qd[k]);
             assert!((tau[k] - want).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn without_cartesian_terms_the_kinematics_do_not_matter() {
+        let mut c = LegCommand::joint_pd([0.3; 12], 80.0, 2.0);
+        c.tau_ff[4] = 1.5;
+        c.p_des[4] = 0.2;
+        c.v_des[5] = -1.0;
+        let q = Vector3::new(0.1, -0.8, 1.6);
+        let qd = Vector3::new(0.4, 1.0, -1.0);
+        let p = Vector3::new(0.0, -0.06, -0.3);
+        let v = Vector3::new(0.1, 0.0, 0.2);
+        let j = Matrix3::new(0.0, 0.3, 0.2, 0.3, 0.0, 0.0, 0.06, 0.1, 0.1);
+        let z = Vector3::zeros();
+        for leg in 0..4 {
+            assert!(!c.uses_cartesian(leg));
+            let full = leg_law(&c, leg, &q, &qd, &p, &v, &j);
+            let skipped = leg_law(&c, leg, &q, &qd, &z, &z, &Matrix3::zeros());
+            assert_eq!(full, skipped);
+        }
+        for field in 0..3 {
+            let mut d = c;
+            let a = [&mut d.f_ff, &mut d.kp_cartesian, &mut d.kd_cartesian];
+            a.into_iter().nth(field).unwrap()[7] = 1.0;
+            assert!(d.uses_cartesian(2) && !d.uses_cartesian(1) && !d.uses_cartesian(3));
         }
     }
 }

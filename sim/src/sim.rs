@@ -7,7 +7,7 @@ use crate::model::{Model, PointKind, NUM_POINTS};
 use crate::motor::{actuator_torque, joint_losses, leg_law, LegCommand};
 use crate::world::{Posture, World};
 use cheetah_jump::robot::{RobotDescription, NUM_LEGS};
-use nalgebra::{Quaternion, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3, Vector6};
 
 /// A surface a point touches.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -239,10 +239,14 @@ impl Simulator {
             );
             let des = match &self.drive {
                 Drive::ZeroTorque => Vector3::zeros(),
-                Drive::Command(cmd) => {
+                Drive::Command(cmd) if cmd.uses_cartesian(leg) => {
                     let k = self.ws.leg_foot_hip(&self.model, leg);
                     let v = k.jac * qd;
                     leg_law(cmd, leg, &q, &qd, &k.pos_hip, &v, &k.jac)
+                }
+                Drive::Command(cmd) => {
+                    let z = Vector3::zeros();
+                    leg_law(cmd, leg, &q, &qd, &z, &z, &Matrix3::zeros())
                 }
             };
             for j in 0..3 {

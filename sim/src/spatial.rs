@@ -124,41 +124,15 @@ impl Xform {
     }
 }
 
-/// `E^T A E` for the coordinate rotation `E` about one axis, where rotating mixes columns (and
-/// rows) `i` and `j`: `(i, j) = (1, 2)` about x, `(2, 0)` about y, `(0, 1)` about z. About 24
-/// multiplications instead of 54.
-#[inline]
-fn axis_congruence(a: &Matrix3<f64>, i: usize, j: usize, c: f64, s: f64) -> Matrix3<f64> {
-    let mut b = *a;
-    for r in 0..3 {
-        let (ai, aj) = (a[(r, i)], a[(r, j)]);
-        b[(r, i)] = c * ai - s * aj;
-        b[(r, j)] = s * ai + c * aj;
-    }
-    let mut o = b;
-    for col in 0..3 {
-        let (bi, bj) = (b[(i, col)], b[(j, col)]);
-        o[(i, col)] = c * bi - s * bj;
-        o[(j, col)] = s * bi + c * bj;
-    }
-    o
-}
-
-/// `r^ M` by columns: `r x M[:, k]`.
-#[inline]
-fn skew_mul(r: &Vector3<f64>, m: &Matrix3<f64>) -> Matrix3<f64> {
-    let mut o = Matrix3::zeros();
-    for k in 0..3 {
-        let col = Vector3::new(m[(0, k)], m[(1, k)], m[(2, k)]);
-        o.set_column(k, &r.cross(&col));
-    }
-    o
-}
-
 /// The parent-coordinates inertia `X^T M X` of a revolute link whose transform is `X = XJ(q) *
 /// Xtree`, with the joint rotation about coordinate axis `axis` (0 x, 1 y, 2 z) at angle `q`
 /// given as `(cos q, sin q)`, and a tree transform whose rotation is diagonal (entries +-1):
 /// the fast path of [`Xform::inertia_to_parent`] for the legs.
+///
+/// It works on the 6x6 column by column in three factors: the joint rotation (it mixes only two
+/// rows and two columns of each 3x3 block), the signed-diagonal tree rotation (sign flips), the
+/// tree translation `[1 0; -r^ 1]`. The axis is a const parameter so that every index is known
+/// at compile time (no bounds checks, vectorisable column operations).
 #[inline]
 pub fn inertia_to_parent_revolute(
     m: &Matrix6<f64>,
@@ -168,44 +142,64 @@ pub fn inertia_to_parent_revolute(
     tree_diag: &Vector3<f64>,
     tree_r: &Vector3<f64>,
 ) -> Matrix6<f64> {
-    let (i, j) = match axis {
-        0 => (1, 2),
-        1 => (2, 0),
-        _ => (0, 1),
-    };
-    let t = tree_diag;
-    let flip = |a: Matrix3<f64>| Matrix3::from_fn(|r, c| a[(r, c)] * t[r] * t[c]);
-    let a = flip(axis_congruence(
-        &m.fixed_view::<3, 3>(0, 0).into_owned(),
-        i,
-        j,
-        cos_q,
-        sin_q,
-    ));
-    let b = flip(axis_congruence(
-        &m.fixed_view::<3, 3>(0, 3).into_owned(),
-        i,
-        j,
-        cos_q,
-        sin_q,
-    ));
-    let c = flip(axis_congruence(
-        &m.fixed_view::<3, 3>(3, 3).into_owned(),
-        i,
-        j,
-        cos_q,
-        sin_q,
-    ));
-    let r = tree_r;
-    let b2 = b + skew_mul(r, &c);
-    // a + r^ b^T - b2 r^, with M r^ = -(r^ M^T)^T.
-    let tl = a + skew_mul(r, &b.transpose()) + skew_mul(r, &b2.transpose()).transpose();
-    let mut out = Matrix6::zeros();
-    out.fixed_view_mut::<3, 3>(0, 0).copy_from(&tl);
-    out.fixed_view_mut::<3, 3>(0, 3).copy_from(&b2);
-    out.fixed_view_mut::<3, 3>(3, 0).copy_from(&b2.transpose());
-    out.fixed_view_mut::<3, 3>(3, 3).copy_from(&c);
-    out
+    match axis {
+        0 => revolute_congruence::<1, 2>(m, cos_q, sin_q, tree_diag, tree_r),
+        1 => revolute_congruence::<2, 0>(m, cos_q, sin_q, tree_diag, tree_r),
+        _ => revolute_congruence::<0, 1>(m, cos_q, sin_q, tree_diag, tree_r),
+    }
+}
+
+/// [`inertia_to_parent_revolute`] for the rotation mixing coordinates `I` and `J`.
+#[inline(always)]
+fn revolute_congruence<const I: usize, const J: usize>(
+    m: &Matrix6<f64>,
+    c: f64,
+    s: f64,
+    t: &Vector3<f64>,
+    r: &Vector3<f64>,
+) -> Matrix6<f64> {
+    // Column-major: a[col][row].
+    let mut a: [[f64; 6]; 6] = m.data.0;
+    // M diag(R, R): new column I = c col I - s col J, new column J = s col I + c col J.
+    for off in [0, 3] {
+        let (ci, cj) = (a[off + I], a[off + J]);
+        for row in 0..6 {
+            a[off + I][row] = c * ci[row] - s * cj[row];
+            a[off + J][row] = s * ci[row] + c * cj[row];
+        }
+    }
+    // diag(R, R)^T (.): the same combination of rows.
+    for col in a.iter_mut() {
+        for off in [0, 3] {
+            let (x, y) = (col[off + I], col[off + J]);
+            col[off + I] = c * x - s * y;
+            col[off + J] = s * x + c * y;
+        }
+    }
+    if t.x != 1.0 || t.y != 1.0 || t.z != 1.0 {
+        let t6 = [t.x, t.y, t.z, t.x, t.y, t.z];
+        for (col, tc) in a.iter_mut().zip(t6) {
+            for (v, tr) in col.iter_mut().zip(t6) {
+                *v *= tr * tc;
+            }
+        }
+    }
+    let (rx, ry, rz) = (r.x, r.y, r.z);
+    // (.) [1 0; -r^ 1]: angular columns k -= sum_l linear column l * r^(l, k).
+    for row in 0..6 {
+        let (l0, l1, l2) = (a[3][row], a[4][row], a[5][row]);
+        a[0][row] -= rz * l1 - ry * l2;
+        a[1][row] -= rx * l2 - rz * l0;
+        a[2][row] -= ry * l0 - rx * l1;
+    }
+    // [1 r^; 0 1] (.): angular rows k += sum_l r^(k, l) * linear row l.
+    for col in a.iter_mut() {
+        let (l0, l1, l2) = (col[3], col[4], col[5]);
+        col[0] += ry * l2 - rz * l1;
+        col[1] += rz * l0 - rx * l2;
+        col[2] += rx * l1 - ry * l0;
+    }
+    Matrix6::from_data(nalgebra::ArrayStorage(a))
 }
 
 /// Spatial inertia of a rigid body of mass `m`, centre of mass `c` and rotational inertia `i_com`

@@ -151,6 +151,7 @@ pub fn inertia_to_parent_revolute(
 
 /// [`inertia_to_parent_revolute`] for the rotation mixing coordinates `I` and `J`.
 #[inline(always)]
+#[allow(clippy::needless_range_loop)] // one row index over six columns
 fn revolute_congruence<const I: usize, const J: usize>(
     m: &Matrix6<f64>,
     c: f64,

@@ -58,7 +58,7 @@ struct Args {
     rate: f64,
     /// Wall-clock fallback: tick anyway after this long without leg_control_data, ms (this is
     /// what lets the watchdog fire when the robot goes silent).
-    #[arg(long, value_name = "MS", default_value_t = 10.0)]
+    #[arg(long, value_name = "MS", default_value_t = 50.0)]
     fallback_ms: f64,
     /// Controller configuration (YAML, every field of ControllerConfig; see --print-config).
     #[arg(long, value_name = "FILE")]

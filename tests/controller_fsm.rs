@@ -585,3 +585,25 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn stands_up_from_a_collapsed_pose_beyond_the_joint_limits() {
+    let mut rig = Rig::flip();
+    // Knees folded past the description's 2.8 rad limit (and past the margin), as in the
+    // simulator after half a second of zero torque.
+    for leg in 0..4 {
+        rig.input.leg.q_rad[leg * 3 + 2] = 3.43;
+    }
+    rig.run_until(StateId::StandUp, 2.0);
+    assert!(
+        (rig.out.command.q_des_rad[2] - 3.43).abs() < 1e-3,
+        "no step at the start"
+    );
+    rig.run_until(StateId::Stand, 3.0);
+    assert_eq!(rig.out.status.faults, 0);
+    // Once standing, the limits hold again.
+    rig.track = false;
+    rig.input.leg.q_rad[2] = 3.43;
+    rig.tick();
+    assert_eq!(rig.state(), StateId::Fault);
+}

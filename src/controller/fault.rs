@@ -49,6 +49,15 @@ impl Fault {
         Step::stay(self.detail)
     }
 
+    /// A non-finite input again: zero torque, and the hold starts over (the fault lasts while the
+    /// inputs are bad, so it never times out into passive on a NaN).
+    pub(crate) fn renew_zero_torque(&mut self, t_s: f64, code: FaultCode, detail: Detail) {
+        self.zero_torque = true;
+        self.code = code;
+        self.detail = detail;
+        self.t0_s = t_s;
+    }
+
     pub fn attitude_reference(&self) -> AttitudeRef {
         AttitudeRef::None
     }

@@ -438,12 +438,17 @@ impl Controller {
                 State::Passive(s) => s.attitude_reference(),
                 State::Fault(s) => s.attitude_reference(),
             };
-            let violation = safety::joint_out_of_limits(
-                &inp.leg.q_rad,
-                &self.fixed.bounds,
-                self.fixed.cfg.joint_limit_margin_rad,
-            )
-            .or_else(|| safety::attitude_violation(&reference, &rot_m));
+            // Stand-up starts wherever the robot lies, even beyond the limits (stand_up.rs).
+            let joints = if matches!(self.state, State::StandUp(_)) {
+                None
+            } else {
+                safety::joint_out_of_limits(
+                    &inp.leg.q_rad,
+                    &self.fixed.bounds,
+                    self.fixed.cfg.joint_limit_margin_rad,
+                )
+            };
+            let violation = joints.or_else(|| safety::attitude_violation(&reference, &rot_m));
             if let Some(d) = violation {
                 self.fault(&inp, FaultCode::Limit, d, false);
                 detail = self.run_fault(&inp, rot_m, &mut cmd);
@@ -451,7 +456,14 @@ impl Controller {
         }
 
         // 5. The final guard: clamp to the robot, and no NaN ever leaves.
-        match safety::guard_command(&mut cmd, &self.fixed.bounds) {
+        let mut bounds = self.fixed.bounds;
+        if let State::StandUp(s) = &self.state {
+            for (i, q) in s.q_start_rad().iter().enumerate() {
+                bounds.q_min_rad[i] = bounds.q_min_rad[i].min(*q);
+                bounds.q_max_rad[i] = bounds.q_max_rad[i].max(*q);
+            }
+        }
+        match safety::guard_command(&mut cmd, &bounds) {
             Ok(n) => self.torque_clamps += (n > 0) as u64,
             Err((field, index)) => {
                 let d = Detail::NonFiniteCommand { field, index };
@@ -482,10 +494,8 @@ impl Controller {
     /// Enters the fault state (or, already there, switches it to zero torque if asked).
     fn fault(&mut self, inp: &TickInput, code: FaultCode, detail: Detail, zero_torque: bool) {
         if let State::Fault(f) = &mut self.state {
-            if zero_torque && !f.zero_torque {
-                f.zero_torque = true;
-                f.code = code;
-                f.detail = detail;
+            if zero_torque {
+                f.renew_zero_torque(inp.t_s, code, detail);
             }
             return;
         }
@@ -522,11 +532,16 @@ impl Controller {
             )),
             (StateId::Jump, _) => State::Jump(Jump::enter(&ctx, inp)),
             (StateId::Landing, prev) => {
-                let (end_rot, by_contact, feet) = match prev {
-                    State::Jump(j) => (j.planned_rot(), j.by_contact, j.feet_down),
-                    _ => (Rotation3::identity(), false, Jump::feet_down(&ctx, inp)),
+                let (t0, heading, by_contact, feet) = match prev {
+                    State::Jump(j) => (j.t0_s, j.heading, j.by_contact, j.feet_down),
+                    _ => (
+                        inp.t_s,
+                        Rotation3::identity(),
+                        false,
+                        Jump::feet_down(&ctx, inp),
+                    ),
                 };
-                State::Landing(Landing::enter(&ctx, inp, end_rot, by_contact, feet))
+                State::Landing(Landing::enter(&ctx, inp, t0, heading, by_contact, feet))
             }
             (StateId::Fault, _) => State::Fault(Fault::enter(
                 inp,

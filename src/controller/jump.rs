@@ -13,9 +13,9 @@ use nalgebra::{Rotation3, Vector3};
 
 #[derive(Clone, Copy, Debug)]
 pub struct Jump {
-    t0_s: f64,
+    pub t0_s: f64,
     /// Turns the plan's start frame to the measured heading.
-    heading: Rotation3<f64>,
+    pub heading: Rotation3<f64>,
     flight_s: f64,
     t_prev_s: f64,
     pub sample: PlaybackSample,

@@ -3,7 +3,8 @@
 //! gains and no feed-forward. The filter is the exact discretisation of tau y' + y = x,
 //! `y_k = x + (y_{k-1} - x) exp(-dt / tau)` with the measured dt, so its step response is
 //! `x + (y_0 - x) exp(-t / tau)` at every tick whatever the rate; qd_des is its derivative
-//! `(x - y) / tau`. Leaves to stand after `landing_s`.
+//! `(x - y) / tau`. Leaves to stand after `landing_s`. The attitude must stay near the plan's
+//! (continued past the playback, the body may still be turning in the air) or near upright.
 use super::fsm::{Ctx, Step};
 use super::safety::AttitudeRef;
 use super::{Detail, LegCommand, StateId, TickInput, NUM_JOINTS};
@@ -57,7 +58,11 @@ pub struct Landing {
     pub filter: LowPass,
     target_rad: [f64; NUM_JOINTS],
     t0_s: f64,
-    end_rot: Rotation3<f64>,
+    t_now_s: f64,
+    /// The plan's attitude continues past the playback (see `Playable::planned_attitude`): the
+    /// jump's start time and heading turn it into this run's frame.
+    plan_t0_s: f64,
+    heading: Rotation3<f64>,
     by_contact: bool,
     feet_down: u8,
 }
@@ -66,7 +71,8 @@ impl Landing {
     pub(crate) fn enter(
         ctx: &Ctx,
         input: &TickInput,
-        end_rot: Rotation3<f64>,
+        plan_t0_s: f64,
+        heading: Rotation3<f64>,
         by_contact: bool,
         feet_down: u8,
     ) -> Self {
@@ -79,7 +85,9 @@ impl Landing {
             ),
             target_rad: ctx.bounds.clamp_q(&target_rad),
             t0_s: input.t_s,
-            end_rot,
+            t_now_s: input.t_s,
+            plan_t0_s,
+            heading,
             by_contact,
             feet_down,
         }
@@ -87,6 +95,7 @@ impl Landing {
 
     pub(crate) fn run(&mut self, ctx: &Ctx, input: &TickInput, cmd: &mut LegCommand) -> Step {
         *cmd = LegCommand::zero_torque();
+        self.t_now_s = input.t_s;
         self.filter.update(&self.target_rad, input.t_s);
         cmd.q_des_rad = self.filter.y;
         self.filter.rate(&self.target_rad, &mut cmd.qd_des_rad_s);
@@ -101,8 +110,11 @@ impl Landing {
     }
 
     pub(crate) fn attitude_reference(&self, ctx: &Ctx) -> AttitudeRef {
+        let rot = ctx.playable.map_or_else(Rotation3::identity, |p| {
+            self.heading * p.planned_attitude(self.t_now_s - self.plan_t0_s)
+        });
         AttitudeRef::PlannedOrUpright {
-            rot: self.end_rot,
+            rot,
             limit_rad: ctx.cfg.landing_tilt_limit_rad,
         }
     }

@@ -40,6 +40,14 @@ pub trait Playable: Send {
     fn motion(&self) -> Option<RequestMotion>;
     /// Joint posture the landing filter converges to, rad.
     fn landing_q_rad(&self) -> [f64; NUM_JOINTS];
+    /// Planned body attitude at `t_s`, which may lie past `duration_s`: a plan that hands over to
+    /// the landing state in mid-air (the stock back flip at frame 600 of 760) keeps rotating, and
+    /// the landing state's attitude check follows it. Default: the attitude at the end.
+    fn planned_attitude(&self, t_s: f64) -> Rotation3<f64> {
+        let mut s = PlaybackSample::default();
+        self.sample(t_s, &mut s);
+        s.rot_world_body
+    }
 }
 
 /// Fractional frame index: (lower frame, upper frame, weight of the upper).
@@ -159,6 +167,14 @@ impl Playable for DatPlayback {
 
     fn landing_q_rad(&self) -> [f64; NUM_JOINTS] {
         self.landing_q
+    }
+
+    /// The pitch of every frame of the file, also those after the hand-over frame.
+    fn planned_attitude(&self, t_s: f64) -> Rotation3<f64> {
+        let (k0, k1, w) = frame_weights(t_s, DAT_FRAME_DT_S, self.plan.len() - 1);
+        let p0 = self.plan.pitch_rad(k0);
+        let pitch = p0 + w * (self.plan.pitch_rad(k1) - p0);
+        Rotation3::from_axis_angle(&Vector3::y_axis(), pitch)
     }
 }
 

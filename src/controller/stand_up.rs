@@ -1,6 +1,8 @@
 //! Stand up: a smooth (cosine) ramp from the joint angles measured on entry to the robot's stand
 //! posture over `stand_up_s`, with gravity feed-forward growing along the ramp. Leaves to stand
-//! when the ramp ends.
+//! when the ramp ends. A robot lying collapsed may have joints beyond the description's limits (a
+//! folded knee at 3.4 rad): the ramp starts there anyway (no step), the joint-limit check is off in
+//! this state, and the final guard lets q_des lie between that start and the limits.
 use super::fsm::{Ctx, Step};
 use super::safety::AttitudeRef;
 use super::{smooth_ramp, Detail, LegCommand, StateId, TickInput, NUM_JOINTS};
@@ -13,8 +15,15 @@ pub struct StandUp {
 
 impl StandUp {
     pub(crate) fn enter(ctx: &Ctx, input: &TickInput) -> Self {
+        let q = &input.leg.q_rad;
         Self {
-            q_start_rad: ctx.bounds.clamp_q(&input.leg.q_rad),
+            q_start_rad: std::array::from_fn(|i| {
+                if q[i].is_finite() {
+                    q[i]
+                } else {
+                    ctx.stand_q_rad[i]
+                }
+            }),
             t0_s: input.t_s,
         }
     }
@@ -34,6 +43,11 @@ impl StandUp {
                 fraction: s.clamp(0.0, 1.0),
             })
         }
+    }
+
+    /// Where the ramp started, rad.
+    pub fn q_start_rad(&self) -> &[f64; NUM_JOINTS] {
+        &self.q_start_rad
     }
 
     pub(crate) fn attitude_reference(&self, ctx: &Ctx) -> AttitudeRef {

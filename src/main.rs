@@ -406,7 +406,7 @@ fn main() -> Result<()> {
                     serde_json::json!({"t_s": t_s, "state": st.state.name(),
                                        "wire_state": st.wire_state as i8,
                                        "fault_code": st.fault_code as i8, "reason": reason,
-                                       "body_z_m": input.est.pos_world_m[2],
+                                       "body_pos_world_m": input.est.pos_world_m,
                                        "body_rpy_rad": input.est.rpy_rad}),
                 );
             }

@@ -123,6 +123,7 @@ impl Default for Workspace {
 
 impl Workspace {
     /// Forward kinematics: transforms, world poses, velocities and velocity-product accelerations.
+    #[inline(always)]
     pub fn update_kinematics(&mut self, model: &Model, state: &State) {
         self.rot_world[0] = *state.rot_world_body.to_rotation_matrix().matrix();
         self.pos_world[0] = state.pos_world_m;
@@ -163,6 +164,7 @@ impl Workspace {
     }
 
     /// Adds a force `force_world` (N) applied at `point_world` (m) to body `body`.
+    #[inline]
     pub fn add_point_force(
         &mut self,
         body: usize,
@@ -176,6 +178,7 @@ impl Workspace {
     }
 
     /// World position and velocity of a point fixed on a body at `offset` (body frame).
+    #[inline]
     pub fn point_world(&self, body: usize, offset: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
         let r = self.rot_world[body];
         let v = self.v[body];
@@ -185,6 +188,7 @@ impl Workspace {
 
     /// Articulated-body forward dynamics. Needs `update_kinematics` and the external forces of
     /// this state. `tau` are the joint torques, `gravity_world` the gravity acceleration, m/s^2.
+    #[inline(always)]
     pub fn aba(&mut self, model: &Model, tau: &JointVec, gravity_world: &Vector3<f64>) -> Accel {
         // Gravity enters as a fictitious acceleration of the trunk, so the recursions below work
         // with accelerations relative to free fall.
@@ -399,6 +403,7 @@ impl Workspace {
 
     /// Foot position and velocity of `leg` in the hip frame (trunk axes, origin at the ab/ad
     /// pivot) and the 3x3 Jacobian `d p / d q_leg`, from the model's own chain.
+    #[inline]
     pub fn leg_foot_hip(&self, model: &Model, leg: usize) -> LegKinematics {
         let rb = self.rot_world[0];
         let rbt = rb.transpose();

@@ -176,6 +176,27 @@ impl Simulator {
     /// qd). Contact anchors, slip and collision events are committed from the first stage (the
     /// state at the start of the step); the later stages see the anchors of that stage.
     pub fn step(&mut self) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            unsafe { self.step_avx2() };
+            return;
+        }
+        self.step_impl();
+    }
+
+    /// [`Self::step`] compiled for AVX2 (4-wide f64): the whole step is inlined here so that the
+    /// 6-vector and 6x6 loops of the dynamics are vectorised for it. The results are bitwise the
+    /// same as the baseline build: Rust never fuses or reorders floating-point operations, so
+    /// only the instruction width changes.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn step_avx2(&mut self) {
+        self.step_impl();
+    }
+
+    #[inline(always)]
+    fn step_impl(&mut self) {
         let h = self.world.physics_dt_s;
         let s0 = self.state.clone();
         let k1 = self.derivative(&s0, true);
@@ -202,6 +223,7 @@ impl Simulator {
     }
 
     /// Time derivative of a state: kinematics, contact, motors, articulated-body dynamics.
+    #[inline(always)]
     fn derivative(&mut self, s: &State, commit: bool) -> Deriv {
         self.ws.update_kinematics(&self.model, s);
         self.ws.clear_forces();
@@ -226,6 +248,7 @@ impl Simulator {
     }
 
     /// Joint torques: motor boards then joint losses. Stores the drive torque in `tau_motor_n_m`.
+    #[inline(always)]
     fn joint_torques(&mut self, state: &State, commit: bool) -> JointVec {
         let robot = &self.model.robot;
         let mut tau = JointVec::zeros();
@@ -261,6 +284,7 @@ impl Simulator {
     }
 
     /// Deepest penetration of a point into the ground or a box: (surface, depth, outward normal).
+    #[inline(always)]
     fn penetration(&self, p: &Vector3<f64>, radius: f64) -> Option<(Surface, f64, Vector3<f64>)> {
         let mut best: Option<(Surface, f64, Vector3<f64>)> = None;
         let ground = radius - p.z;
@@ -307,6 +331,7 @@ impl Simulator {
 
     /// Compliant contact: normal spring-damper (never pulling), tangential anchor spring-damper
     /// capped by the Coulomb cone; the anchor slides with the point while slipping.
+    #[inline(always)]
     fn contact_forces(&mut self, commit: bool) {
         let c = self.world.contact.clone();
         for idx in 0..NUM_POINTS {

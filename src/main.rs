@@ -281,6 +281,7 @@ fn main() -> Result<()> {
     };
     let mut last_status_s = f64::NEG_INFINITY;
     let mut ticks: u64 = 0;
+    let (mut tick_total_s, mut tick_max_s) = (0.0_f64, 0.0_f64);
     let mut fallback_ticks: u64 = 0;
     let mut stand_since: Option<f64> = None;
     let mut auto_sent = false;
@@ -364,7 +365,11 @@ fn main() -> Result<()> {
             last_number = last_number.max(r.request_number);
             input.request = Some(r);
         }
+        let t_compute = Instant::now();
         ctrl.tick(&input, &mut output);
+        let tick_s = t_compute.elapsed().as_secs_f64();
+        tick_total_s += tick_s;
+        tick_max_s = tick_max_s.max(tick_s);
         ticks += 1;
         command_to_lcm(&output, &mut cmd_msg);
         lcm.publish(CH_COMMAND, &cmd_msg)?;
@@ -416,14 +421,18 @@ fn main() -> Result<()> {
     out.event(
         "end",
         &format!(
-            "{ticks} ticks ({fallback_ticks} on the fallback clock), {:.3} s, final state {}, {} faults, {} ticks with clamped feed-forward, data decode errors {}",
+            "{ticks} ticks ({fallback_ticks} on the fallback clock), {:.3} s, tick compute mean {:.2} us max {:.2} us, final state {}, {} faults, {} ticks with clamped feed-forward, data decode errors {}",
             t_s,
+            1e6 * tick_total_s / ticks.max(1) as f64,
+            1e6 * tick_max_s,
             st.state.name(),
             st.faults,
             st.torque_clamps,
             sub_data.decode_errors() + sub_est.decode_errors() + sub_req.decode_errors()
         ),
         serde_json::json!({"ticks": ticks, "fallback_ticks": fallback_ticks, "t_s": t_s,
+                           "tick_compute_mean_us": 1e6 * tick_total_s / ticks.max(1) as f64,
+                           "tick_compute_max_us": 1e6 * tick_max_s,
                            "state": st.state.name(), "faults": st.faults,
                            "torque_clamp_ticks": st.torque_clamps,
                            "decode_errors": sub_data.decode_errors() + sub_est.decode_errors() + sub_req.decode_errors()}),

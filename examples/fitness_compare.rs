@@ -64,6 +64,10 @@ struct Args {
     /// One JSON object instead of the Markdown tables.
     #[arg(long)]
     json: bool,
+    /// Also append each row, as soon as it is done, as one JSON line to this file (progress of
+    /// long comparisons survives an interrupted run).
+    #[arg(long, value_name = "FILE")]
+    rows_out: Option<std::path::PathBuf>,
 }
 
 /// `sum x_j^2` in 10-D subject to `sum x_j >= 1` (level 0) and `x_0 >= 0.3` (level 1): the optimum
@@ -275,6 +279,21 @@ fn jump_task(motion: MotionKind) -> Task {
     task
 }
 
+/// Appends a JSON line (an append-only log; the final output is written whole at the end).
+fn append_row(args: &Args, row: &Row) -> Result<()> {
+    use std::io::Write;
+    if let Some(path) = &args.rows_out {
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .with_context(|| format!("--rows-out {}", path.display()))?;
+        writeln!(f, "{}", serde_json::to_string(row)?)
+            .with_context(|| format!("--rows-out {}", path.display()))?;
+    }
+    Ok(())
+}
+
 fn fmt_summary(s: &Option<Summary>, digits: usize) -> String {
     match s {
         Some(s) => format!("{:.d$} ({:.d$}-{:.d$})", s.median, s.min, s.max, d = digits),
@@ -329,6 +348,7 @@ fn main() -> Result<()> {
                         row.problem, row.strategy, row.fitness, row.feasible_runs, row.runs
                     );
                 }
+                append_row(&args, &row)?;
                 rows.push(row);
             }
         }

@@ -6,7 +6,7 @@
 //! when CHEETAH_REQUIRE_LCM=1 and is skipped (with the reason printed) otherwise.
 mod controller_common;
 use cheetah_jump::robot::rot_world_body_from_quat_wxyz;
-use cheetah_lcm::{JumpStatusLcmt, Lcm, SimulatorLcmt};
+use cheetah_lcm::{JumpRequestLcmt, JumpStatusLcmt, Lcm, SimulatorLcmt};
 use controller_common::shared_data;
 use nalgebra::Vector3;
 use std::cell::RefCell;
@@ -75,10 +75,30 @@ struct Run {
 
 /// Handles messages until the node exits. A lock-step simulator cannot finish without commands:
 /// it is stopped once the node is done (its own --duration is longer).
-fn wait_node(lcm: &Lcm, node: &mut Child, sim: &mut Child, limit: Duration) {
+/// `requests` are published once the node reports standing.
+fn wait_node(
+    lcm: &Lcm,
+    node: &mut Child,
+    sim: &mut Child,
+    limit: Duration,
+    statuses: &RefCell<Vec<JumpStatusLcmt>>,
+    requests: &[JumpRequestLcmt],
+) {
     let start = Instant::now();
+    let mut sent = requests.is_empty();
     loop {
         lcm.handle_timeout(Duration::from_millis(20)).unwrap();
+        if !sent
+            && statuses
+                .borrow()
+                .iter()
+                .any(|m| m.reason.starts_with("stand:"))
+        {
+            for r in requests {
+                lcm.publish("jump_request", r).unwrap();
+            }
+            sent = true;
+        }
         if node.try_wait().unwrap().is_some() {
             // Drain what is still queued.
             while lcm.handle_timeout(Duration::from_millis(50)).unwrap() {}
@@ -95,6 +115,16 @@ fn wait_node(lcm: &Lcm, node: &mut Child, sim: &mut Child, limit: Duration) {
 }
 
 fn run(url: &str, sim_s: f64, node_s: f64, node_args: &[&str]) -> Run {
+    run_with_requests(url, sim_s, node_s, node_args, &[])
+}
+
+fn run_with_requests(
+    url: &str,
+    sim_s: f64,
+    node_s: f64,
+    node_args: &[&str],
+    requests: &[JumpRequestLcmt],
+) -> Run {
     let lcm = Lcm::new(Some(url)).unwrap();
     let truth: Rc<RefCell<Vec<Truth>>> = Rc::default();
     let tr = Rc::clone(&truth);
@@ -143,7 +173,14 @@ fn run(url: &str, sim_s: f64, node_s: f64, node_args: &[&str]) -> Run {
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
-    wait_node(&lcm, &mut node, &mut sim, Duration::from_secs(240));
+    wait_node(
+        &lcm,
+        &mut node,
+        &mut sim,
+        Duration::from_secs(240),
+        &statuses,
+        requests,
+    );
     let out = node.wait_with_output().unwrap();
     assert!(
         out.status.success(),
@@ -249,4 +286,64 @@ fn the_watchdog_faults_when_the_simulator_stops() {
         .find(|m| m.state == JumpStatusLcmt::STATE_FAULT)
         .unwrap();
     assert_eq!(f.fault_code, JumpStatusLcmt::FAULT_STALE_INPUT);
+}
+
+#[test]
+fn bad_requests_over_lcm_get_fault_replies() {
+    if unavailable().is_some() {
+        return;
+    }
+    let req = |n: i64, motion: i8| JumpRequestLcmt {
+        request_number: n,
+        motion,
+        ..Default::default()
+    };
+    let mut nan = req(2, JumpRequestLcmt::MOTION_BACK_FLIP);
+    nan.target_pitch_rad = f32::NAN;
+    let mut obstacle = req(4, JumpRequestLcmt::MOTION_BACK_FLIP);
+    obstacle.num_obstacles = 1;
+    obstacle.obstacle_x_m = vec![0.2];
+    obstacle.obstacle_y_m = vec![0.0];
+    obstacle.obstacle_length_m = vec![-0.1];
+    obstacle.obstacle_width_m = vec![0.3];
+    obstacle.obstacle_height_m = vec![0.1];
+    let requests = [
+        req(1, 9),
+        nan,
+        req(3, JumpRequestLcmt::MOTION_FRONT_JUMP),
+        obstacle,
+        // Acted on once: the same number again gets no second reply.
+        req(3, JumpRequestLcmt::MOTION_FRONT_JUMP),
+    ];
+    let dat = shared_data().join("cheetah-software/mc_flip.dat");
+    let r = run_with_requests(
+        &url(2),
+        5.0,
+        4.0,
+        &["--dat", dat.to_str().unwrap()],
+        &requests,
+    );
+    let reply = |n: i64| {
+        let v: Vec<&JumpStatusLcmt> = r
+            .statuses
+            .iter()
+            .filter(|m| m.request_number == n && m.fault_code != JumpStatusLcmt::FAULT_NONE)
+            .collect();
+        assert_eq!(v.len(), 1, "request {n}: {v:?}");
+        v[0].clone()
+    };
+    let r1 = reply(1);
+    assert_eq!(r1.fault_code, JumpStatusLcmt::FAULT_BAD_REQUEST);
+    assert!(r1.reason.contains("unknown motion code 9"), "{}", r1.reason);
+    let r2 = reply(2);
+    assert_eq!(r2.fault_code, JumpStatusLcmt::FAULT_BAD_REQUEST);
+    assert!(r2.reason.contains("target_pitch_rad"), "{}", r2.reason);
+    let r3 = reply(3);
+    assert_eq!(r3.fault_code, JumpStatusLcmt::FAULT_NO_TRAJECTORY);
+    assert!(r3.reason.contains("back flip"), "{}", r3.reason);
+    assert_eq!(reply(4).fault_code, JumpStatusLcmt::FAULT_BAD_REQUEST);
+    // None of it moved the robot: still standing, no fault.
+    assert_eq!(states(&r), ["stand_up", "stand"]);
+    let end = r.events.iter().find(|e| e["event"] == "end").unwrap();
+    assert_eq!(end["faults"], 0);
 }

@@ -192,7 +192,13 @@ fn upstream_mini_cheetah_back_flip() {
     plan_and_check("mini-cheetah", Task::new(MotionKind::BackFlip), 3);
 }
 
-#[allow(dead_code)]
+#[test]
+fn left_flip_over_a_27_cm_box() {
+    let mut t = travel(MotionKind::LeftFlip, 0.0, 0.5);
+    t.ground_obstacles.push(obstacle(0.2, 0.3, 0.27));
+    plan_and_check("mini-cheetah-paper", t, 3);
+}
+
 fn obstacle(start_m: f64, end_m: f64, height_m: f64) -> Obstacle {
     Obstacle {
         start_m,

@@ -1,0 +1,165 @@
+//! The planner's trajectory file as the controller plays it (`Playable for Trajectory`): time
+//! interpolation of joints and attitude, planned contacts, the landing posture, the motion a
+//! request must name, a save/load round trip into a running controller, and refusal of a plan
+//! outside the joint limits.
+mod controller_common;
+use cheetah_jump::controller::{
+    Controller, ControllerConfig, Playable, PlaybackSample, RequestMotion, StateId,
+};
+use cheetah_jump::planner::model::Phase;
+use cheetah_jump::planner::task::{MotionKind, Task};
+use cheetah_jump::trajectory::{
+    Frame, PhaseTimes, Trajectory, TRAJECTORY_FORMAT, TRAJECTORY_VERSION,
+};
+use controller_common::*;
+use nalgebra::{UnitQuaternion, Vector3};
+
+const DT: f64 = 0.01;
+
+/// Frames k = 0..n: the body pitches back linearly to -pi over the file, joints move linearly
+/// from the crouch to the stand posture, contact until the middle.
+fn synthetic(motion: MotionKind, n: usize) -> Trajectory {
+    let crouch = [0.0, -1.2, 2.3];
+    let stand = [0.0, -0.8, 1.6];
+    let frames = (0..=n)
+        .map(|k| {
+            let s = k as f64 / n as f64;
+            let q = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -std::f64::consts::PI * s);
+            let qv = q.into_inner();
+            Frame {
+                t_s: k as f64 * DT,
+                phase: if 2 * k < n {
+                    Phase::FourFeet
+                } else {
+                    Phase::Flight
+                },
+                com_pos_world_m: [0.0, 0.0, 0.2],
+                com_vel_world_m_s: [0.0; 3],
+                quat_wxyz: [qv.w, qv.i, qv.j, qv.k],
+                rotation_rad: -std::f64::consts::PI * s,
+                omega_body_rad_s: [0.0; 3],
+                q_rad: std::array::from_fn(|i| crouch[i % 3] + s * (stand[i % 3] - crouch[i % 3])),
+                qd_rad_s: std::array::from_fn(|i| (stand[i % 3] - crouch[i % 3]) / (n as f64 * DT)),
+                tau_n_m: std::array::from_fn(|i| i as f64 * s),
+                grf_world_n: [[0.0; 3]; 4],
+                contact: [2 * k < n; 4],
+            }
+        })
+        .collect();
+    Trajectory {
+        format: TRAJECTORY_FORMAT.into(),
+        version: TRAJECTORY_VERSION,
+        robot: "mini-cheetah".into(),
+        task: Task::new(motion).resolve(0.4).unwrap(),
+        dt_s: DT,
+        rotation_axis_world: [0.0, -1.0, 0.0],
+        phase_times: PhaseTimes {
+            four_feet_end_s: 0.5 * n as f64 * DT,
+            takeoff_s: 0.5 * n as f64 * DT,
+            touchdown_s: n as f64 * DT,
+            end_s: n as f64 * DT,
+        },
+        design: vec![],
+        design_names: vec![],
+        energy_j: 1.0,
+        landing_com_world_m: [0.0, 0.0, 0.2],
+        landing_rotation_rad: -std::f64::consts::PI,
+        frames,
+    }
+}
+
+#[test]
+fn samples_interpolate_joints_and_attitude() {
+    let t = synthetic(MotionKind::BackFlip, 10);
+    t.validate("synthetic").unwrap();
+    assert!((t.duration_s() - 0.1).abs() < 1e-12);
+    assert_eq!(t.motion(), Some(RequestMotion::BackFlip));
+    assert_eq!(
+        synthetic(MotionKind::FrontFlip, 10).motion(),
+        None,
+        "no request code for a front flip"
+    );
+    assert_eq!(
+        synthetic(MotionKind::RearJump, 10).motion(),
+        Some(RequestMotion::FrontJump)
+    );
+    assert_eq!(t.landing_q_rad(), t.frames[10].q_rad);
+    let mut s = PlaybackSample::default();
+    // A quarter into frame 3 -> 4.
+    t.sample(0.0325, &mut s);
+    for i in 0..12 {
+        let a = t.frames[3].q_rad[i];
+        let b = t.frames[4].q_rad[i];
+        assert!((s.joints.q_rad[i] - (a + 0.25 * (b - a))).abs() < 1e-12);
+        let ta = t.frames[3].tau_n_m[i];
+        let tb = t.frames[4].tau_n_m[i];
+        assert!((s.joints.tau_n_m[i] - (ta + 0.25 * (tb - ta))).abs() < 1e-12);
+    }
+    // Attitude: between the frames' pitches (-0.3 pi and -0.4 pi), nearer the first.
+    let x = s.rot_world_body * Vector3::x();
+    let pitch = (-x.z).atan2(x.x);
+    let p3 = -0.3 * std::f64::consts::PI;
+    let p4 = -0.4 * std::f64::consts::PI;
+    assert!(pitch < p3 && pitch > p4, "{pitch}");
+    assert!((pitch - (p3 + 0.25 * (p4 - p3))).abs() < 1e-3);
+    assert_eq!(s.contact, [true; 4]);
+    t.sample(0.07, &mut s);
+    assert_eq!(s.contact, [false; 4]);
+    // Outside the file: clamped to the ends.
+    t.sample(-1.0, &mut s);
+    assert_eq!(s.joints.q_rad, t.frames[0].q_rad);
+    t.sample(9.0, &mut s);
+    assert_eq!(s.joints.q_rad, t.frames[10].q_rad);
+}
+
+#[test]
+fn a_saved_trajectory_plays_in_the_controller() {
+    let dir = std::env::temp_dir().join(format!("ctrl-traj-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("flip.traj.json");
+    synthetic(MotionKind::BackFlip, 50).save(&path).unwrap();
+    let t = Trajectory::load(&path).unwrap();
+    let robot = robot();
+    let mut rig = Rig::new(ControllerConfig::default(), None);
+    rig.ctrl = Controller::new(
+        &robot,
+        ControllerConfig::default(),
+        Some(Box::new(t.clone())),
+    )
+    .unwrap();
+    rig.run_until(StateId::Stand, 3.0);
+    assert!(
+        rig.request(1, RequestMotion::BackFlip)
+            .reply
+            .unwrap()
+            .accepted
+    );
+    rig.run_until(StateId::Jump, 3.0);
+    assert!((rig.out.command.q_des_rad[1] - t.frames[0].q_rad[1]).abs() < 1e-9);
+    // The rig's attitude stays upright: this plan turns by -pi, so the envelope check trips
+    // once the plan is more than attitude_tol_rad away.
+    let tol = ControllerConfig::default().attitude_tol_rad;
+    let t0 = rig.input.t_s;
+    while rig.state() == StateId::Jump {
+        rig.tick();
+    }
+    let t_trip = rig.input.t_s - t0;
+    assert_eq!(rig.state(), StateId::Fault);
+    // The plan's pitch reaches -tol at t = tol / pi * 0.5 s.
+    let expect = tol / std::f64::consts::PI * 0.5;
+    assert!(
+        (t_trip - expect).abs() < 0.01,
+        "tripped at {t_trip} s, expected {expect} s"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_trajectory_outside_the_joint_limits_is_refused() {
+    let mut t = synthetic(MotionKind::BackFlip, 10);
+    t.frames[7].q_rad[2] = 3.3;
+    let e = Controller::new(&robot(), ControllerConfig::default(), Some(Box::new(t)))
+        .err()
+        .expect("refused");
+    assert!(e.to_string().contains("joint 2"), "{e}");
+}

@@ -66,8 +66,10 @@ motor:
   joint_dry_friction_n_m: 0.2
 
 joints:
-  # Angle limits are the envelope of upstream's stock jump files (hip -3.63..2.36, knee 0.48..2.65
-  # in mc_flip.dat, front_jump_*.dat) with a small margin: Cheetah-Software states no joint limits.
+  # Cheetah-Software states no joint limits. These are the envelope of upstream's mc_flip.dat and
+  # front_jump_data.dat (hip -3.14..1.15, knee 0.48..2.65 rad) with a margin. front_jump_pitchup_v2.dat
+  # is outside them on purpose: it swings the front knee through zero to -0.53 rad (frame 464) and
+  # the front hip to +2.2 rad; edit a copy of this file to replay it.
   q_min_rad: [-1.2, -3.8, 0.45]
   q_max_rad: [1.2, 2.6, 2.8]
   # No-load joint speed of the drive model: V / (2 kt gear) = 24 / (2 * 0.05 * gear).

@@ -50,7 +50,8 @@ struct PlanArgs {
     /// Where the landing platform (dz != 0) begins along the travel axis, m [default: half way].
     #[arg(long, value_name = "M", allow_negative_numbers = true)]
     platform_edge: Option<f64>,
-    /// CoM height of the start crouch, m [default: half of the leg length l2 + l3].
+    /// CoM height of the start crouch, m [default: chosen by the planner within 0.4 to 0.7 of the
+    /// leg length l2 + l3].
     #[arg(long, value_name = "M")]
     start_height: Option<f64>,
     /// A box on the ground, repeatable: start=M,end=M,height=M[,margin=M] (along the travel axis

@@ -81,3 +81,26 @@ fn infeasible_task_exits_nonzero_naming_the_level() {
         "{err}"
     );
 }
+
+#[test]
+fn task_file_in_yaml_is_read_and_bad_fields_are_named() {
+    let dir = std::env::temp_dir().join(format!("jump-cli-task-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let task = dir.join("spin.yaml");
+    std::fs::write(&task, "motion: yaw-spin\nrotation_deg: 90\n").unwrap();
+    let o = bin()
+        .args(["plan", "--json", "--task"])
+        .arg(&task)
+        .arg("--out")
+        .arg(dir.join("t.json"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let t = cheetah_jump::trajectory::Trajectory::load(&dir.join("t.json")).unwrap();
+    assert_eq!(t.task.rotation_deg, 90.0);
+    std::fs::write(&task, "motion: yaw-spin\ndx_m: 0.2\n").unwrap();
+    let o = bin().args(["plan", "--task"]).arg(&task).output().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("dx_m") && err.contains("spin.yaml"), "{err}");
+}

@@ -180,10 +180,23 @@ impl Workspace {
     /// World position and velocity of a point fixed on a body at `offset` (body frame).
     #[inline]
     pub fn point_world(&self, body: usize, offset: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-        let r = self.rot_world[body];
+        (
+            self.point_pos_world(body, offset),
+            self.point_vel_world(body, offset),
+        )
+    }
+
+    /// World position of a point fixed on a body at `offset` (body frame), m.
+    #[inline]
+    pub fn point_pos_world(&self, body: usize, offset: &Vector3<f64>) -> Vector3<f64> {
+        self.pos_world[body] + self.rot_world[body] * offset
+    }
+
+    /// World velocity of a point fixed on a body at `offset` (body frame), m/s.
+    #[inline]
+    pub fn point_vel_world(&self, body: usize, offset: &Vector3<f64>) -> Vector3<f64> {
         let v = self.v[body];
-        let vel_body = lin(&v) + ang(&v).cross(offset);
-        (self.pos_world[body] + r * offset, r * vel_body)
+        self.rot_world[body] * (lin(&v) + ang(&v).cross(offset))
     }
 
     /// Articulated-body forward dynamics. Needs `update_kinematics` and the external forces of
@@ -192,13 +205,12 @@ impl Workspace {
     pub fn aba(&mut self, model: &Model, tau: &JointVec, gravity_world: &Vector3<f64>) -> Accel {
         // Gravity enters as a fictitious acceleration of the trunk, so the recursions below work
         // with accelerations relative to free fall.
-        self.ia[0] = model.body_inertia_with_rotors[0];
+        self.ia = model.body_inertia_with_rotors;
         let v0 = self.v[0];
         self.pa[0] = cross_force(&v0, &(model.trunk_inertia * v0)) - self.f_ext[0];
         for (k, link) in model.links.iter().enumerate() {
             let i = k + 1;
             let v = self.v[i];
-            self.ia[i] = model.body_inertia_with_rotors[i];
             self.pa[i] = cross_force(&v, &(link.inertia * v)) - self.f_ext[i];
             let vr = self.v_rot[i];
             self.pa_rot[i] = cross_force(&vr, &link.rotor_inertia_diag.component_mul(&vr));

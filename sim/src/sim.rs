@@ -339,7 +339,8 @@ impl Simulator {
                 self.events[idx] = None;
             }
             let pdef = self.model.points[idx];
-            let (p, v) = self.ws.point_world(pdef.body, &pdef.offset_m);
+            // The velocity is only needed in contact, and most points are not.
+            let p = self.ws.point_pos_world(pdef.body, &pdef.offset_m);
             let Some((surface, depth, n)) = self.penetration(&p, pdef.radius_m) else {
                 if commit {
                     self.contact_state[idx].surface = None;
@@ -347,6 +348,7 @@ impl Simulator {
                 }
                 continue;
             };
+            let v = self.ws.point_vel_world(pdef.body, &pdef.offset_m);
             let mu = self.friction(surface);
             let cs = self.contact_state[idx];
             let mut anchor = cs.anchor_world_m;

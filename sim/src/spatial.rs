@@ -129,11 +129,10 @@ impl Xform {
 /// given as `(cos q, sin q)`, and a tree transform whose rotation is diagonal (entries +-1):
 /// the fast path of [`Xform::inertia_to_parent`] for the legs.
 ///
-/// It works on the 6x6 column by column in three factors: the joint rotation (it mixes only two
-/// rows and two columns of each 3x3 block), the signed-diagonal tree rotation (sign flips), the
-/// tree translation `[1 0; -r^ 1]`. The axis is a const parameter so that every index is known
-/// at compile time (no bounds checks, vectorisable column operations).
-#[inline]
+/// The axis is a const parameter so that every index is known at compile time (no bounds
+/// checks). Always inlined, so that
+/// it is compiled for the caller's target features (the AVX2 physics step).
+#[inline(always)]
 pub fn inertia_to_parent_revolute(
     m: &Matrix6<f64>,
     axis: usize,
@@ -149,9 +148,43 @@ pub fn inertia_to_parent_revolute(
     }
 }
 
-/// [`inertia_to_parent_revolute`] for the rotation mixing coordinates `I` and `J`.
+type Block = [[f64; 3]; 3];
+
+/// `R^T X R` for the rotation `R` mixing coordinates `I` and `J` (row-major block).
 #[inline(always)]
-#[allow(clippy::needless_range_loop)] // one row index over six columns
+fn rotate_block<const I: usize, const J: usize>(x: &mut Block, c: f64, s: f64) {
+    // X R: new column I = c col I - s col J, new column J = s col I + c col J.
+    for row in x.iter_mut() {
+        let (xi, xj) = (row[I], row[J]);
+        row[I] = c * xi - s * xj;
+        row[J] = s * xi + c * xj;
+    }
+    // R^T (.): the same combination of rows.
+    let (ri, rj) = (x[I], x[J]);
+    for k in 0..3 {
+        x[I][k] = c * ri[k] - s * rj[k];
+        x[J][k] = s * ri[k] + c * rj[k];
+    }
+}
+
+/// `r^ X` (row-major): column k is `r x X[:, k]`.
+#[inline(always)]
+fn skew_times(r: &[f64; 3], x: &Block) -> Block {
+    let mut o = [[0.0; 3]; 3];
+    for k in 0..3 {
+        let (x0, x1, x2) = (x[0][k], x[1][k], x[2][k]);
+        o[0][k] = r[1] * x2 - r[2] * x1;
+        o[1][k] = r[2] * x0 - r[0] * x2;
+        o[2][k] = r[0] * x1 - r[1] * x0;
+    }
+    o
+}
+
+/// [`inertia_to_parent_revolute`] for the rotation mixing coordinates `I` and `J`, on the 3x3
+/// blocks `[A B; B^T C]`: each block turned by the joint rotation (it mixes two rows and two
+/// columns), signs flipped by the signed-diagonal tree rotation, then the tree translation:
+/// `[A + r^ B^T - B2 r^, B2; B2^T, C]` with `B2 = B + r^ C`.
+#[inline(always)]
 fn revolute_congruence<const I: usize, const J: usize>(
     m: &Matrix6<f64>,
     c: f64,
@@ -159,48 +192,63 @@ fn revolute_congruence<const I: usize, const J: usize>(
     t: &Vector3<f64>,
     r: &Vector3<f64>,
 ) -> Matrix6<f64> {
-    // Column-major: a[col][row].
-    let mut a: [[f64; 6]; 6] = m.data.0;
-    // M diag(R, R): new column I = c col I - s col J, new column J = s col I + c col J.
-    for off in [0, 3] {
-        let (ci, cj) = (a[off + I], a[off + J]);
-        for row in 0..6 {
-            a[off + I][row] = c * ci[row] - s * cj[row];
-            a[off + J][row] = s * ci[row] + c * cj[row];
+    // Column-major input: m.data.0[col][row].
+    let d = &m.data.0;
+    let mut a: Block = [[0.0; 3]; 3];
+    let mut b: Block = [[0.0; 3]; 3];
+    let mut cc: Block = [[0.0; 3]; 3];
+    for row in 0..3 {
+        for col in 0..3 {
+            a[row][col] = d[col][row];
+            b[row][col] = d[3 + col][row];
+            cc[row][col] = d[3 + col][3 + row];
         }
     }
-    // diag(R, R)^T (.): the same combination of rows.
-    for col in a.iter_mut() {
-        for off in [0, 3] {
-            let (x, y) = (col[off + I], col[off + J]);
-            col[off + I] = c * x - s * y;
-            col[off + J] = s * x + c * y;
-        }
-    }
+    rotate_block::<I, J>(&mut a, c, s);
+    rotate_block::<I, J>(&mut b, c, s);
+    rotate_block::<I, J>(&mut cc, c, s);
     if t.x != 1.0 || t.y != 1.0 || t.z != 1.0 {
-        let t6 = [t.x, t.y, t.z, t.x, t.y, t.z];
-        for (col, tc) in a.iter_mut().zip(t6) {
-            for (v, tr) in col.iter_mut().zip(t6) {
-                *v *= tr * tc;
+        let t = [t.x, t.y, t.z];
+        for row in 0..3 {
+            for col in 0..3 {
+                let f = t[row] * t[col];
+                a[row][col] *= f;
+                b[row][col] *= f;
+                cc[row][col] *= f;
             }
         }
     }
-    let (rx, ry, rz) = (r.x, r.y, r.z);
-    // (.) [1 0; -r^ 1]: angular columns k -= sum_l linear column l * r^(l, k).
-    for row in 0..6 {
-        let (l0, l1, l2) = (a[3][row], a[4][row], a[5][row]);
-        a[0][row] -= rz * l1 - ry * l2;
-        a[1][row] -= rx * l2 - rz * l0;
-        a[2][row] -= ry * l0 - rx * l1;
+    let r = [r.x, r.y, r.z];
+    let rc = skew_times(&r, &cc);
+    let mut b2 = b;
+    for row in 0..3 {
+        for col in 0..3 {
+            b2[row][col] += rc[row][col];
+        }
     }
-    // [1 r^; 0 1] (.): angular rows k += sum_l r^(k, l) * linear row l.
-    for col in a.iter_mut() {
-        let (l0, l1, l2) = (col[3], col[4], col[5]);
-        col[0] += ry * l2 - rz * l1;
-        col[1] += rz * l0 - rx * l2;
-        col[2] += rx * l1 - ry * l0;
+    let bt = [
+        [b[0][0], b[1][0], b[2][0]],
+        [b[0][1], b[1][1], b[2][1]],
+        [b[0][2], b[1][2], b[2][2]],
+    ];
+    let b2t = [
+        [b2[0][0], b2[1][0], b2[2][0]],
+        [b2[0][1], b2[1][1], b2[2][1]],
+        [b2[0][2], b2[1][2], b2[2][2]],
+    ];
+    // - B2 r^ = (r^ B2^T)^T.
+    let rbt = skew_times(&r, &bt);
+    let rb2t = skew_times(&r, &b2t);
+    let mut out = [[0.0; 6]; 6];
+    for row in 0..3 {
+        for col in 0..3 {
+            out[col][row] = a[row][col] + rbt[row][col] + rb2t[col][row];
+            out[3 + col][row] = b2[row][col];
+            out[col][3 + row] = b2[col][row];
+            out[3 + col][3 + row] = cc[row][col];
+        }
     }
-    Matrix6::from_data(nalgebra::ArrayStorage(a))
+    Matrix6::from_data(nalgebra::ArrayStorage(out))
 }
 
 /// Spatial inertia of a rigid body of mass `m`, centre of mass `c` and rotational inertia `i_com`

@@ -66,16 +66,19 @@ pub trait Objective: Sync {
 
 /// Mutation strategy (all with binomial crossover).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
 pub enum Strategy {
     /// `v = x_r1 + F (x_r2 - x_r3)`.
+    #[serde(rename = "rand1bin")]
     RandOneBin,
     /// `v = x_best + F (x_r1 - x_r2)`.
+    #[serde(rename = "best1bin")]
     BestOneBin,
     /// `v = x_i + F (x_best - x_i) + F (x_r1 - x_r2)`.
+    #[serde(rename = "current-to-best1bin")]
     CurrentToBestOneBin,
     /// jDE (Brest et al. 2006): rand/1/bin with a per-individual F and CR, regenerated with
     /// probability 0.1 each before building the trial, kept when the trial survives.
+    #[serde(rename = "jde")]
     JDE,
 }
 
@@ -948,6 +951,7 @@ mod tests {
     fn strategy_names_round_trip() {
         for s in Strategy::ALL {
             assert_eq!(s.name().parse::<Strategy>(), Ok(s));
+            assert_eq!(serde_json::to_string(&s).unwrap(), format!("\"{}\"", s.name()));
         }
         assert!("rand2bin".parse::<Strategy>().is_err());
     }

@@ -133,6 +133,9 @@ pub struct Model {
     /// Foot in the shank frame of each leg.
     pub foot_shank_m: [Vector3<f64>; NUM_LEGS],
     pub total_mass_kg: f64,
+    /// Bound on the distance of any contact point's surface (radius included) from the trunk
+    /// origin, whatever the joint angles, m: the broad phase of the box contacts.
+    pub reach_m: f64,
 }
 
 /// A turn by pi about z, exact (no 1e-16 off-diagonal terms from sin(pi)), so that the tree
@@ -297,6 +300,7 @@ impl Model {
             with_rotors[k + 1] += l.inertia;
             with_rotors[l.parent] += l.rotor_inertia_parent;
         }
+        let reach_m = reach(&links, &points);
         Self {
             robot: r.clone(),
             trunk_inertia,
@@ -308,6 +312,26 @@ impl Model {
             abad_pivot_body_m: abad_pivot,
             foot_shank_m: foot,
             total_mass_kg: r.multibody_mass_kg(),
+            reach_m,
         }
     }
+}
+
+/// A bound on `|point - trunk origin| + radius` over all contact points and joint angles: along
+/// each chain the distance grows at most by the length of each joint-to-joint offset (rotations
+/// keep lengths), so the sum of the offsets bounds it.
+fn reach(links: &[LinkModel], points: &[PointDef; NUM_POINTS]) -> f64 {
+    points
+        .iter()
+        .map(|p| {
+            let mut d = p.offset_m.norm() + p.radius_m;
+            let mut b = p.body;
+            while b > 0 {
+                let link = &links[b - 1];
+                d += link.tree.r.norm();
+                b = link.parent;
+            }
+            d
+        })
+        .fold(0.0, f64::max)
 }

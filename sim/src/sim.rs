@@ -284,14 +284,42 @@ impl Simulator {
     }
 
     /// Deepest penetration of a point into the ground or a box: (surface, depth, outward normal).
+    /// Broad phase: bit `i` is set when box `i` (of the first 64; later ones are always tested)
+    /// is within the model's reach of the trunk origin, so that a contact point may touch it.
     #[inline(always)]
-    fn penetration(&self, p: &Vector3<f64>, radius: f64) -> Option<(Surface, f64, Vector3<f64>)> {
+    fn boxes_near(&self) -> u64 {
+        let o = self.ws.pos_world[0];
+        let reach = self.model.reach_m;
+        let mut near = 0u64;
+        for (i, b) in self.world.boxes.iter().take(64).enumerate() {
+            let mut d2 = 0.0;
+            for k in 0..3 {
+                let gap = (b.min_m[k] - o[k]).max(o[k] - b.max_m[k]).max(0.0);
+                d2 += gap * gap;
+            }
+            if d2 <= reach * reach {
+                near |= 1 << i;
+            }
+        }
+        near
+    }
+
+    #[inline(always)]
+    fn penetration(
+        &self,
+        p: &Vector3<f64>,
+        radius: f64,
+        near: u64,
+    ) -> Option<(Surface, f64, Vector3<f64>)> {
         let mut best: Option<(Surface, f64, Vector3<f64>)> = None;
         let ground = radius - p.z;
         if ground > 0.0 {
             best = Some((Surface::Ground, ground, Vector3::z()));
         }
         for (i, b) in self.world.boxes.iter().enumerate() {
+            if i < 64 && near & (1 << i) == 0 {
+                continue;
+            }
             let mut depth = f64::INFINITY;
             let mut normal = Vector3::zeros();
             let mut inside = true;
@@ -334,6 +362,7 @@ impl Simulator {
     #[inline(always)]
     fn contact_forces(&mut self, commit: bool) {
         let c = self.world.contact.clone();
+        let near = self.boxes_near();
         for idx in 0..NUM_POINTS {
             if commit {
                 self.events[idx] = None;
@@ -341,7 +370,7 @@ impl Simulator {
             let pdef = self.model.points[idx];
             // The velocity is only needed in contact, and most points are not.
             let p = self.ws.point_pos_world(pdef.body, &pdef.offset_m);
-            let Some((surface, depth, n)) = self.penetration(&p, pdef.radius_m) else {
+            let Some((surface, depth, n)) = self.penetration(&p, pdef.radius_m, near) else {
                 if commit {
                     self.contact_state[idx].surface = None;
                     self.contacts[idx] = PointContact::default();

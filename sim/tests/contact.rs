@@ -230,3 +230,36 @@ fn friction_holds_below_the_cone_and_slides_above() {
         "slip {slip} m, travel {travel} m at 1.2 atan(mu)"
     );
 }
+
+/// The broad phase skips a box when the trunk origin is farther from it than the model's reach:
+/// no contact point may ever be farther than that, at any joint angles (a sharp bound: the
+/// legs stretched reach at least 90 % of it).
+#[test]
+fn contact_points_stay_within_the_reach_of_the_broad_phase() {
+    use cheetah_sim::dynamics::JointVec;
+    use rand::{RngExt, SeedableRng};
+    let r = robot();
+    let mut sim = Simulator::new(&r, &World::flat()).unwrap();
+    let reach = sim.model.reach_m;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let mut farthest: f64 = 0.0;
+    for trial in 0..2000 {
+        let mut s = sim.state.clone();
+        s.q_rad = if trial == 0 {
+            JointVec::zeros()
+        } else {
+            JointVec::from_fn(|_, _| rng.random_range(-3.2..3.2))
+        };
+        sim.set_state(s);
+        let o = sim.ws.pos_world[0];
+        for p in sim.model.points.iter() {
+            let d = (sim.ws.point_world(p.body, &p.offset_m).0 - o).norm() + p.radius_m;
+            assert!(d <= reach, "{d} > reach {reach}");
+            farthest = farthest.max(d);
+        }
+    }
+    assert!(
+        farthest > 0.9 * reach,
+        "reach {reach} is loose: farthest {farthest}"
+    );
+}

@@ -26,6 +26,11 @@ pub const SAMPLE_DT_S: f64 = 0.002;
 /// Window before touchdown in which a swing foot reaching the floor counts as landing early (the
 /// body still turns, so one side lands first), not as a collision, s (10 control ticks).
 pub const LANDING_WINDOW_S: f64 = 0.02;
+/// Height resolution of the plan, m: a flight apex this close below the landing height counts as
+/// reaching it (touchdown at the apex). A nanometre is far below anything the robot can resolve
+/// and far above the rounding of `vz^2 + 2 g dz` (about 1e-15 m at these magnitudes); it is
+/// applied in one place, [`flight_time`].
+pub const HEIGHT_RESOLUTION_M: f64 = 1e-9;
 /// Duration of the landing hold appended to the trajectory file, s.
 pub const LANDING_HOLD_S: f64 = 0.3;
 
@@ -1165,13 +1170,40 @@ impl JumpProblem {
 /// height the apex is short of z1, m.
 pub fn flight_time(z0: f64, vz0: f64, z1: f64) -> Result<f64, f64> {
     let g = GRAVITY_M_S2;
-    let disc = vz0 * vz0 + 2.0 * g * (z0 - z1);
+    let mut disc = vz0 * vz0 + 2.0 * g * (z0 - z1);
     if disc < 0.0 {
-        return Err(-disc / (2.0 * g));
+        let short = -disc / (2.0 * g);
+        if short > HEIGHT_RESOLUTION_M {
+            return Err(short);
+        }
+        // An apex within the height resolution of the landing height touches down at the apex:
+        // the residue is rounding in vz0^2 + 2 g (z0 - z1), not a missed landing.
+        disc = 0.0;
     }
     let tf = (vz0 + disc.sqrt()) / g;
     if tf <= 0.0 {
         return Err(z1 - z0);
     }
     Ok(tf)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flight_time_at_the_apex_is_the_rise_time() {
+        // Takeoff speeds that put the apex exactly at the landing height analytically; in floats
+        // the discriminant lands a few 1e-15 either side of 0, which must not count as a miss.
+        let g = GRAVITY_M_S2;
+        for (z0, z1) in [(0.3, 0.556), (0.41, 0.586), (0.2, 0.2 + 1.0 / 3.0)] {
+            let vz0 = (2.0 * g * (z1 - z0)).sqrt();
+            let tf = flight_time(z0, vz0, z1).expect("the apex reaches the landing height");
+            assert!((tf - vz0 / g).abs() < 1e-6, "{tf} vs {}", vz0 / g);
+        }
+        // A real miss, far above the resolution, is reported with its height.
+        let vz0 = (2.0 * g * 0.2).sqrt();
+        let short = flight_time(0.3, vz0, 0.51).unwrap_err();
+        assert!((short - 0.01).abs() < 1e-12, "{short}");
+    }
 }

@@ -13,6 +13,9 @@ pub struct JumpScratch {
     pub plan: Plan,
     pub walker: Walker,
     pub sample: Sample,
+    /// The bodies of the stance samples of the force pass, reused by the leg pass (capacity kept
+    /// from one evaluation to the next: no allocation once it has grown).
+    pub bodies: Vec<BodySample>,
 }
 
 /// Running max and sum of the excess of one level.
@@ -83,12 +86,14 @@ impl JumpProblem {
         // Pass A: forces and reach from the polynomials.
         let (mut contact, mut friction, mut reach) =
             (Acc::default(), Acc::default(), Acc::default());
+        scratch.bodies.clear();
         for k in 0..n {
             let t = k as f64 * dt;
             let body = self.body_at(plan, t);
             if body.phase == Phase::Flight {
                 break;
             }
+            scratch.bodies.push(body);
             for leg in 0..NUM_LEGS {
                 if !body.contact[leg] {
                     continue;
@@ -133,7 +138,17 @@ impl JumpProblem {
         let task = &self.task;
         for k in 0..n {
             let t = k as f64 * dt;
-            self.sample(&scratch.plan, t, &mut scratch.walker, &mut scratch.sample);
+            let body = match scratch.bodies.get(k) {
+                Some(b) => *b,
+                None => self.body_at(&scratch.plan, t),
+            };
+            self.sample_with_body(
+                &scratch.plan,
+                t,
+                body,
+                &mut scratch.walker,
+                &mut scratch.sample,
+            );
             let s = &scratch.sample;
             if s.kinematics_failed {
                 angle.add(1.0);
@@ -213,7 +228,16 @@ impl Objective for JumpProblem {
         &self.upper
     }
     fn new_scratch(&self) -> JumpScratch {
-        JumpScratch::default()
+        // The longest stance: both phase durations at their upper bounds, at the sample rate.
+        let stance_s = if self.plane == super::task::MotionPlane::Yaw {
+            self.upper[0]
+        } else {
+            self.upper[0] + self.upper[1]
+        };
+        JumpScratch {
+            bodies: Vec::with_capacity((stance_s / self.dt_s) as usize + 2),
+            ..JumpScratch::default()
+        }
     }
     fn evaluate(&self, x: &[f64], scratch: &mut JumpScratch, shortcut: bool, out: &mut Evaluation) {
         let mut worst = [0.0; N_LEVELS];

@@ -232,6 +232,38 @@ pub struct Plan {
     pub landing_height_short_m: f64,
 }
 
+/// Sines and cosines of a leg's ab/ad angle, hip angle and hip + knee angle, shared by the
+/// Jacobian and the joint positions of one sample.
+#[derive(Clone, Copy, Debug)]
+pub struct LegTrig {
+    pub s0: f64,
+    pub c0: f64,
+    pub s1: f64,
+    pub c1: f64,
+    pub s12: f64,
+    pub c12: f64,
+}
+
+impl LegTrig {
+    #[inline]
+    pub fn new(q: &Vector3<f64>) -> Self {
+        let (s0, c0) = q[0].sin_cos();
+        let (s1, c1) = q[1].sin_cos();
+        let (s12, c12) = (q[1] + q[2]).sin_cos();
+        LegTrig {
+            s0,
+            c0,
+            s1,
+            c1,
+            s12,
+            c12,
+        }
+    }
+}
+
+/// A stance leg at one sample: joint angles, rates, torques, and the sines of the angles.
+type StanceLeg = (Vector3<f64>, Vector3<f64>, Vector3<f64>, LegTrig);
+
 /// Swing state of one leg: joint angles and rates at lift-off.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct SwingStart {
@@ -943,13 +975,30 @@ impl JumpProblem {
     /// Everything at time `t`: body, joint angles by IK (tracking the branch of the previous
     /// sample), rates, torques and joint positions. `walker` carries the sequential state.
     pub fn sample(&self, plan: &Plan, t: f64, walker: &mut Walker, out: &mut Sample) {
+        self.sample_with_body(plan, t, self.body_at(plan, t), walker, out);
+    }
+
+    /// [`Self::sample`] with the body at `t` already known (`body == self.body_at(plan, t)`): the
+    /// fitness reuses the bodies of its force pass.
+    pub fn sample_with_body(
+        &self,
+        plan: &Plan,
+        t: f64,
+        body: BodySample,
+        walker: &mut Walker,
+        out: &mut Sample,
+    ) {
         out.t_s = t;
-        out.body = self.body_at(plan, t);
+        out.body = body;
         out.kinematics_failed = false;
         for &leg in self.computed_legs {
+            let mut trig = None;
             let (q, qd, tau) = if out.body.contact[leg] {
                 match self.stance_leg(plan, &out.body, leg, &walker.q_prev[leg]) {
-                    Some(v) => v,
+                    Some((q, qd, tau, tr)) => {
+                        trig = Some(tr);
+                        (q, qd, tau)
+                    }
                     None => {
                         out.kinematics_failed = true;
                         (walker.q_prev[leg], Vector3::zeros(), Vector3::zeros())
@@ -970,7 +1019,7 @@ impl JumpProblem {
                     // on would keep the foot moving down relative to the body, into the floor as
                     // soon as the body decelerates in flight; frozen joints lift it with the body.
                     let q0 = match self.stance_leg(plan, &b, leg, &walker.q_prev[leg]) {
-                        Some((q, _, _)) => q,
+                        Some((q, _, _, _)) => q,
                         None => {
                             out.kinematics_failed = true;
                             walker.q_prev[leg]
@@ -1000,7 +1049,8 @@ impl JumpProblem {
             out.qd[leg] = qd;
             out.tau[leg] = tau;
             let body = out.body;
-            self.joint_positions(&body, leg, &q, out);
+            let trig = trig.unwrap_or_else(|| LegTrig::new(&q));
+            self.joint_positions(&body, leg, &trig, out);
         }
         for leg in 0..NUM_LEGS {
             if let Some(src) = self.mirror_of(leg) {
@@ -1038,7 +1088,7 @@ impl JumpProblem {
         body: &BodySample,
         leg: usize,
         q_ref: &Vector3<f64>,
-    ) -> Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
+    ) -> Option<StanceLeg> {
         let (p, v) = self.stance_foot_hip(plan, body, leg);
         // The closed-form branch with the foot below the hip is the usual one; only when the
         // body has turned far (a flip) is the branch nearest the previous sample searched.
@@ -1049,8 +1099,10 @@ impl JumpProblem {
             Ok(q) if (q - q_ref).amax() < 0.5 => q,
             _ => self.kin.inverse_kinematics_near(leg, &p, q_ref).ok()?,
         };
-        // One Jacobian for both the rates and the torques.
-        let (_, j) = self.kin.foot_pos_and_jacobian_hip(leg, &q);
+        // One Jacobian for both the rates and the torques, and one set of sines for it and the
+        // joint positions.
+        let trig = LegTrig::new(&q);
+        let j = self.foot_jacobian_hip(leg, &trig);
         let det = j.determinant();
         let scale = self.kin.l2_m * self.kin.l3_m * (self.kin.l2_m + self.kin.l3_m);
         if det.abs() <= 1e-9 * scale {
@@ -1061,7 +1113,7 @@ impl JumpProblem {
             .rot_world_body
             .inverse_transform_vector(&body.grf_world[leg]);
         let tau = j.tr_mul(&f_foot_hip);
-        Some((q, qd, tau))
+        Some((q, qd, tau, trig))
     }
 
     /// Swing path: a quintic from the lift-off angles and rates to the landing posture at rest at
@@ -1082,20 +1134,18 @@ impl JumpProblem {
         let wd = 6.75 * (1.0 - u) * (1.0 - 3.0 * u) / d;
         let mut q = Vector3::zeros();
         let mut qd = Vector3::zeros();
+        // The powers once per leg, not per joint (the same values, so the same results).
+        let (d3, d4, d5) = (d.powi(3), d.powi(4), d.powi(5));
+        let (tau3, tau4, tau5) = (tau.powi(3), tau.powi(4), tau.powi(5));
         for j in 0..3 {
             let (q0, v0, ql) = (sw.q0[j], sw.v0[j], sw.q_land[j]);
             let h = ql - q0;
-            let a3 = (10.0 * h - 6.0 * v0 * d) / d.powi(3);
-            let a4 = (-15.0 * h + 8.0 * v0 * d) / d.powi(4);
-            let a5 = (6.0 * h - 3.0 * v0 * d) / d.powi(5);
+            let a3 = (10.0 * h - 6.0 * v0 * d) / d3;
+            let a4 = (-15.0 * h + 8.0 * v0 * d) / d4;
+            let a5 = (6.0 * h - 3.0 * v0 * d) / d5;
             let bump = plan.tuck * (self.q_tuck[leg][j] - ql);
-            q[j] =
-                q0 + v0 * tau + a3 * tau.powi(3) + a4 * tau.powi(4) + a5 * tau.powi(5) + bump * w;
-            qd[j] = v0
-                + 3.0 * a3 * tau * tau
-                + 4.0 * a4 * tau.powi(3)
-                + 5.0 * a5 * tau.powi(4)
-                + bump * wd;
+            q[j] = q0 + v0 * tau + a3 * tau3 + a4 * tau4 + a5 * tau5 + bump * w;
+            qd[j] = v0 + 3.0 * a3 * tau * tau + 4.0 * a4 * tau3 + 5.0 * a5 * tau4 + bump * wd;
         }
         (q, qd)
     }
@@ -1117,13 +1167,40 @@ impl JumpProblem {
             .ok()
     }
 
-    fn joint_positions(&self, body: &BodySample, leg: usize, q: &Vector3<f64>, out: &mut Sample) {
+    /// The kinematics module's foot Jacobian (`LegKinematics::foot_pos_and_jacobian_hip`, the
+    /// same expressions, so the same bits) from sines already computed.
+    #[inline]
+    fn foot_jacobian_hip(&self, leg: usize, tr: &LegTrig) -> Matrix3<f64> {
+        let k = &self.kin;
+        let l = crate::robot::side_sign(leg) * (k.l1_m + k.l4_m);
+        let (s1, c1) = (tr.s0, tr.c0);
+        let (s2, c2) = (tr.s1, tr.c1);
+        let (s23, c23) = (tr.s12, tr.c12);
+        let a = k.l3_m * c23 + k.l2_m * c2;
+        let b = k.l3_m * s23 + k.l2_m * s2;
+        let l3s23 = k.l3_m * s23;
+        let l3c23 = k.l3_m * c23;
+        #[rustfmt::skip]
+        let j = Matrix3::new(
+            0.0,               a,       l3c23,
+            c1 * a - l * s1,  -s1 * b, -s1 * l3s23,
+            s1 * a + l * c1,   c1 * b,  c1 * l3s23,
+        );
+        j
+    }
+
+    fn joint_positions(&self, body: &BodySample, leg: usize, tr: &LegTrig, out: &mut Sample) {
         // The kinematics module's hip, knee and foot formulas, sharing one set of sines.
         let k = &self.kin;
         let side = crate::robot::side_sign(leg);
-        let (s0, c0) = q[0].sin_cos();
-        let (s1, c1) = q[1].sin_cos();
-        let (s12, c12) = (q[1] + q[2]).sin_cos();
+        let LegTrig {
+            s0,
+            c0,
+            s1,
+            c1,
+            s12,
+            c12,
+        } = *tr;
         let l = side * (k.l1_m + k.l4_m);
         let l1 = side * k.l1_m;
         let in_plane =

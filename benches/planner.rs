@@ -1,4 +1,5 @@
 //! Speed of the planner: fitness evaluations per second on one core averaged over whole DE runs
+//! (jDE, population 112, 50 generations, seed 1)
 //! (criterion's throughput is evaluations per run / run time, in a 1-thread rayon pool), for the
 //! jump motions and, to show the optimizer's own overhead, a trivial analytic objective. Median
 //! plan times per motion with both cores come from `examples/fitness_compare.rs`. Results go to
@@ -56,14 +57,14 @@ fn planner_benches(c: &mut Criterion) {
         .num_threads(1)
         .build()
         .expect("1-thread pool");
-    let generations = 100;
+    let generations = 50;
     let population = 112;
     let evaluations = (population * (generations + 1)) as u64;
     let settings = |fitness| DeSettings {
         population,
         max_generations: generations,
         energy_tol_j: None,
-        strategy: Strategy::RandOneBin,
+        strategy: Strategy::JDE,
         fitness,
         seed: 1,
         ..DeSettings::default()
@@ -78,14 +79,13 @@ fn planner_benches(c: &mut Criterion) {
         })
     });
     let robot = RobotDescription::builtin("mini-cheetah-paper").expect("built-in robot");
-    for motion in [
-        MotionKind::FrontJump,
-        MotionKind::BackFlip,
-        MotionKind::LeftJump,
-        MotionKind::YawSpin,
-    ] {
+    for motion in [MotionKind::FrontJump, MotionKind::BackFlip] {
         let problem = JumpProblem::new(&robot, &task(motion)).expect("jump problem");
-        for fitness in [FitnessKind::PriorityFirst, FitnessKind::Flat] {
+        for fitness in [
+            FitnessKind::PriorityCumulative,
+            FitnessKind::PriorityFirst,
+            FitnessKind::Flat,
+        ] {
             group.bench_function(format!("{}_{}", motion.name(), fitness.name()), |b| {
                 b.iter(|| pool.install(|| optimize(black_box(&problem), &settings(fitness))))
             });

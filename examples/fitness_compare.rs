@@ -249,9 +249,9 @@ fn run_many<O: Objective>(
     }
 }
 
-fn parse_list<T: std::str::FromStr>(s: &str, all: &[T]) -> Result<Vec<T>>
+fn parse_list<T>(s: &str, all: &[T]) -> Result<Vec<T>>
 where
-    T: Copy,
+    T: std::str::FromStr + Copy,
     T::Err: std::error::Error + Send + Sync + 'static,
 {
     if s == "all" {

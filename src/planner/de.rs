@@ -951,7 +951,10 @@ mod tests {
     fn strategy_names_round_trip() {
         for s in Strategy::ALL {
             assert_eq!(s.name().parse::<Strategy>(), Ok(s));
-            assert_eq!(serde_json::to_string(&s).unwrap(), format!("\"{}\"", s.name()));
+            assert_eq!(
+                serde_json::to_string(&s).unwrap(),
+                format!("\"{}\"", s.name())
+            );
         }
         assert!("rand2bin".parse::<Strategy>().is_err());
     }

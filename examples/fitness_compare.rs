@@ -18,7 +18,7 @@ use cheetah_jump::robot::description::RobotDescription;
 
 /// Fitness-variant comparison for the DE planner.
 #[derive(Parser, Debug)]
-#[command(about)]
+#[command(version)]
 struct Args {
     /// Seeds 1..=N per (problem, fitness, strategy).
     #[arg(long, default_value_t = 20)]

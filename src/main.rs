@@ -4,6 +4,7 @@
 //! simulator) or on a wall-clock fallback when data stop, and publishes `leg_control_command` and
 //! `jump_status`. All mapping between the f32 wire types and the f64 controller types is here.
 use anyhow::{bail, Context, Result};
+use cheetah_jump::controller::compensation::compensate_unmodelled_torque;
 use cheetah_jump::controller::{
     Controller, ControllerConfig, DatPlayback, JumpRequest, LegData, Playable, RequestMotion,
     StateEstimate, StateId, TickInput, TickOutput,
@@ -53,6 +54,11 @@ struct Args {
     /// Planner trajectory file (JSON, docs/task-format.md) to play.
     #[arg(long, value_name = "FILE")]
     trajectory: Option<PathBuf>,
+    /// Play the trajectory's torques as planned, without adding the rotor and link inertia
+    /// (gear^2 I_rotor qdd, link inertia about the joint) and joint losses the planner's
+    /// single-rigid-body model leaves out (added to stance joints by default; N m).
+    #[arg(long, requires = "trajectory")]
+    no_ff_compensation: bool,
     /// Control rate, Hz: the controller clock advances 1/rate per tick.
     #[arg(long, value_name = "HZ", default_value_t = 500.0)]
     rate: f64,
@@ -178,7 +184,10 @@ struct Inbox {
     requests: Vec<JumpRequestLcmt>,
 }
 
-fn load_playable(args: &Args) -> Result<(Option<Box<dyn Playable>>, String)> {
+fn load_playable(
+    args: &Args,
+    robot: &RobotDescription,
+) -> Result<(Option<Box<dyn Playable>>, String)> {
     if let Some(p) = &args.dat {
         let plan = DatPlan::load(p).with_context(|| format!("--dat {}", p.display()))?;
         let mut pb = DatPlayback::stock(plan);
@@ -191,7 +200,10 @@ fn load_playable(args: &Args) -> Result<(Option<Box<dyn Playable>>, String)> {
         return Ok((Some(Box::new(pb)), name));
     }
     if let Some(p) = &args.trajectory {
-        let t = Trajectory::load(p).with_context(|| format!("--trajectory {}", p.display()))?;
+        let mut t = Trajectory::load(p).with_context(|| format!("--trajectory {}", p.display()))?;
+        if !args.no_ff_compensation {
+            compensate_unmodelled_torque(&mut t, robot);
+        }
         let name = p
             .file_name()
             .map_or("trajectory".into(), |s| s.to_string_lossy().into_owned());
@@ -228,7 +240,7 @@ fn main() -> Result<()> {
     }
     let robot = RobotDescription::resolve(&args.robot)
         .with_context(|| format!("--robot {}", args.robot))?;
-    let (playable, traj_name) = load_playable(&args)?;
+    let (playable, traj_name) = load_playable(&args, &robot)?;
     let duration = playable.as_ref().map(|p| p.duration_s());
     let mut ctrl = Controller::new(&robot, cfg, playable).context("building the controller")?;
 

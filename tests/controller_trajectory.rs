@@ -163,3 +163,45 @@ fn a_trajectory_outside_the_joint_limits_is_refused() {
         .expect("refused");
     assert!(e.to_string().contains("joint 2"), "{e}");
 }
+
+/// The feed-forward compensation of the planner's trajectory: with a constant planned joint
+/// acceleration the added stance torque is (gear^2 I_spin + link inertia) qdd plus the joint
+/// losses at the planned rate, the inertia holds at least the rotor's reflected part, and flight
+/// frames are left as planned.
+#[test]
+fn compensation_adds_reflected_inertia_and_losses_on_stance_joints() {
+    use cheetah_jump::controller::compensation::{
+        compensate_unmodelled_torque, joint_inertia_kg_m2, DRY_FRICTION_SMOOTHING_RAD_S,
+    };
+    let robot = cheetah_jump::robot::RobotDescription::builtin("mini-cheetah").unwrap();
+    let qdd = [3.0, -20.0, 40.0];
+    let mut t = synthetic(MotionKind::FrontJump, 20);
+    for f in &mut t.frames {
+        f.qd_rad_s = std::array::from_fn(|i| qdd[i % 3] * f.t_s - 0.1);
+    }
+    let before = t.clone();
+    let rms = compensate_unmodelled_torque(&mut t, &robot);
+    assert!(rms > 0.0 && rms.is_finite());
+    let inertia = joint_inertia_kg_m2(&robot);
+    for (inertia_j, g) in inertia.iter().zip(robot.rotors.gear_ratio) {
+        assert!(*inertia_j >= g * g * robot.rotors.inertia_diag_kg_m2[2]);
+    }
+    for (a, b) in before.frames.iter().zip(&t.frames) {
+        for i in 0..12 {
+            let du = b.tau_n_m[i] - a.tau_n_m[i];
+            if !a.contact[i / 3] {
+                assert_eq!(du, 0.0, "flight frame at {} s changed", a.t_s);
+                continue;
+            }
+            let qd = a.qd_rad_s[i];
+            let loss = robot.motor.joint_damping_n_m_s * qd
+                + robot.motor.joint_dry_friction_n_m * (qd / DRY_FRICTION_SMOOTHING_RAD_S).tanh();
+            let want = inertia[i % 3] * qdd[i % 3] + loss;
+            assert!(
+                (du - want).abs() < 1e-9,
+                "joint {i} at {} s: {du} vs {want}",
+                a.t_s
+            );
+        }
+    }
+}

@@ -3,6 +3,7 @@
 //! leg command and a status. The `cheetah-jump` node (src/main.rs) maps LCM messages to these types
 //! at its edge. One FSM state per file, as in Cheetah-Software's `FSM_States`; the design and the
 //! differences from upstream are in `docs/controller.md`.
+pub mod compensation;
 pub mod crouch;
 pub mod fault;
 pub mod fsm;

@@ -7,52 +7,12 @@
 mod controller_common;
 use cheetah_jump::robot::rot_world_body_from_quat_wxyz;
 use cheetah_lcm::{JumpRequestLcmt, JumpStatusLcmt, Lcm, SimulatorLcmt};
-use controller_common::shared_data;
+use controller_common::{shared_data, sim_binary, unavailable};
 use nalgebra::Vector3;
 use std::cell::RefCell;
-use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::rc::Rc;
 use std::time::{Duration, Instant};
-
-/// True when the routing table has a route for 224.0.0.0/4 (LCM's udpm needs one).
-fn multicast_route() -> bool {
-    let Ok(t) = std::fs::read_to_string("/proc/net/route") else {
-        return false;
-    };
-    t.lines().skip(1).any(|l| {
-        let f: Vec<&str> = l.split_whitespace().collect();
-        f.len() > 7 && f[1] == "000000E0" && f[7] == "000000F0"
-    })
-}
-
-/// `cheetah-sim` next to our own binary in the target directory.
-fn sim_binary() -> Option<PathBuf> {
-    let me = PathBuf::from(env!("CARGO_BIN_EXE_cheetah-jump"));
-    let p = me.parent()?.join("cheetah-sim");
-    p.is_file().then_some(p)
-}
-
-/// Why the test cannot run here, if it cannot.
-fn unavailable() -> Option<String> {
-    let why = if !multicast_route() {
-        "no multicast route (224.0.0.0/4) in this network namespace; run inside \
-         ../shared/tools/lcm-sandbox or scripts/test"
-            .to_string()
-    } else if sim_binary().is_none() {
-        format!(
-            "cheetah-sim is not built next to {} (cargo build -p cheetah-sim --profile test)",
-            env!("CARGO_BIN_EXE_cheetah-jump")
-        )
-    } else {
-        return None;
-    };
-    if std::env::var("CHEETAH_REQUIRE_LCM").as_deref() == Ok("1") {
-        panic!("CHEETAH_REQUIRE_LCM=1 but {why}");
-    }
-    println!("skipped: {why}");
-    Some(why)
-}
 
 fn url(salt: u32) -> String {
     // A port of our own so that parallel runs in the same namespace do not cross.

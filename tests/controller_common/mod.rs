@@ -188,3 +188,42 @@ impl Rig {
         self.tick_with(Some(JumpRequest::new(n, motion)))
     }
 }
+
+/// True when the routing table has a route for 224.0.0.0/4 (LCM's udpm needs one).
+pub fn multicast_route() -> bool {
+    let Ok(t) = std::fs::read_to_string("/proc/net/route") else {
+        return false;
+    };
+    t.lines().skip(1).any(|l| {
+        let f: Vec<&str> = l.split_whitespace().collect();
+        f.len() > 7 && f[1] == "000000E0" && f[7] == "000000F0"
+    })
+}
+
+/// `cheetah-sim` next to our own binary in the target directory.
+pub fn sim_binary() -> Option<PathBuf> {
+    let me = PathBuf::from(env!("CARGO_BIN_EXE_cheetah-jump"));
+    let p = me.parent()?.join("cheetah-sim");
+    p.is_file().then_some(p)
+}
+
+/// Why the test cannot run here, if it cannot.
+pub fn unavailable() -> Option<String> {
+    let why = if !multicast_route() {
+        "no multicast route (224.0.0.0/4) in this network namespace; run inside \
+         ../shared/tools/lcm-sandbox or scripts/test"
+            .to_string()
+    } else if sim_binary().is_none() {
+        format!(
+            "cheetah-sim is not built next to {} (cargo build -p cheetah-sim --profile test)",
+            env!("CARGO_BIN_EXE_cheetah-jump")
+        )
+    } else {
+        return None;
+    };
+    if std::env::var("CHEETAH_REQUIRE_LCM").as_deref() == Ok("1") {
+        panic!("CHEETAH_REQUIRE_LCM=1 but {why}");
+    }
+    println!("skipped: {why}");
+    Some(why)
+}

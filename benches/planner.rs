@@ -36,22 +36,6 @@ impl Objective for Trivial {
     }
 }
 
-fn task(motion: MotionKind) -> Task {
-    let mut task = Task::new(motion);
-    let travel = motion.travel_sign()
-        * if motion == MotionKind::FrontJump {
-            0.3
-        } else {
-            0.2
-        };
-    match motion {
-        MotionKind::FrontJump | MotionKind::RearJump => task.dx_m = Some(travel),
-        MotionKind::LeftJump | MotionKind::RightJump => task.dy_m = Some(travel),
-        _ => {}
-    }
-    task
-}
-
 fn planner_benches(c: &mut Criterion) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
@@ -80,7 +64,7 @@ fn planner_benches(c: &mut Criterion) {
     });
     let robot = RobotDescription::builtin("mini-cheetah-paper").expect("built-in robot");
     for motion in [MotionKind::FrontJump, MotionKind::BackFlip] {
-        let problem = JumpProblem::new(&robot, &task(motion)).expect("jump problem");
+        let problem = JumpProblem::new(&robot, &Task::reference(motion)).expect("jump problem");
         for fitness in [
             FitnessKind::PriorityCumulative,
             FitnessKind::PriorityFirst,

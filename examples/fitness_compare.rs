@@ -263,22 +263,6 @@ where
         .collect()
 }
 
-fn jump_task(motion: MotionKind) -> Task {
-    let mut task = Task::new(motion);
-    let travel = motion.travel_sign()
-        * if motion == MotionKind::FrontJump {
-            0.3
-        } else {
-            0.2
-        };
-    match motion {
-        MotionKind::FrontJump | MotionKind::RearJump => task.dx_m = Some(travel),
-        MotionKind::LeftJump | MotionKind::RightJump => task.dy_m = Some(travel),
-        _ => {}
-    }
-    task
-}
-
 /// Appends a JSON line (an append-only log; the final output is written whole at the end).
 fn append_row(args: &Args, row: &Row) -> Result<()> {
     use std::io::Write;
@@ -327,7 +311,7 @@ fn main() -> Result<()> {
     let t0 = Instant::now();
     let mut rows = Vec::new();
     for &motion in &motions {
-        let problem = JumpProblem::new(&robot, &jump_task(motion))
+        let problem = JumpProblem::new(&robot, &Task::reference(motion))
             .with_context(|| format!("setting up {motion}"))?;
         for &strategy in &strategies {
             for &fitness in &fitnesses {

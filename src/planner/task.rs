@@ -312,6 +312,24 @@ impl Task {
         }
     }
 
+    /// The reference task of `motion` that issue 4's measurements use: a 0.3 m front jump, 0.2 m
+    /// for the other jumps along their own direction, and the defaults for spins and flips.
+    pub fn reference(motion: MotionKind) -> Self {
+        let mut task = Task::new(motion);
+        let distance_m = if motion == MotionKind::FrontJump {
+            0.3
+        } else {
+            0.2
+        };
+        let travel_m = motion.travel_sign() * distance_m;
+        match motion {
+            MotionKind::FrontJump | MotionKind::RearJump => task.dx_m = Some(travel_m),
+            MotionKind::LeftJump | MotionKind::RightJump => task.dy_m = Some(travel_m),
+            _ => {}
+        }
+        task
+    }
+
     /// Checks the task and fills the defaults. `leg_length_m` (l2 + l3) sets the default crouch and
     /// the admissible start heights.
     pub fn resolve(&self, leg_length_m: f64) -> Result<ResolvedTask, TaskError> {

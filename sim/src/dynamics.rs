@@ -158,6 +158,22 @@ impl Workspace {
         }
     }
 
+    /// The joint transforms only (`xup` and the joint angles' cosines and sines), for
+    /// [`Self::joint_impulse_response`].
+    #[inline(always)]
+    pub fn update_transforms(&mut self, model: &Model, state: &State) {
+        for (k, link) in model.links.iter().enumerate() {
+            let i = k + 1;
+            let (sin_q, cos_q) = state.q_rad[k].sin_cos();
+            self.cos_sin[i] = (cos_q, sin_q);
+            let mut e = link.axis.rotation_cs(cos_q, sin_q);
+            for c in 0..3 {
+                e.column_mut(c).scale_mut(link.tree_diag[c]);
+            }
+            self.xup[i] = Xform::new(e, link.tree.r);
+        }
+    }
+
     /// Clears the external forces.
     pub fn clear_forces(&mut self) {
         self.f_ext.iter_mut().for_each(|f| f.fill(0.0));
@@ -244,14 +260,7 @@ impl Workspace {
             let pa_child = xup.apply_force_transpose(&pa_link)
                 + link.rotor_tree.apply_force_transpose(&pa_rotor)
                 + u_tot * (u * inv_d);
-            // ia[p] += child - u_tot u_tot^T / d, column by column.
-            let w = u_tot * inv_d;
-            let parent = &mut self.ia[p].data.0;
-            for ((pc, cc), wc) in parent.iter_mut().zip(child.data.0.iter()).zip(w.iter()) {
-                for ((pv, cv), ur) in pc.iter_mut().zip(cc.iter()).zip(u_tot.iter()) {
-                    *pv += cv - wc * ur;
-                }
-            }
+            fold_child(&mut self.ia[p], &child, &u_tot, inv_d);
             self.pa[p] += pa_child;
         }
         let rt = self.rot_world[0].transpose();
@@ -275,6 +284,62 @@ impl Workspace {
             base: a0_rel + a_grav,
             qdd,
         }
+    }
+
+    /// Velocity change `du` from the joint impulses `impulse` (N m s) with the extra joint
+    /// inertia terms `extra_d`: solves `(H + diag(0, extra_d)) du = [0; impulse]` exactly, by the
+    /// articulated-body recursion without velocity terms, gravity or external forces, where an
+    /// extra diagonal term of joint `k` adds to that joint's `D`. With `extra_d = h c` and
+    /// `impulse = h tau(qd)` this is the linearised backward-Euler step of joint torques
+    /// `tau(qd)` of slope `-c`. `base` of the result is the trunk twist change, `qdd` the joint
+    /// speed change. Needs `update_kinematics` (for the transforms only).
+    #[inline(always)]
+    pub fn joint_impulse_response(
+        &mut self,
+        model: &Model,
+        impulse: &JointVec,
+        extra_d: &JointVec,
+    ) -> Accel {
+        self.ia = model.body_inertia_with_rotors;
+        self.pa = [Vector6::zeros(); NUM_BODIES];
+        for k in (0..NUM_LINKS).rev() {
+            let i = k + 1;
+            let link = &model.links[k];
+            let p = link.parent;
+            let ax = link.axis.index();
+            let xup = &self.xup[i];
+            let ia = &self.ia[i];
+            let u_vec: Vector6<f64> = ia.column(ax).into_owned();
+            let u_tot = xup.apply_force_transpose(&u_vec) + link.rotor_u_parent;
+            self.u_tot[i] = u_tot;
+            let d = u_vec[ax] + link.rotor_d + extra_d[k];
+            self.d[i] = d;
+            let u = impulse[k] - self.pa[i][ax];
+            self.u[i] = u;
+            let inv_d = 1.0 / d;
+            let (cos_q, sin_q) = self.cos_sin[i];
+            let child =
+                inertia_to_parent_revolute(ia, ax, cos_q, sin_q, &link.tree_diag, &link.tree.r);
+            let pa_child = xup.apply_force_transpose(&self.pa[i]) + u_tot * (u * inv_d);
+            fold_child(&mut self.ia[p], &child, &u_tot, inv_d);
+            self.pa[p] += pa_child;
+        }
+        let ia0 = self.ia[0];
+        let a0 = -ia0.cholesky().map_or_else(
+            || ia0.lu().solve(&self.pa[0]).unwrap_or_else(Vector6::zeros),
+            |ch| ch.solve(&self.pa[0]),
+        );
+        self.a[0] = a0;
+        let mut qdd = JointVec::zeros();
+        for (k, link) in model.links.iter().enumerate() {
+            let i = k + 1;
+            let ap_parent = self.a[link.parent];
+            let mut a = self.xup[i].apply_motion(&ap_parent);
+            qdd[k] = (self.u[i] - self.u_tot[i].dot(&ap_parent)) / self.d[i];
+            a[link.axis.index()] += qdd[k];
+            self.a[i] = a;
+        }
+        Accel { base: a0, qdd }
     }
 
     /// Joint-space mass matrix by the composite-rigid-body algorithm, generalised velocity
@@ -433,6 +498,24 @@ impl Workspace {
             jac.set_column(j, &axis_body.cross(&(p_body - origin_body)));
         }
         LegKinematics { pos_hip, jac }
+    }
+}
+
+/// `parent += child - u_tot u_tot^T / d`, column by column: the articulated inertia a child
+/// passes to its parent.
+#[inline(always)]
+fn fold_child(parent: &mut Matrix6<f64>, child: &Matrix6<f64>, u_tot: &Vector6<f64>, inv_d: f64) {
+    let w = u_tot * inv_d;
+    for ((pc, cc), wc) in parent
+        .data
+        .0
+        .iter_mut()
+        .zip(child.data.0.iter())
+        .zip(w.iter())
+    {
+        for ((pv, cv), ur) in pc.iter_mut().zip(cc.iter()).zip(u_tot.iter()) {
+            *pv += cv - wc * ur;
+        }
     }
 }
 

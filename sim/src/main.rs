@@ -53,6 +53,12 @@ struct Args {
     /// --rate, no LCM, and print simulated seconds per wall second.
     #[arg(long)]
     bench: bool,
+    /// Take every physics step as RK4 at the world's physics_dt_s (0.5 ms by default), as the
+    /// world field `step: fixed` does; without it the world's `step` applies (default adaptive:
+    /// each pair of steps is one step of twice the length, joint losses implicit, when the
+    /// stiffness estimate allows; see docs/simulator.md).
+    #[arg(long)]
+    fixed_step: bool,
     /// Machine-readable output: one JSON object per line on stdout.
     #[arg(long)]
     json: bool,
@@ -118,10 +124,13 @@ fn run() -> Result<()> {
     let out = Out { json: args.json };
     let robot = RobotDescription::resolve(&args.robot)
         .with_context(|| format!("--robot {}", args.robot))?;
-    let world = match &args.world {
+    let mut world = match &args.world {
         Some(p) => World::load(p).with_context(|| format!("--world {}", p.display()))?,
         None => World::flat(),
     };
+    if args.fixed_step {
+        world.step = cheetah_sim::world::StepMode::Fixed;
+    }
     if !(args.rate.is_finite() && args.rate > 0.0) {
         bail!("--rate {}: must be a positive number of Hz", args.rate);
     }
@@ -171,15 +180,20 @@ fn bench(
     out.event(
         "bench",
         &format!(
-            "simulated {:.3} s in {wall:.3} s wall at {:.0} Hz control, physics step {} s: {ratio:.1}x real time",
+            "simulated {:.3} s in {wall:.3} s wall at {:.0} Hz control, physics step {} s ({:?}: {} long steps, {} fallback pairs): {ratio:.1}x real time",
             sim.time_s,
             1.0 / period,
-            sim.world.physics_dt_s
+            sim.world.physics_dt_s,
+            sim.world.step,
+            sim.long_steps,
+            sim.fallback_pairs
         ),
         serde_json::json!({
             "simulated_s": sim.time_s, "wall_s": wall, "real_time_factor": ratio,
             "control_hz": 1.0 / period, "physics_dt_s": sim.world.physics_dt_s,
             "trunk_height_m": sim.state.pos_world_m.z,
+            "step": format!("{:?}", sim.world.step).to_lowercase(),
+            "long_steps": sim.long_steps, "fallback_pairs": sim.fallback_pairs,
         }),
     );
     Ok(())

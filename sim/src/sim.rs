@@ -1,13 +1,31 @@
 //! The simulator: state, contact with the ground plane and the world's boxes, the motor boards,
-//! and the integrator. One `step` is one physics step of `World::physics_dt_s`: contact forces and
-//! joint torques from the current state, articulated-body accelerations, then semi-implicit
-//! (symplectic) Euler: velocities first, positions from the new velocities.
+//! and the integrator. One `step` is one classical RK4 step of `World::physics_dt_s` with
+//! contact forces, joint torques and joint losses in the derivative. `advance` takes, in the
+//! adaptive mode, each pair of such steps as one step of twice the length when the stiffness
+//! estimate of the state allows: RK4 without the joint losses, then the losses by a linearised
+//! backward-Euler step solved exactly by the articulated-body recursion (docs/simulator.md).
 use crate::dynamics::{Accel, JointVec, State, Workspace};
 use crate::model::{Model, PointKind, NUM_POINTS};
-use crate::motor::{actuator_torque, joint_losses, leg_law, LegCommand};
-use crate::world::{Posture, World};
+use crate::motor::{
+    actuator_torque, joint_losses, leg_law, LegCommand, DRY_FRICTION_SMOOTHING_RAD_S,
+};
+use crate::world::{Posture, StepMode, World};
 use cheetah_jump::robot::{RobotDescription, NUM_LEGS};
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3, Vector6};
+
+/// A long step of the adaptive mode is kept when `h * rho <= LONG_STEP_LIMIT`, `rho` (1/s) the
+/// stiffness its own RK4 stages detect. RK4's stability region contains the closed left
+/// half-disc of radius 2.61 (its real-axis limit is 2.785); the limit keeps 8 % below that
+/// (docs/simulator.md, "Integrator").
+pub const LONG_STEP_LIMIT: f64 = 2.4;
+
+/// Velocity difference between RK4 stages (the Euclidean norm over the trunk twist and the joint
+/// speeds, SI units) below which the stiffness detection sees rounding noise, not dynamics.
+pub const STIFFNESS_DETECTION_FLOOR: f64 = 1e-9;
+
+/// After a rejected long step, this many step pairs are taken as fixed steps before a long step
+/// is tried again, so that a stiff phase does not pay for a rejected step every time.
+pub const LONG_STEP_HOLDOFF_PAIRS: u32 = 8;
 
 /// A surface a point touches.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -73,6 +91,16 @@ pub struct Simulator {
     pub collision_count: u64,
     gravity: Vector3<f64>,
     last_accel: Option<Accel>,
+    /// Adaptive mode: long steps taken, and pairs of fixed steps taken because the stiffness
+    /// estimate did not allow the long step.
+    pub long_steps: u64,
+    pub fallback_pairs: u64,
+    /// The stiffness detected by the last long-step attempt, 1/s.
+    pub last_detected_stiffness_per_s: f64,
+    /// Long steps rejected by the stiffness detection.
+    pub rejected_long_steps: u64,
+    /// Step pairs still to take as fixed steps after a rejection.
+    holdoff_pairs: u32,
 }
 
 impl Simulator {
@@ -104,6 +132,11 @@ impl Simulator {
             collision_count: 0,
             gravity: Vector3::from(world.gravity_m_s2),
             last_accel: None,
+            long_steps: 0,
+            fallback_pairs: 0,
+            last_detected_stiffness_per_s: 0.0,
+            rejected_long_steps: 0,
+            holdoff_pairs: 0,
         };
         let z = match world.initial.height_m {
             Some(h) => h,
@@ -161,15 +194,128 @@ impl Simulator {
     }
 
     /// Advances by `duration_s` (a whole number of physics steps, at least one), collecting the
-    /// collision events of every step into `on_event`.
+    /// collision events of every step into `on_event`. In the adaptive mode each pair of steps
+    /// is one long step when the stiffness estimate allows it (see [`Self::try_long_step`]).
     pub fn advance(&mut self, duration_s: f64, mut on_event: impl FnMut(&CollisionEvent)) {
         let n = (duration_s / self.world.physics_dt_s).round().max(1.0) as usize;
-        for _ in 0..n {
+        let mut done = 0;
+        while done < n {
+            if self.world.step == StepMode::Adaptive && n - done >= 2 {
+                if self.holdoff_pairs == 0 && self.try_long_step() {
+                    for e in self.events.iter().flatten() {
+                        on_event(e);
+                    }
+                    done += 2;
+                    continue;
+                }
+                self.fallback_pairs += 1;
+                self.holdoff_pairs = self.holdoff_pairs.saturating_sub(1);
+                for _ in 0..2 {
+                    self.step();
+                    for e in self.events.iter().flatten() {
+                        on_event(e);
+                    }
+                }
+                done += 2;
+                continue;
+            }
             self.step();
             for e in self.events.iter().flatten() {
                 on_event(e);
             }
+            done += 1;
         }
+    }
+
+    /// One step of `2 * physics_dt_s`, kept if it is not limited by stability: RK4 on the
+    /// dynamics without the joint losses, then the joint losses over the whole step by
+    /// linearised backward Euler (exact articulated-body solve of `(H + h C) du = h tau_loss`).
+    /// The stiffness is detected from the RK4 stages themselves (see `detected_stiffness`);
+    /// above `LONG_STEP_LIMIT / h` the step is rejected and this returns false with the state,
+    /// contacts and events as they were, and the next `LONG_STEP_HOLDOFF_PAIRS` pairs of
+    /// [`Self::advance`] are fixed steps.
+    pub fn try_long_step(&mut self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { self.try_long_step_avx2() };
+        }
+        self.try_long_step_impl()
+    }
+
+    /// [`Self::try_long_step`] compiled for AVX2, as [`Self::step_avx2`].
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn try_long_step_avx2(&mut self) -> bool {
+        self.try_long_step_impl()
+    }
+
+    #[inline(always)]
+    fn try_long_step_impl(&mut self) -> bool {
+        let h = 2.0 * self.world.physics_dt_s;
+        let saved_contact_state = self.contact_state;
+        let saved_events = self.events;
+        let saved_contacts = self.contacts;
+        let saved_count = self.collision_count;
+        let saved_tau = self.tau_motor_n_m;
+        let s0 = self.state.clone();
+        let k1 = self.derivative::<false>(&s0, true);
+        let s1 = add_scaled(&s0, &k1, 0.5 * h);
+        let k2 = self.derivative::<false>(&s1, false);
+        let s2 = add_scaled(&s0, &k2, 0.5 * h);
+        let k3 = self.derivative::<false>(&s2, false);
+        let s3 = add_scaled(&s0, &k3, h);
+        let k4 = self.derivative::<false>(&s3, false);
+        let rho = detected_stiffness(h, &k1, &k2, &k3, &k4);
+        self.last_detected_stiffness_per_s = rho;
+        // A NaN stiffness compares false and rejects the step.
+        let stable = h * rho <= LONG_STEP_LIMIT;
+        if !stable {
+            self.contact_state = saved_contact_state;
+            self.events = saved_events;
+            self.contacts = saved_contacts;
+            self.collision_count = saved_count;
+            self.tau_motor_n_m = saved_tau;
+            self.rejected_long_steps += 1;
+            self.holdoff_pairs = LONG_STEP_HOLDOFF_PAIRS;
+            return false;
+        }
+        let sum = rk4_sum(&k1, &k2, &k3, &k4);
+        self.state = add_scaled(&s0, &sum, h / 6.0);
+        let du = self.joint_loss_step(h);
+        self.time_s += h;
+        self.long_steps += 1;
+        self.last_accel = Some(Accel {
+            base: k1.twist_dot + du.base / h,
+            qdd: k1.qdd + du.qdd / h,
+        });
+        true
+    }
+
+    /// The joint losses (viscous damping and the smoothed dry friction) over `h` by one
+    /// linearised backward-Euler step: `(H + h C) du = h tau_loss(qd)` with `C` the loss slope
+    /// `d(-tau_loss)/d qd` on the joint diagonal, solved exactly by the articulated-body
+    /// recursion. Unconditionally stable for the stiff friction slope at rest, and the reaction
+    /// on the trunk keeps the momentum. Returns the velocity change.
+    #[inline(always)]
+    fn joint_loss_step(&mut self, h: f64) -> Accel {
+        let m = &self.model.robot.motor;
+        let (b, f) = (m.joint_damping_n_m_s, m.joint_dry_friction_n_m);
+        let mut impulse = JointVec::zeros();
+        let mut extra_d = JointVec::zeros();
+        for k in 0..impulse.len() {
+            let qd = self.state.qd_rad_s[k];
+            let t = (qd / DRY_FRICTION_SMOOTHING_RAD_S).tanh();
+            impulse[k] = -h * (b * qd + f * t);
+            extra_d[k] = h * (b + f / DRY_FRICTION_SMOOTHING_RAD_S * (1.0 - t * t));
+        }
+        self.ws.update_transforms(&self.model, &self.state);
+        let du = self
+            .ws
+            .joint_impulse_response(&self.model, &impulse, &extra_d);
+        self.state.twist_body += du.base;
+        self.state.qd_rad_s += du.qdd;
+        du
     }
 
     /// One physics step: classical fourth-order Runge-Kutta on (position, quaternion, twist, q,
@@ -199,36 +345,31 @@ impl Simulator {
     fn step_impl(&mut self) {
         let h = self.world.physics_dt_s;
         let s0 = self.state.clone();
-        let k1 = self.derivative(&s0, true);
+        let k1 = self.derivative::<true>(&s0, true);
         let acc = Accel {
             base: k1.twist_dot,
             qdd: k1.qdd,
         };
         let s1 = add_scaled(&s0, &k1, 0.5 * h);
-        let k2 = self.derivative(&s1, false);
+        let k2 = self.derivative::<true>(&s1, false);
         let s2 = add_scaled(&s0, &k2, 0.5 * h);
-        let k3 = self.derivative(&s2, false);
+        let k3 = self.derivative::<true>(&s2, false);
         let s3 = add_scaled(&s0, &k3, h);
-        let k4 = self.derivative(&s3, false);
-        let sum = Deriv {
-            pos_dot: k1.pos_dot + 2.0 * (k2.pos_dot + k3.pos_dot) + k4.pos_dot,
-            quat_dot: k1.quat_dot + 2.0 * (k2.quat_dot + k3.quat_dot) + k4.quat_dot,
-            twist_dot: k1.twist_dot + 2.0 * (k2.twist_dot + k3.twist_dot) + k4.twist_dot,
-            qd: k1.qd + 2.0 * (k2.qd + k3.qd) + k4.qd,
-            qdd: k1.qdd + 2.0 * (k2.qdd + k3.qdd) + k4.qdd,
-        };
+        let k4 = self.derivative::<true>(&s3, false);
+        let sum = rk4_sum(&k1, &k2, &k3, &k4);
         self.state = add_scaled(&s0, &sum, h / 6.0);
         self.time_s += h;
         self.last_accel = Some(acc);
     }
 
-    /// Time derivative of a state: kinematics, contact, motors, articulated-body dynamics.
+    /// Time derivative of a state: kinematics, contact, motors (with the joint losses when
+    /// `LOSSES`), articulated-body dynamics.
     #[inline(always)]
-    fn derivative(&mut self, s: &State, commit: bool) -> Deriv {
+    fn derivative<const LOSSES: bool>(&mut self, s: &State, commit: bool) -> Deriv {
         self.ws.update_kinematics(&self.model, s);
         self.ws.clear_forces();
         self.contact_forces(commit);
-        let tau = self.joint_torques(s, commit);
+        let tau = self.joint_torques::<LOSSES>(s, commit);
         let acc = self.ws.aba(&self.model, &tau, &self.gravity);
         let omega = Vector3::new(s.twist_body[0], s.twist_body[1], s.twist_body[2]);
         let v_body = Vector3::new(s.twist_body[3], s.twist_body[4], s.twist_body[5]);
@@ -242,6 +383,58 @@ impl Simulator {
         }
     }
 
+    /// Jacobian of the state derivative at the current state with the contact anchors and the
+    /// drive of this moment held fixed, by central differences, in the tangent coordinates
+    /// `[position world (3), rotation vector body (3), twist (6), q (12), qd (12)]`. For checking
+    /// the step against the stability region of RK4 (tests, `examples/stiffness.rs`); not used
+    /// by the step. Commits the contact anchors of the current state first.
+    /// With `with_losses` false, the joint losses are left out: the part the long step of the
+    /// adaptive mode integrates by RK4.
+    pub fn linearisation(&mut self, with_losses: bool) -> nalgebra::SMatrix<f64, 36, 36> {
+        let s0 = self.state.clone();
+        let _ = self.derivative::<true>(&s0, true);
+        let tangent = |sim: &mut Self, s: &State| -> nalgebra::SVector<f64, 36> {
+            let d = if with_losses {
+                sim.derivative::<true>(s, false)
+            } else {
+                sim.derivative::<false>(s, false)
+            };
+            let mut out = nalgebra::SVector::<f64, 36>::zeros();
+            out.fixed_rows_mut::<3>(0).copy_from(&d.pos_dot);
+            for k in 0..3 {
+                out[3 + k] = s.twist_body[k];
+            }
+            out.fixed_rows_mut::<6>(6).copy_from(&d.twist_dot);
+            out.fixed_rows_mut::<12>(12).copy_from(&d.qd);
+            out.fixed_rows_mut::<12>(24).copy_from(&d.qdd);
+            out
+        };
+        let perturbed = |k: usize, e: f64| -> State {
+            let mut s = s0.clone();
+            match k {
+                0..=2 => s.pos_world_m[k] += e,
+                3..=5 => {
+                    let mut w = Vector3::zeros();
+                    w[k - 3] = e;
+                    s.rot_world_body *= UnitQuaternion::from_scaled_axis(w);
+                }
+                6..=11 => s.twist_body[k - 6] += e,
+                12..=23 => s.q_rad[k - 12] += e,
+                _ => s.qd_rad_s[k - 24] += e,
+            }
+            s
+        };
+        let mut jac = nalgebra::SMatrix::<f64, 36, 36>::zeros();
+        for k in 0..36 {
+            let e = 1e-7;
+            let fp = tangent(self, &perturbed(k, e));
+            let fm = tangent(self, &perturbed(k, -e));
+            jac.set_column(k, &((fp - fm) / (2.0 * e)));
+        }
+        self.ws.update_kinematics(&self.model, &self.state);
+        jac
+    }
+
     /// Accelerations of the last step.
     pub fn last_accel(&self) -> Option<&Accel> {
         self.last_accel.as_ref()
@@ -249,7 +442,7 @@ impl Simulator {
 
     /// Joint torques: motor boards then joint losses. Stores the drive torque in `tau_motor_n_m`.
     #[inline(always)]
-    fn joint_torques(&mut self, state: &State, commit: bool) -> JointVec {
+    fn joint_torques<const LOSSES: bool>(&mut self, state: &State, commit: bool) -> JointVec {
         let robot = &self.model.robot;
         let mut tau = JointVec::zeros();
         for leg in 0..NUM_LEGS {
@@ -277,7 +470,11 @@ impl Simulator {
                 if commit {
                     self.tau_motor_n_m[o + j] = m;
                 }
-                tau[o + j] = m - joint_losses(robot, qd[j]);
+                tau[o + j] = if LOSSES {
+                    m - joint_losses(robot, qd[j])
+                } else {
+                    m
+                };
             }
         }
         tau
@@ -427,6 +624,30 @@ impl Simulator {
     }
 }
 
+/// The stiffness an RK4 step sees, 1/s, from its own stages (the stiffness detection of Hairer
+/// and Wanner, Solving ODEs II, IV.2): for the stage states `s_i` and derivatives `k_i`, the
+/// ratios `|k3 - k2| / |s2 - s1|` and `|k4 - k3| / |s3 - s2|` of the velocity parts, whose
+/// differences are dominated by the stiffest mode, which RK4 amplifies most. For a linear mode
+/// `y' = lambda y` both equal `|lambda|` exactly. The larger of the two is returned. A ratio
+/// whose velocity difference is below `STIFFNESS_DETECTION_FLOOR` counts as 0: there the stage
+/// differences are rounding noise (standing still they are 1e-14), and a mode that small cannot
+/// do harm before it grows past the floor and is detected.
+#[inline(always)]
+fn detected_stiffness(h: f64, k1: &Deriv, k2: &Deriv, k3: &Deriv, k4: &Deriv) -> f64 {
+    // s2 - s1 = h/2 (k2 - k1) and s3 - s2 = h k3 - h/2 k2 in the velocities.
+    let sq = |t: Vector6<f64>, q: JointVec| t.norm_squared() + q.norm_squared();
+    let num1 = sq(k3.twist_dot - k2.twist_dot, k3.qdd - k2.qdd);
+    let den1 = sq(k2.twist_dot - k1.twist_dot, k2.qdd - k1.qdd) * (0.25 * h * h);
+    let num2 = sq(k4.twist_dot - k3.twist_dot, k4.qdd - k3.qdd);
+    let den2 = sq(
+        k3.twist_dot * h - k2.twist_dot * (0.5 * h),
+        k3.qdd * h - k2.qdd * (0.5 * h),
+    );
+    let floor2 = STIFFNESS_DETECTION_FLOOR * STIFFNESS_DETECTION_FLOOR;
+    let ratio = |n: f64, d: f64| if d > floor2 { (n / d).sqrt() } else { 0.0 };
+    ratio(num1, den1).max(ratio(num2, den2))
+}
+
 /// A command with NaN or infinite values.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
 #[error("command rejected: it holds NaN or infinite values")]
@@ -454,6 +675,18 @@ struct Deriv {
     twist_dot: Vector6<f64>,
     qd: JointVec,
     qdd: JointVec,
+}
+
+/// `k1 + 2 (k2 + k3) + k4`.
+#[inline(always)]
+fn rk4_sum(k1: &Deriv, k2: &Deriv, k3: &Deriv, k4: &Deriv) -> Deriv {
+    Deriv {
+        pos_dot: k1.pos_dot + 2.0 * (k2.pos_dot + k3.pos_dot) + k4.pos_dot,
+        quat_dot: k1.quat_dot + 2.0 * (k2.quat_dot + k3.quat_dot) + k4.quat_dot,
+        twist_dot: k1.twist_dot + 2.0 * (k2.twist_dot + k3.twist_dot) + k4.twist_dot,
+        qd: k1.qd + 2.0 * (k2.qd + k3.qd) + k4.qd,
+        qdd: k1.qdd + 2.0 * (k2.qdd + k3.qdd) + k4.qdd,
+    }
 }
 
 /// `s + h * d`, the quaternion renormalised.

@@ -124,6 +124,19 @@ fn default_dt() -> f64 {
     5.0e-4
 }
 
+/// How the physics steps are taken (docs/simulator.md, "Integrator").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StepMode {
+    /// Every pair of `physics_dt_s` steps is one step of twice the length, with the joint losses
+    /// (viscous damping and dry friction) taken implicitly after an RK4 step of the rest, when
+    /// the stiffness estimate of the state allows it; otherwise the two fixed steps.
+    #[default]
+    Adaptive,
+    /// Classical RK4 at `physics_dt_s`, joint losses inside the derivative, always.
+    Fixed,
+}
+
 /// A world.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -143,6 +156,9 @@ pub struct World {
     /// Physics step, s (the control period is a whole number of steps).
     #[serde(default = "default_dt")]
     pub physics_dt_s: f64,
+    /// `adaptive` (the default) or `fixed`.
+    #[serde(default)]
+    pub step: StepMode,
 }
 
 impl World {
@@ -162,6 +178,7 @@ impl World {
             sensor_noise: SensorNoise::default(),
             gravity_m_s2: default_gravity(),
             physics_dt_s: default_dt(),
+            step: StepMode::Adaptive,
         }
     }
 

@@ -219,6 +219,29 @@ impl Workspace {
     /// this state. `tau` are the joint torques, `gravity_world` the gravity acceleration, m/s^2.
     #[inline(always)]
     pub fn aba(&mut self, model: &Model, tau: &JointVec, gravity_world: &Vector3<f64>) -> Accel {
+        self.aba_with::<false>(model, tau, gravity_world)
+    }
+
+    /// [`Self::aba`] with the trunk's 6x6 solve by [`spd_solve6`] instead of nalgebra's
+    /// Cholesky: the same result to rounding, several times cheaper. The adaptive mode's long
+    /// steps use it; the fixed steps keep [`Self::aba`], bitwise as before.
+    #[inline(always)]
+    pub fn aba_fast_root(
+        &mut self,
+        model: &Model,
+        tau: &JointVec,
+        gravity_world: &Vector3<f64>,
+    ) -> Accel {
+        self.aba_with::<true>(model, tau, gravity_world)
+    }
+
+    #[inline(always)]
+    fn aba_with<const FAST_ROOT: bool>(
+        &mut self,
+        model: &Model,
+        tau: &JointVec,
+        gravity_world: &Vector3<f64>,
+    ) -> Accel {
         // Gravity enters as a fictitious acceleration of the trunk, so the recursions below work
         // with accelerations relative to free fall.
         self.ia = model.body_inertia_with_rotors;
@@ -266,10 +289,14 @@ impl Workspace {
         let rt = self.rot_world[0].transpose();
         let a_grav = join(&Vector3::zeros(), &(rt * gravity_world));
         let ia0 = self.ia[0];
-        let a0_rel = -ia0.cholesky().map_or_else(
-            || ia0.lu().solve(&self.pa[0]).unwrap_or_else(Vector6::zeros),
-            |ch| ch.solve(&self.pa[0]),
-        );
+        let a0_rel = if FAST_ROOT {
+            -spd_solve6(&ia0, &self.pa[0])
+        } else {
+            -ia0.cholesky().map_or_else(
+                || ia0.lu().solve(&self.pa[0]).unwrap_or_else(Vector6::zeros),
+                |ch| ch.solve(&self.pa[0]),
+            )
+        };
         self.a[0] = a0_rel;
         let mut qdd = JointVec::zeros();
         for (k, link) in model.links.iter().enumerate() {
@@ -325,10 +352,7 @@ impl Workspace {
             self.pa[p] += pa_child;
         }
         let ia0 = self.ia[0];
-        let a0 = -ia0.cholesky().map_or_else(
-            || ia0.lu().solve(&self.pa[0]).unwrap_or_else(Vector6::zeros),
-            |ch| ch.solve(&self.pa[0]),
-        );
+        let a0 = -spd_solve6(&ia0, &self.pa[0]);
         self.a[0] = a0;
         let mut qdd = JointVec::zeros();
         for (k, link) in model.links.iter().enumerate() {
@@ -499,6 +523,51 @@ impl Workspace {
         }
         LegKinematics { pos_hip, jac }
     }
+}
+
+/// `a x = b` for a symmetric positive definite 6x6 `a` by a Cholesky factorisation written out on
+/// the fixed size and inlined (nalgebra's generic one is a call and several times slower here).
+/// A matrix that is not positive definite falls back to LU, and a singular one gives zero, as
+/// the nalgebra path does.
+#[inline(always)]
+pub fn spd_solve6(a: &Matrix6<f64>, b: &Vector6<f64>) -> Vector6<f64> {
+    let mut l = [[0.0f64; 6]; 6];
+    for j in 0..6 {
+        let mut d = a[(j, j)];
+        for v in &l[j][..j] {
+            d -= v * v;
+        }
+        if d.is_nan() || d <= 0.0 {
+            return a.lu().solve(b).unwrap_or_else(Vector6::zeros);
+        }
+        let ljj = d.sqrt();
+        l[j][j] = ljj;
+        let inv = 1.0 / ljj;
+        for i in j + 1..6 {
+            let mut s = a[(i, j)];
+            for (x, y) in l[i][..j].iter().zip(&l[j][..j]) {
+                s -= x * y;
+            }
+            l[i][j] = s * inv;
+        }
+    }
+    let mut y = [0.0f64; 6];
+    for i in 0..6 {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i][k] * y[k];
+        }
+        y[i] = s / l[i][i];
+    }
+    let mut x = Vector6::zeros();
+    for i in (0..6).rev() {
+        let mut s = y[i];
+        for k in i + 1..6 {
+            s -= l[k][i] * x[k];
+        }
+        x[i] = s / l[i][i];
+    }
+    x
 }
 
 /// `parent += child - u_tot u_tot^T / d`, column by column: the articulated inertia a child

@@ -84,6 +84,7 @@ pub fn leg_law(
 
 /// The drive: torque-speed curve of the motor model (battery voltage, back EMF, winding
 /// resistance, motor torque limit) then the per-joint clamp. `joint` is 0 ab/ad, 1 hip, 2 knee.
+#[inline]
 pub fn actuator_torque(robot: &RobotDescription, joint: usize, tau_des: f64, qd: f64) -> f64 {
     let m = &robot.motor;
     let gr = robot.rotors.gear_ratio[joint];
@@ -103,6 +104,7 @@ pub fn actuator_torque(robot: &RobotDescription, joint: usize, tau_des: f64, qd:
 pub const DRY_FRICTION_SMOOTHING_RAD_S: f64 = 0.02;
 
 /// Joint losses: viscous damping and smoothed dry friction, as a torque opposing `qd`, N m.
+#[inline]
 pub fn joint_losses(robot: &RobotDescription, qd: f64) -> f64 {
     let m = &robot.motor;
     m.joint_damping_n_m_s * qd

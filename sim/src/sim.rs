@@ -370,7 +370,13 @@ impl Simulator {
         self.ws.clear_forces();
         self.contact_forces(commit);
         let tau = self.joint_torques::<LOSSES>(s, commit);
-        let acc = self.ws.aba(&self.model, &tau, &self.gravity);
+        // The long steps (without losses) use the inlined root solve; the fixed steps keep the
+        // earlier nalgebra one, so that they stay bitwise as before.
+        let acc = if LOSSES {
+            self.ws.aba(&self.model, &tau, &self.gravity)
+        } else {
+            self.ws.aba_fast_root(&self.model, &tau, &self.gravity)
+        };
         let omega = Vector3::new(s.twist_body[0], s.twist_body[1], s.twist_body[2]);
         let v_body = Vector3::new(s.twist_body[3], s.twist_body[4], s.twist_body[5]);
         let qw = Quaternion::from_imag(omega);

@@ -25,6 +25,27 @@ fn random_state(rng: &mut ChaCha8Rng) -> State {
 }
 
 #[test]
+fn the_inlined_root_solve_gives_the_articulated_body_result() {
+    let model = Model::new(&RobotDescription::resolve("mini-cheetah").unwrap());
+    let mut ws = Workspace::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(13);
+    let g = Vector3::new(0.3, -0.2, -9.81);
+    let mut worst = 0.0f64;
+    for _ in 0..30 {
+        let s = random_state(&mut rng);
+        let tau = JointVec::from_fn(|_, _| rng.random_range(-20.0..20.0));
+        ws.update_kinematics(&model, &s);
+        ws.clear_forces();
+        let a = ws.aba(&model, &tau, &g);
+        let b = ws.aba_fast_root(&model, &tau, &g);
+        let scale = a.base.norm() + a.qdd.norm();
+        worst = worst.max(((a.base - b.base).norm() + (a.qdd - b.qdd).norm()) / scale);
+    }
+    println!("inlined root solve: worst relative difference {worst:.2e}");
+    assert!(worst < 1e-12, "{worst}");
+}
+
+#[test]
 fn joint_impulse_response_solves_the_mass_matrix_plus_the_diagonal() {
     let model = Model::new(&RobotDescription::resolve("mini-cheetah").unwrap());
     let mut ws = Workspace::default();

@@ -10,8 +10,9 @@ rotor inertia as armature) with the command set every 1 ms control period, for -
 simulated seconds. Physics step 0.5 ms, RK4, like cheetah-sim (--integrator and --timestep to
 change it).
 
-Then, unless --no-ours, it runs `cheetah-sim --bench --rate 1000 --duration D --json` and prints
-both real-time factors (simulated s per wall s) and their ratio. Needs the Python packages
+Then, unless --no-ours, it runs `cheetah-sim --bench --rate 1000 --duration D --json` (with
+`--fixed-step` when --ours-fixed-step is given: RK4 at 0.5 ms; without it cheetah-sim's default
+adaptive step, 1 ms steps with implicit joint losses where stable) and prints both real-time factors (simulated s per wall s) and their ratio. Needs the Python packages
 `mujoco` and `pybullet` (for pybullet_data), from PyPI; the CI does not run it. See
 docs/benchmarks.md.
 """
@@ -170,9 +171,12 @@ def run_mujoco(urdf_path, duration_s, timestep_s, integrator, rate_hz):
     }
 
 
-def run_ours(binary, duration_s, rate_hz):
+def run_ours(binary, duration_s, rate_hz, fixed_step):
+    cmd = [binary, "--bench", "--rate", str(rate_hz), "--duration", str(duration_s), "--json"]
+    if fixed_step:
+        cmd.append("--fixed-step")
     out = subprocess.run(
-        [binary, "--bench", "--rate", str(rate_hz), "--duration", str(duration_s), "--json"],
+        cmd,
         check=True,
         capture_output=True,
         text=True,
@@ -197,6 +201,8 @@ def main():
                     help="cheetah-sim binary (default $CHEETAH_SIM or target/release/cheetah-sim)")
     ap.add_argument("--urdf", default=None, help="URDF (default: pybullet_data mini_cheetah)")
     ap.add_argument("--no-ours", action="store_true", help="run MuJoCo only")
+    ap.add_argument("--ours-fixed-step", action="store_true",
+                    help="run cheetah-sim with --fixed-step (RK4 at 0.5 ms) instead of its adaptive default")
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout")
     a = ap.parse_args()
     urdf = a.urdf
@@ -213,7 +219,7 @@ def main():
     mj = run_mujoco(urdf, a.duration, a.timestep, a.integrator, a.rate)
     result = {"mujoco": mj, "load_average": os.getloadavg()[0]}
     if not a.no_ours:
-        ours = run_ours(a.sim_binary, a.duration, a.rate)
+        ours = run_ours(a.sim_binary, a.duration, a.rate, a.ours_fixed_step)
         result["cheetah_sim"] = ours
         result["ratio_cheetah_sim_over_mujoco"] = ours["real_time_factor"] / mj["real_time_factor"]
     if a.json:
@@ -226,7 +232,8 @@ def main():
     if not a.no_ours:
         o = result["cheetah_sim"]
         print(
-            f"cheetah-sim (RK4, step {o['physics_dt_s']} s): {o['real_time_factor']:.1f}x real time, "
+            f"cheetah-sim ({o.get('step', 'fixed')} step, base step {o['physics_dt_s']} s): "
+            f"{o['real_time_factor']:.1f}x real time, "
             f"trunk at {o['trunk_height_m']:.3f} m"
         )
         print(f"ratio cheetah-sim / MuJoCo: {result['ratio_cheetah_sim_over_mujoco']:.2f}")

@@ -96,6 +96,8 @@ pub struct Workspace {
     a: [Vector6<f64>; NUM_BODIES],
     /// External spatial forces on each body, body coordinates (contact), N and N m.
     pub f_ext: [Vector6<f64>; NUM_BODIES],
+    /// The joint angles `xup` and `cos_sin` were computed for (NaN before the first time).
+    transforms_q: JointVec,
 }
 
 impl Default for Workspace {
@@ -117,6 +119,7 @@ impl Default for Workspace {
             u: [0.0; NUM_BODIES],
             a: [Vector6::zeros(); NUM_BODIES],
             f_ext: [Vector6::zeros(); NUM_BODIES],
+            transforms_q: JointVec::from_element(f64::NAN),
         }
     }
 }
@@ -129,20 +132,15 @@ impl Workspace {
         self.pos_world[0] = state.pos_world_m;
         self.v[0] = state.twist_body;
         self.c[0] = Vector6::zeros();
+        let reuse = self.transforms_are_for(&state.q_rad);
         for (k, link) in model.links.iter().enumerate() {
             let i = k + 1;
             let p = link.parent;
-            let q = state.q_rad[k];
             let qd = state.qd_rad_s[k];
-            let (sin_q, cos_q) = q.sin_cos();
-            self.cos_sin[i] = (cos_q, sin_q);
-            // The tree rotation is a signed diagonal: scale the columns.
-            let mut e = link.axis.rotation_cs(cos_q, sin_q);
-            for c in 0..3 {
-                e.column_mut(c).scale_mut(link.tree_diag[c]);
+            if !reuse {
+                self.update_transform(link, i, state.q_rad[k]);
             }
-            let xup = Xform::new(e, link.tree.r);
-            self.xup[i] = xup;
+            let xup = self.xup[i];
             self.rot_world[i] = self.rot_world[p] * xup.e.transpose();
             self.pos_world[i] = self.pos_world[p] + self.rot_world[p] * xup.r;
             let ax = link.axis.index();
@@ -156,22 +154,42 @@ impl Workspace {
             self.v_rot[i] = vr;
             self.c_rot[i] = cross_motion_axis(&vr, ax, wr);
         }
+        self.transforms_q = state.q_rad;
+    }
+
+    /// True when `xup` and `cos_sin` were computed for exactly these joint angles (bit for bit):
+    /// the long step's loss solve and the next step's first stage share them.
+    #[inline(always)]
+    fn transforms_are_for(&self, q: &JointVec) -> bool {
+        q.iter()
+            .zip(self.transforms_q.iter())
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+    }
+
+    /// `xup` and `cos_sin` of body `i` (link `link`) at joint angle `q`.
+    #[inline(always)]
+    fn update_transform(&mut self, link: &crate::model::LinkModel, i: usize, q: f64) {
+        let (sin_q, cos_q) = q.sin_cos();
+        self.cos_sin[i] = (cos_q, sin_q);
+        // The tree rotation is a signed diagonal: scale the columns.
+        let mut e = link.axis.rotation_cs(cos_q, sin_q);
+        for c in 0..3 {
+            e.column_mut(c).scale_mut(link.tree_diag[c]);
+        }
+        self.xup[i] = Xform::new(e, link.tree.r);
     }
 
     /// The joint transforms only (`xup` and the joint angles' cosines and sines), for
     /// [`Self::joint_impulse_response`].
     #[inline(always)]
     pub fn update_transforms(&mut self, model: &Model, state: &State) {
-        for (k, link) in model.links.iter().enumerate() {
-            let i = k + 1;
-            let (sin_q, cos_q) = state.q_rad[k].sin_cos();
-            self.cos_sin[i] = (cos_q, sin_q);
-            let mut e = link.axis.rotation_cs(cos_q, sin_q);
-            for c in 0..3 {
-                e.column_mut(c).scale_mut(link.tree_diag[c]);
-            }
-            self.xup[i] = Xform::new(e, link.tree.r);
+        if self.transforms_are_for(&state.q_rad) {
+            return;
         }
+        for (k, link) in model.links.iter().enumerate() {
+            self.update_transform(link, k + 1, state.q_rad[k]);
+        }
+        self.transforms_q = state.q_rad;
     }
 
     /// Clears the external forces.

@@ -54,9 +54,9 @@ struct Args {
     #[arg(long)]
     bench: bool,
     /// Take every physics step as RK4 at the world's physics_dt_s (0.5 ms by default), as the
-    /// world field `step: fixed` does; without it the world's `step` applies (default adaptive:
-    /// each pair of steps is one step of twice the length, joint losses implicit, when the
-    /// stiffness estimate allows; see docs/simulator.md).
+    /// world field `step: fixed` does. Without it the world's `step` applies; the default,
+    /// adaptive, takes each pair of steps as one 1 ms step with the joint losses implicit,
+    /// where the stiffness detected from its stages keeps it stable (docs/simulator.md).
     #[arg(long)]
     fixed_step: bool,
     /// Machine-readable output: one JSON object per line on stdout.

@@ -195,7 +195,7 @@ impl Simulator {
 
     /// Advances by `duration_s` (a whole number of physics steps, at least one), collecting the
     /// collision events of every step into `on_event`. In the adaptive mode each pair of steps
-    /// is one long step when the stiffness estimate allows it (see [`Self::try_long_step`]).
+    /// is one long step when its stiffness detection keeps it (see [`Self::try_long_step`]).
     pub fn advance(&mut self, duration_s: f64, mut on_event: impl FnMut(&CollisionEvent)) {
         let n = (duration_s / self.world.physics_dt_s).round().max(1.0) as usize;
         let mut done = 0;

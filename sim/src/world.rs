@@ -129,8 +129,9 @@ fn default_dt() -> f64 {
 #[serde(rename_all = "lowercase")]
 pub enum StepMode {
     /// Every pair of `physics_dt_s` steps is one step of twice the length, with the joint losses
-    /// (viscous damping and dry friction) taken implicitly after an RK4 step of the rest, when
-    /// the stiffness estimate of the state allows it; otherwise the two fixed steps.
+    /// (viscous damping and dry friction) taken implicitly after an RK4 step of the rest, kept
+    /// when the stiffness its RK4 stages detect is within RK4's stability region with a margin;
+    /// otherwise the two fixed steps.
     #[default]
     Adaptive,
     /// Classical RK4 at `physics_dt_s`, joint losses inside the derivative, always.

@@ -23,5 +23,5 @@ sensor_noise:            # standard deviations added to the published measuremen
 gravity_m_s2: [0.0, 0.0, -9.81]
 physics_dt_s: 5.0e-4     # RK4 step; the control period must be a whole number of steps
 step: adaptive           # adaptive: each pair of steps is one 2*physics_dt_s step (joint losses
-                         # implicit) when the stiffness estimate allows; fixed: always RK4 at
+                         # implicit) where the detected stiffness allows; fixed: always RK4 at
                          # physics_dt_s (docs/simulator.md, "Integrator")

@@ -3,6 +3,13 @@
 //! `|R(h lambda)|` at 1 ms and 0.5 ms, and the stiffness a long step of the adaptive mode
 //! detects from its stages (and whether it keeps the step). For the derivation
 //! in docs/simulator.md; `cargo run --release -p cheetah-sim --example stiffness [mc_flip.dat]`.
+//!
+//! Environment switches (all optional):
+//! - `SPLIT=1`: linearise the dynamics without the joint losses (what a long step's RK4 sees);
+//! - `NO_LOSSES=1`: a robot with no joint damping and dry friction;
+//! - `DT=S`: instead, the joint speeds over the last 0.5 s of a 2 s stand at the fixed step S
+//!   (the chatter of plain RK4 at 1 ms);
+//! - `TRACE=1`: instead, the detected stiffness along 12 s of the stand.
 use cheetah_jump::robot::RobotDescription;
 use cheetah_sim::playback::{Plan, StockBackflip, STOCK_CONTROL_DT_S};
 use cheetah_sim::world::{BoxObstacle, Posture};
@@ -120,6 +127,7 @@ fn main() {
 fn chatter(r: &RobotDescription, dt: f64) {
     let mut w = World::flat();
     w.physics_dt_s = dt;
+    w.step = cheetah_sim::world::StepMode::Fixed;
     let mut sim = Simulator::new(r, &w).unwrap();
     sim.set_command(&stand(r, 80.0, 2.0)).unwrap();
     sim.advance(1.5, |_| {});
@@ -139,8 +147,8 @@ fn chatter(r: &RobotDescription, dt: f64) {
     );
 }
 
-/// The detected stiffness over the stand bench (debugging aid).
-pub fn stand_trace(r: &RobotDescription) {
+/// The detected stiffness along the stand bench.
+fn stand_trace(r: &RobotDescription) {
     let w = World::flat();
     let mut sim = Simulator::new(r, &w).unwrap();
     sim.set_command(&stand(r, 80.0, 2.0)).unwrap();

@@ -1,0 +1,164 @@
+//! The whole-body centre of mass (trunk, links and rotors) relative to the trunk origin, from the
+//! joint angles. The planner's single rigid body puts all the mass at one point that it also takes
+//! as the trunk origin; the legs are most of the Mini Cheetah's mass, so as they move the two part
+//! by centimetres. The controller uses this to place the trunk where the planned CoM path puts it.
+//!
+//! Frames and offsets follow upstream's `buildMiniCheetah` (the description's conventions): the
+//! ab/ad link turns about x at its pivot; the thigh frame sits l1 outward, turned by pi about z,
+//! and turns about its y; the shank sits l2 below the knee pivot and turns about y. Link CoMs are
+//! given for left legs (right legs mirror y, hind legs mirror x for the rotor offsets). A rotor is a
+//! point mass of its parent link.
+use nalgebra::{Matrix3, Vector3};
+
+use super::description::{front_sign, side_sign, LinkInertia, RobotDescription, NUM_LEGS};
+
+/// Upstream's `withLegSigns`: x flips for hind legs, y for right legs.
+fn with_leg_signs(v: [f64; 3], leg: usize) -> Vector3<f64> {
+    Vector3::new(front_sign(leg) * v[0], side_sign(leg) * v[1], v[2])
+}
+
+/// A link's CoM in its own frame, mirrored for right legs.
+fn link_com(link: &LinkInertia, leg: usize) -> Vector3<f64> {
+    let c = link.com_link_m;
+    Vector3::new(c[0], side_sign(leg) * c[1], c[2])
+}
+
+/// Transpose of the coordinate rotation about x by `q` (child to parent coordinates).
+fn rot_x_t(q: f64) -> Matrix3<f64> {
+    let (s, c) = q.sin_cos();
+    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+}
+
+/// Transpose of the coordinate rotation about y by `q` (child to parent coordinates).
+fn rot_y_t(q: f64) -> Matrix3<f64> {
+    let (s, c) = q.sin_cos();
+    Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+}
+
+/// Mass (kg) and first mass moment (kg m, trunk frame about the trunk origin) of one leg: its three
+/// links, its three rotors (the ab/ad rotor rides on the trunk).
+pub fn leg_mass_moment_body(
+    robot: &RobotDescription,
+    leg: usize,
+    q: &Vector3<f64>,
+) -> (f64, Vector3<f64>) {
+    let g = &robot.legs;
+    let m_rot = robot.rotors.mass_kg;
+    let pivot = Vector3::from(robot.abad_pivot_body_m(leg));
+    // Ab/ad link coordinates to trunk coordinates.
+    let r_abad = rot_x_t(q[0]);
+    let abad = |p: Vector3<f64>| pivot + r_abad * p;
+    // Thigh coordinates to ab/ad coordinates: the half turn about z, then the hip joint.
+    let half_turn = Matrix3::from_diagonal(&Vector3::new(-1.0, -1.0, 1.0));
+    let r_thigh = half_turn * rot_y_t(q[1]);
+    let thigh_origin = with_leg_signs([0.0, g.abad_link_m, 0.0], leg);
+    let thigh = |p: Vector3<f64>| abad(thigh_origin + r_thigh * p);
+    // Shank coordinates to thigh coordinates.
+    let r_shank = rot_y_t(q[2]);
+    let shank_origin = with_leg_signs([0.0, 0.0, -g.hip_link_m], leg);
+    let shank = |p: Vector3<f64>| thigh(shank_origin + r_shank * p);
+
+    let mut mass = 0.0;
+    let mut moment = Vector3::zeros();
+    let mut add = |m: f64, p: Vector3<f64>| {
+        mass += m;
+        moment += p * m;
+    };
+    add(
+        robot.abad_link.mass_kg,
+        abad(link_com(&robot.abad_link, leg)),
+    );
+    add(
+        robot.hip_link.mass_kg,
+        thigh(link_com(&robot.hip_link, leg)),
+    );
+    add(
+        robot.knee_link.mass_kg,
+        shank(link_com(&robot.knee_link, leg)),
+    );
+    add(m_rot, with_leg_signs(g.abad_rotor_body_m, leg));
+    add(m_rot, abad(with_leg_signs(g.hip_rotor_abad_m, leg)));
+    add(m_rot, thigh(with_leg_signs(g.knee_rotor_thigh_m, leg)));
+    (mass, moment)
+}
+
+/// The whole-body CoM in the trunk frame, relative to the trunk origin, m, for joint angles `q`
+/// (index leg * 3 + joint).
+pub fn com_body_m(robot: &RobotDescription, q: &[f64; 12]) -> Vector3<f64> {
+    let mut mass = robot.body.mass_kg;
+    let c = robot.body.com_link_m;
+    let mut moment = Vector3::new(c[0], c[1], c[2]) * mass;
+    for leg in 0..NUM_LEGS {
+        let ql = Vector3::new(q[leg * 3], q[leg * 3 + 1], q[leg * 3 + 2]);
+        let (m, mm) = leg_mass_moment_body(robot, leg, &ql);
+        mass += m;
+        moment += mm;
+    }
+    moment / mass
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::LegKinematics;
+
+    fn robot() -> RobotDescription {
+        RobotDescription::builtin("mini-cheetah").unwrap()
+    }
+
+    #[test]
+    fn the_total_mass_is_the_multibody_mass() {
+        let r = robot();
+        let mut m = r.body.mass_kg;
+        for leg in 0..NUM_LEGS {
+            m += leg_mass_moment_body(&r, leg, &Vector3::new(0.1, -0.7, 1.5)).0;
+        }
+        assert!((m - r.multibody_mass_kg()).abs() < 1e-12, "{m}");
+    }
+
+    /// A shank whose mass sits at the foot (a point mass on the shank's axis at l3) must have its
+    /// moment at the foot position of the planner's kinematics, which is derived independently
+    /// (closed form in the hip frame with the l4 offset at the knee).
+    #[test]
+    fn a_point_mass_at_the_foot_lies_on_the_kinematic_foot() {
+        let mut r = robot();
+        let kin = LegKinematics::new(&r);
+        for leg in 0..NUM_LEGS {
+            for q in [
+                Vector3::new(0.0, -0.8, 1.6),
+                Vector3::new(0.3, -1.2, 2.1),
+                Vector3::new(-0.4, 0.5, 0.9),
+            ] {
+                // All mass in the shank, at the foot: (0, -l4, -l3) for a left leg in the shank
+                // frame (whose y points inward after the half turn).
+                r.abad_link.mass_kg = 0.0;
+                r.hip_link.mass_kg = 0.0;
+                r.rotors.mass_kg = 0.0;
+                r.knee_link.mass_kg = 1.0;
+                r.knee_link.com_link_m = [0.0, -r.legs.knee_offset_y_m, -r.legs.knee_link_m];
+                let (_, moment) = leg_mass_moment_body(&r, leg, &q);
+                let foot = Vector3::from(r.abad_pivot_body_m(leg)) + kin.foot_pos_hip(leg, &q);
+                assert!(
+                    (moment - foot).norm() < 1e-12,
+                    "leg {leg} q {q:?}: {moment:?} vs {foot:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn mirrored_legs_give_a_mirrored_com() {
+        let r = robot();
+        let qs = [0.2, -0.9, 1.7];
+        let mut q = [0.0; 12];
+        for leg in 0..NUM_LEGS {
+            // Left legs mirror the right legs' ab/ad angle.
+            q[leg * 3] = side_sign(leg) * qs[0];
+            q[leg * 3 + 1] = qs[1];
+            q[leg * 3 + 2] = qs[2];
+        }
+        let c = com_body_m(&r, &q);
+        let trunk_y = r.body.com_link_m[1] * r.body.mass_kg / r.multibody_mass_kg();
+        assert!((c.y - trunk_y).abs() < 1e-12, "{c:?}");
+    }
+}

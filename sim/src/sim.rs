@@ -201,7 +201,9 @@ impl Simulator {
         let mut done = 0;
         while done < n {
             if self.world.step == StepMode::Adaptive && n - done >= 2 {
-                if self.holdoff_pairs == 0 && self.try_long_step() {
+                if self.holdoff_pairs > 0 {
+                    self.holdoff_pairs -= 1;
+                } else if self.try_long_step() {
                     for e in self.events.iter().flatten() {
                         on_event(e);
                     }
@@ -209,7 +211,6 @@ impl Simulator {
                     continue;
                 }
                 self.fallback_pairs += 1;
-                self.holdoff_pairs = self.holdoff_pairs.saturating_sub(1);
                 for _ in 0..2 {
                     self.step();
                     for e in self.events.iter().flatten() {

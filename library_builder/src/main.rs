@@ -239,6 +239,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
             "energy_j": if feasible { serde_json::json!(eval.energy_j) } else { serde_json::Value::Null },
             "generations": result.generations,
             "evaluations": result.evaluations,
+            "rejected_early": result.rejected_early,
             "generations_to_first_feasible": result.generation_of_first_feasible,
             "evaluations_to_first_feasible": result.evaluations_to_first_feasible,
             "wall_time_s": wall,

@@ -7,6 +7,10 @@ use super::de::{Evaluation, Objective, MAX_LEVELS};
 use super::model::*;
 use crate::robot::{JOINTS_PER_LEG, NUM_LEGS};
 
+/// Samples of the leg pass between two early-rejection checks: a check costs about one fitness
+/// scalar (tens of nanoseconds), a sample two legs of kinematics (about a microsecond).
+pub const REJECT_CHECK_SAMPLES: usize = 16;
+
 /// Per-thread buffers of one evaluation.
 #[derive(Clone, Debug, Default)]
 pub struct JumpScratch {
@@ -53,6 +57,23 @@ impl JumpProblem {
         out: &mut Evaluation,
         worst: &mut [f64; N_LEVELS],
     ) {
+        self.evaluate_checked(x, scratch, shortcut, None, out, worst);
+    }
+
+    /// [`Self::evaluate_detailed`] with the early rejection of [`Objective::evaluate_or_reject`]:
+    /// after the force pass and every `REJECT_CHECK_SAMPLES` samples of the leg pass, `reject`
+    /// sees the levels so far (each a lower bound of its final value: maxima and sums only grow,
+    /// and the mean divides by the final sample count) and may stop the evaluation. Returns true
+    /// when it did; `out` then has `evaluated_levels` = the levels that were complete.
+    fn evaluate_checked(
+        &self,
+        x: &[f64],
+        scratch: &mut JumpScratch,
+        shortcut: bool,
+        reject: Option<&dyn Fn(&Evaluation) -> bool>,
+        out: &mut Evaluation,
+        worst: &mut [f64; N_LEVELS],
+    ) -> bool {
         out.violation = [0.0; MAX_LEVELS];
         out.n_levels = N_LEVELS;
         out.energy_j = 0.0;
@@ -64,21 +85,21 @@ impl JumpProblem {
             out.violation[L_LAND_HEIGHT] = 1.0e3;
             worst[L_LAND_HEIGHT] = 1.0e3;
             out.evaluated_levels = 1;
-            return;
+            return false;
         }
         out.violation[L_LAND_HEIGHT] = plan.landing_height_short_m;
         worst[L_LAND_HEIGHT] = plan.landing_height_short_m;
         out.evaluated_levels = 1;
         if plan.landing_height_short_m > 0.0 {
             // Without a touchdown there is no flight time and no trajectory to check.
-            return;
+            return false;
         }
         let att = (plan.landing_angle_err_rad - LANDING_ANGLE_TOL_RAD).max(0.0);
         out.violation[L_LAND_ATTITUDE] = att;
         worst[L_LAND_ATTITUDE] = att;
         out.evaluated_levels = 2;
         if shortcut && att > 0.0 {
-            return;
+            return false;
         }
         let plan = &scratch.plan;
         let n = self.n_samples(plan);
@@ -99,12 +120,29 @@ impl JumpProblem {
                     continue;
                 }
                 let f = body.grf_world[leg];
-                let ft = f[0].hypot(f[1]);
                 contact.add(F_Z_MIN_N - f[2]);
-                friction.add(ft - MU * f[2].max(0.0));
+                // Inside the cone by a relative margin far above hypot's rounding, the excess is
+                // negative and adds nothing: skip the (slow) hypot; near or outside it, the
+                // excess is computed exactly as always.
+                let lim = MU * f[2].max(0.0);
+                if f[0] * f[0] + f[1] * f[1] >= lim * lim * (1.0 - 1e-9) {
+                    friction.add(f[0].hypot(f[1]) - lim);
+                }
                 if self.mirror_of(leg).is_none() {
                     let (p, _) = self.stance_foot_hip(plan, &body, leg);
                     reach.add(self.reach_excess(leg, &p));
+                }
+            }
+            if let Some(reject) = reject {
+                if k % REJECT_CHECK_SAMPLES == REJECT_CHECK_SAMPLES - 1 {
+                    let mut partial = *out;
+                    partial.violation[L_CONTACT] = contact.value(n);
+                    partial.violation[L_FRICTION] = friction.value(n);
+                    partial.violation[L_REACH] = reach.value(n);
+                    partial.evaluated_levels = N_LEVELS;
+                    if reject(&partial) {
+                        return true;
+                    }
                 }
             }
         }
@@ -118,7 +156,14 @@ impl JumpProblem {
             worst[lvl] = acc.max;
             out.evaluated_levels = lvl + 1;
             if shortcut && acc.max > 0.0 {
-                return;
+                return false;
+            }
+        }
+        if let Some(reject) = reject {
+            let mut partial = *out;
+            partial.evaluated_levels = N_LEVELS;
+            if reject(&partial) {
+                return true;
             }
         }
         // Pass B: the legs.
@@ -149,6 +194,25 @@ impl JumpProblem {
                 &mut scratch.walker,
                 &mut scratch.sample,
             );
+            if let Some(reject) = reject {
+                if k % REJECT_CHECK_SAMPLES == REJECT_CHECK_SAMPLES - 1 {
+                    let mut partial = *out;
+                    for (lvl, acc) in [
+                        (L_ANGLE, angle),
+                        (L_VELOCITY, vel),
+                        (L_TORQUE, torque),
+                        (L_CLEARANCE, clear),
+                        (L_OBSTACLE, obst),
+                    ] {
+                        partial.violation[lvl] = acc.value(n);
+                    }
+                    partial.energy_j = energy;
+                    partial.evaluated_levels = N_LEVELS;
+                    if reject(&partial) {
+                        return true;
+                    }
+                }
+            }
             let s = &scratch.sample;
             if s.kinematics_failed {
                 angle.add(1.0);
@@ -195,6 +259,7 @@ impl JumpProblem {
             worst[lvl] = acc.max;
         }
         out.evaluated_levels = N_LEVELS;
+        false
     }
 }
 
@@ -242,6 +307,17 @@ impl Objective for JumpProblem {
     fn evaluate(&self, x: &[f64], scratch: &mut JumpScratch, shortcut: bool, out: &mut Evaluation) {
         let mut worst = [0.0; N_LEVELS];
         self.evaluate_detailed(x, scratch, shortcut, out, &mut worst);
+    }
+    fn evaluate_or_reject(
+        &self,
+        x: &[f64],
+        scratch: &mut JumpScratch,
+        shortcut: bool,
+        reject: &dyn Fn(&Evaluation) -> bool,
+        out: &mut Evaluation,
+    ) -> bool {
+        let mut worst = [0.0; N_LEVELS];
+        self.evaluate_checked(x, scratch, shortcut, Some(reject), out, &mut worst)
     }
 }
 

@@ -62,6 +62,26 @@ pub trait Objective: Sync {
         shortcut: bool,
         out: &mut Evaluation,
     );
+
+    /// [`Self::evaluate`] for a trial that only matters if it beats its parent. `reject(partial)`
+    /// gets evaluations in which every level and the energy is a lower bound of its final value
+    /// (every fitness variant is monotone in them: the property test
+    /// `partial_evaluations_bound_the_fitness_from_below` in `fitness.rs`); an objective may call
+    /// it at checkpoints and stop when it returns true, and then returns true with `out` marked
+    /// incomplete (`evaluated_levels < n_levels`). The default evaluates in full and never
+    /// rejects.
+    fn evaluate_or_reject(
+        &self,
+        x: &[f64],
+        scratch: &mut Self::Scratch,
+        shortcut: bool,
+        reject: &dyn Fn(&Evaluation) -> bool,
+        out: &mut Evaluation,
+    ) -> bool {
+        let _ = reject;
+        self.evaluate(x, scratch, shortcut, out);
+        false
+    }
 }
 
 /// Mutation strategy (all with binomial crossover).
@@ -205,6 +225,9 @@ pub struct DeResult {
     /// Generations run after the initial population.
     pub generations: usize,
     pub evaluations: u64,
+    /// Trial evaluations stopped early because a partial result already ranked the trial behind
+    /// its parent (counted in `evaluations`; the selection is exactly the full evaluation's).
+    pub rejected_early: u64,
     /// Evaluations made up to and including the first feasible one (in index order within its
     /// generation, so it does not depend on the thread count).
     pub evaluations_to_first_feasible: Option<u64>,
@@ -304,6 +327,7 @@ pub fn optimize<O: Objective>(obj: &O, settings: &DeSettings) -> DeResult {
             best_fitness: f64::INFINITY,
             generations: 0,
             evaluations: 0,
+            rejected_early: 0,
             evaluations_to_first_feasible: None,
             generation_of_first_feasible: None,
             history: Vec::new(),
@@ -327,6 +351,8 @@ pub fn optimize<O: Objective>(obj: &O, settings: &DeSettings) -> DeResult {
     let mut trial = vec![0.0; np * dim];
     let mut trial_eval = vec![Evaluation::default(); np];
     let mut trial_fit = vec![0.0; np];
+    let mut trial_rejected = vec![false; np];
+    let mut rejected_total = 0u64;
     let init_control = Control {
         f: settings.f,
         cr: settings.cr,
@@ -371,6 +397,7 @@ pub fn optimize<O: Objective>(obj: &O, settings: &DeSettings) -> DeResult {
         let gen_tag = generation as u64;
         {
             let pop_ref = &pop;
+            let pop_fit_ref = &pop_fit;
             let control_ref = &control;
             let scratches_ref = &scratches;
             trial
@@ -378,8 +405,9 @@ pub fn optimize<O: Objective>(obj: &O, settings: &DeSettings) -> DeResult {
                 .zip(trial_eval.par_iter_mut())
                 .zip(trial_fit.par_iter_mut())
                 .zip(trial_control.par_iter_mut())
+                .zip(trial_rejected.par_iter_mut())
                 .enumerate()
-                .for_each(|(i, (((u, out), fit), ctl))| {
+                .for_each(|(i, ((((u, out), fit), ctl), cut))| {
                     let mut rng = StreamRng::new(settings.seed, gen_tag, i as u64);
                     *ctl = next_control(settings.strategy, control_ref[i], &mut rng);
                     build_trial(
@@ -395,9 +423,41 @@ pub fn optimize<O: Objective>(obj: &O, settings: &DeSettings) -> DeResult {
                         &mut rng,
                         u,
                     );
-                    evaluate_one(obj, scratches_ref, u, shortcut, fitness, out, fit);
+                    // The trial replaces its parent only if its fitness is <= the parent's;
+                    // every fitness is monotone in the violations and the energy, so a partial
+                    // evaluation already above the parent decides the selection exactly as the
+                    // full one would.
+                    let parent = pop_fit_ref[i];
+                    let reject = |e: &Evaluation| fitness.scalar(e) > parent;
+                    let t = rayon::current_thread_index().unwrap_or(0) % scratches_ref.len();
+                    let rejected = match scratches_ref[t].try_lock() {
+                        Ok(mut guard) => {
+                            obj.evaluate_or_reject(u, &mut guard, shortcut, &reject, out)
+                        }
+                        Err(TryLockError::Poisoned(poisoned)) => obj.evaluate_or_reject(
+                            u,
+                            &mut poisoned.into_inner(),
+                            shortcut,
+                            &reject,
+                            out,
+                        ),
+                        Err(TryLockError::WouldBlock) => obj.evaluate_or_reject(
+                            u,
+                            &mut obj.new_scratch(),
+                            shortcut,
+                            &reject,
+                            out,
+                        ),
+                    };
+                    *fit = if rejected {
+                        f64::INFINITY
+                    } else {
+                        fitness.scalar(out)
+                    };
+                    *cut = rejected;
                 });
         }
+        rejected_total += trial_rejected.iter().filter(|&&r| r).count() as u64;
         if evaluations_to_first_feasible.is_none() {
             if let Some(i) = trial_eval.iter().position(|e| e.is_feasible()) {
                 evaluations_to_first_feasible = Some(evaluations + i as u64 + 1);
@@ -437,6 +497,7 @@ pub fn optimize<O: Objective>(obj: &O, settings: &DeSettings) -> DeResult {
         best_fitness: pop_fit[best],
         generations: generation,
         evaluations,
+        rejected_early: rejected_total,
         evaluations_to_first_feasible,
         generation_of_first_feasible,
         history,

@@ -396,6 +396,26 @@ mod tests {
             }
         }
 
+        /// The early rejection in DE relies on this: a partial evaluation (each level's
+        /// violation and the energy at most their final values, every level counted as
+        /// evaluated) never scores above the full one, in every variant.
+        #[test]
+        fn partial_evaluations_bound_the_fitness_from_below(
+            n in 1usize..=MAX_LEVELS,
+            v in proptest::collection::vec(prop_oneof![2 => Just(0.0), 3 => 0.0..10.0f64, 1 => 0.0..1e9f64], MAX_LEVELS),
+            frac in proptest::collection::vec(prop_oneof![1 => Just(0.0), 1 => Just(1.0), 2 => 0.0..1.0f64], MAX_LEVELS),
+            energy in prop_oneof![0.0..300.0f64, 0.0..1e12f64],
+            energy_frac in 0.0..=1.0f64,
+        ) {
+            let full = eval_with(&v[..n], n, energy);
+            let partial_v: Vec<f64> = v[..n].iter().zip(&frac).map(|(a, f)| a * f).collect();
+            let partial = eval_with(&partial_v, n, energy * energy_frac);
+            for kind in FitnessKind::ALL {
+                let (p, f) = (kind.scalar(&partial), kind.scalar(&full));
+                prop_assert!(p <= f, "{kind}: partial {p} > full {f}");
+            }
+        }
+
         #[test]
         fn deb_ranks_infeasible_by_total_violation(v1 in 1e-3..1e6f64, v2 in 1e-3..1e6f64) {
             let a = eval_with(&[v1, 0.0], 2, 1.0);

@@ -4,7 +4,7 @@
 //! simulator) or on a wall-clock fallback when data stop, and publishes `leg_control_command` and
 //! `jump_status`. All mapping between the f32 wire types and the f64 controller types is here.
 use anyhow::{bail, Context, Result};
-use cheetah_jump::controller::compensation::compensate_unmodelled_torque;
+use cheetah_jump::controller::compensation::{compensate_leg_weight, compensate_unmodelled_torque};
 use cheetah_jump::controller::{
     Controller, ControllerConfig, DatPlayback, JumpRequest, LegData, Playable, RequestMotion,
     StateEstimate, StateId, TickInput, TickOutput,
@@ -54,9 +54,10 @@ struct Args {
     /// Planner trajectory file (JSON, docs/task-format.md) to play.
     #[arg(long, value_name = "FILE")]
     trajectory: Option<PathBuf>,
-    /// Play the trajectory's torques as planned, without adding the rotor and link inertia
-    /// (gear^2 I_rotor qdd, link inertia about the joint) and joint losses the planner's
-    /// single-rigid-body model leaves out (added to stance joints by default; N m).
+    /// Play the trajectory's torques as planned, without adding what the planner's
+    /// single-rigid-body model leaves out: the rotor and link inertia (gear^2 I_rotor qdd, link
+    /// inertia about the joint), the joint losses, and the torque that carries the legs' own mass
+    /// with the trunk against gravity (added to stance joints by default; N m).
     #[arg(long, requires = "trajectory")]
     no_ff_compensation: bool,
     /// Control rate, Hz: the controller clock advances 1/rate per tick.
@@ -203,6 +204,7 @@ fn load_playable(
         let mut t = Trajectory::load(p).with_context(|| format!("--trajectory {}", p.display()))?;
         if !args.no_ff_compensation {
             compensate_unmodelled_torque(&mut t, robot);
+            compensate_leg_weight(&mut t, robot);
         }
         let name = p
             .file_name()

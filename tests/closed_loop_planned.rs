@@ -98,10 +98,6 @@ fn unmodelled_push_fraction(traj: &Trajectory, robot: &RobotDescription) -> f64 
 }
 
 #[test]
-#[ignore = "KNOWN FAILURE, kept visible: touchdown 35 mm short of the planned 0.3 m against the 31 mm \
-            tolerance derived here (36 mm with the fixed-step simulator), with the rotor/link inertia \
-            and joint-loss feed-forward compensation (37 mm without); the trunk is 27 mm behind the plan along x at lift-off. See docs/controller.md, 'Known failure'. Run: cargo test --test \
-            closed_loop_planned -- --ignored (inside scripts/test's namespace or lcm-sandbox)"]
 fn planned_front_jump_lands_near_its_target_in_the_simulator() {
     if unavailable().is_some() {
         return;

@@ -205,3 +205,63 @@ fn compensation_adds_reflected_inertia_and_losses_on_stance_joints() {
         }
     }
 }
+
+/// The leg-weight compensation against the analytic leg Jacobian: with all of a leg's mass in one
+/// point at the foot, the added stance torque is `J^T m (R^T (g e_z + a) + omega x (omega x p))`
+/// (the planner's `J`, an independent formula); in free fall without rotation it is zero.
+#[test]
+fn leg_weight_compensation_is_j_transpose_of_the_effective_weight() {
+    use cheetah_jump::controller::compensation::compensate_leg_weight;
+    use cheetah_jump::robot::{LegKinematics, RobotDescription};
+    let mut robot = RobotDescription::builtin("mini-cheetah").unwrap();
+    let kin = LegKinematics::new(&robot);
+    let tilt = UnitQuaternion::from_euler_angles(0.1, -0.3, 0.2);
+    let accel = Vector3::new(2.0, -1.0, 4.0);
+    let omega = Vector3::new(0.5, -3.0, 1.0);
+    let build = |accel: Vector3<f64>, omega: Vector3<f64>| {
+        let mut t = synthetic(MotionKind::FrontJump, 20);
+        for f in &mut t.frames {
+            f.quat_wxyz = [tilt.w, tilt.i, tilt.j, tilt.k];
+            f.com_vel_world_m_s = (accel * f.t_s).into();
+            f.omega_body_rad_s = omega.into();
+            f.contact = [true; 4];
+        }
+        t
+    };
+    // One point mass at the foot: the shank's CoM moved there, everything else massless.
+    let m = 1.3;
+    robot.abad_link.mass_kg = 0.0;
+    robot.hip_link.mass_kg = 0.0;
+    robot.rotors.mass_kg = 0.0;
+    robot.knee_link.mass_kg = m;
+    robot.knee_link.com_link_m = [0.0, -robot.legs.knee_offset_y_m, -robot.legs.knee_link_m];
+    let before = build(accel, omega);
+    let mut t = before.clone();
+    let rms = compensate_leg_weight(&mut t, &robot);
+    assert!(rms > 0.1, "{rms}");
+    let rot = tilt.to_rotation_matrix();
+    let field_world = Vector3::new(0.0, 0.0, 9.81) + accel;
+    for (a, b) in before.frames.iter().zip(&t.frames) {
+        for leg in 0..4 {
+            let q = Vector3::new(a.q_rad[leg * 3], a.q_rad[leg * 3 + 1], a.q_rad[leg * 3 + 2]);
+            let p = Vector3::from(robot.abad_pivot_body_m(leg)) + kin.foot_pos_hip(leg, &q);
+            let e = rot.inverse() * field_world + omega.cross(&omega.cross(&p));
+            let want = kin.foot_jacobian_hip(leg, &q).transpose() * (e * m);
+            for j in 0..3 {
+                let got = b.tau_n_m[leg * 3 + j] - a.tau_n_m[leg * 3 + j];
+                assert!(
+                    (got - want[j]).abs() < 1e-6,
+                    "leg {leg} joint {j} at {} s: {got} vs {}",
+                    a.t_s,
+                    want[j]
+                );
+            }
+        }
+    }
+    // Free fall, no rotation: the links need no torque to follow the trunk.
+    let robot = RobotDescription::builtin("mini-cheetah").unwrap();
+    let before = build(Vector3::new(0.0, 0.0, -9.81), Vector3::zeros());
+    let mut t = before.clone();
+    let rms = compensate_leg_weight(&mut t, &robot);
+    assert!(rms < 1e-9, "{rms}");
+}

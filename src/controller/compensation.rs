@@ -49,7 +49,6 @@ pub fn compensate_unmodelled_torque(traj: &mut Trajectory, robot: &RobotDescript
     let inertia = joint_inertia_kg_m2(robot);
     let damping = robot.motor.joint_damping_n_m_s;
     let friction = robot.motor.joint_dry_friction_n_m;
-    let (mut sum_sq, mut count) = (0.0, 0usize);
     // Accelerations from the unmodified rates (the loop changes torques only).
     let mut added = vec![[0.0; 12]; n];
     for (k, added_k) in added.iter_mut().enumerate() {
@@ -75,15 +74,94 @@ pub fn compensate_unmodelled_torque(traj: &mut Trajectory, robot: &RobotDescript
                     + friction * (qd / DRY_FRICTION_SMOOTHING_RAD_S).tanh();
                 if u.is_finite() {
                     added_k[i] = u;
-                    sum_sq += u * u;
-                    count += 1;
                 }
             }
         }
     }
-    for (f, u) in traj.frames.iter_mut().zip(&added) {
+    add_torques(traj, &added)
+}
+
+/// Central-difference step for the derivative of a leg's mass moment, rad.
+const MOMENT_DIFF_STEP_RAD: f64 = 1e-6;
+
+/// Adds to every stance joint's feed-forward the torque that moves the leg's own links (and the
+/// rotors they carry) with the trunk against gravity, which `J^T f` leaves out: the planner's
+/// forces act on the whole body's mass, but `J^T f` treats the legs as massless, as if all of the
+/// ground force passed through them to the trunk. A point mass m of the leg at trunk-frame
+/// position p(q) moving with the trunk has the acceleration `a + omega_dot x p + omega x (omega
+/// x p)` (a: the plan's CoM acceleration, the trunk origin's to first order; omega: the trunk's
+/// rate, body frame), so together with gravity the joints must supply
+/// `tau_j = sum_i m_i (dp_i/dq_j) . (R^T (g e_z + a) + omega_dot x p_i + omega x (omega x p_i))`.
+/// In flight the bracket is the centripetal and angular terms only (`a = -g e_z`). The leg's
+/// motion relative to the trunk (joint accelerations) is the other compensation's. Returns the RMS
+/// added torque over the compensated samples, N m.
+pub fn compensate_leg_weight(traj: &mut Trajectory, robot: &RobotDescription) -> f64 {
+    use crate::robot::com::leg_mass_points_body;
+    use crate::robot::rot_world_body_from_quat_wxyz;
+    use nalgebra::Vector3;
+    let n = traj.frames.len();
+    let dt = traj.dt_s;
+    if n < 2 || !(dt.is_finite() && dt > 0.0) {
+        return 0.0;
+    }
+    let g = crate::planner::model::GRAVITY_M_S2;
+    let mut added = vec![[0.0; 12]; n];
+    for (k, added_k) in added.iter_mut().enumerate() {
+        let f = &traj.frames[k];
+        if !f.contact.iter().any(|&c| c) {
+            continue;
+        }
+        let Ok(rot) = rot_world_body_from_quat_wxyz(&f.quat_wxyz) else {
+            continue;
+        };
+        let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
+        let span = (b - a) as f64 * dt;
+        let (fa, fb) = (&traj.frames[a], &traj.frames[b]);
+        let accel =
+            (Vector3::from(fb.com_vel_world_m_s) - Vector3::from(fa.com_vel_world_m_s)) / span;
+        let omega = Vector3::from(f.omega_body_rad_s);
+        let omega_dot =
+            (Vector3::from(fb.omega_body_rad_s) - Vector3::from(fa.omega_body_rad_s)) / span;
+        let linear_body = rot.inverse() * (Vector3::new(0.0, 0.0, g) + accel);
+        let field =
+            |p: &Vector3<f64>| linear_body + omega_dot.cross(p) + omega.cross(&omega.cross(p));
+        for leg in (0..NUM_LEGS).filter(|&l| f.contact[l]) {
+            let q = Vector3::new(f.q_rad[leg * 3], f.q_rad[leg * 3 + 1], f.q_rad[leg * 3 + 2]);
+            let here = leg_mass_points_body(robot, leg, &q);
+            for j in 0..3 {
+                let mut qp = q;
+                let mut qm = q;
+                qp[j] += MOMENT_DIFF_STEP_RAD;
+                qm[j] -= MOMENT_DIFF_STEP_RAD;
+                let (plus, minus) = (
+                    leg_mass_points_body(robot, leg, &qp),
+                    leg_mass_points_body(robot, leg, &qm),
+                );
+                let mut u = 0.0;
+                for i in 0..here.len() {
+                    let dp = (plus[i].1 - minus[i].1) / (2.0 * MOMENT_DIFF_STEP_RAD);
+                    u += here[i].0 * dp.dot(&field(&here[i].1));
+                }
+                if u.is_finite() {
+                    added_k[leg * 3 + j] = u;
+                }
+            }
+        }
+    }
+    add_torques(traj, &added)
+}
+
+/// Adds `added` (per frame, per joint; 0 where nothing is added) to the frames' torques and
+/// returns the RMS of the nonzero additions, N m.
+fn add_torques(traj: &mut Trajectory, added: &[[f64; 12]]) -> f64 {
+    let (mut sum_sq, mut count) = (0.0, 0usize);
+    for (f, u) in traj.frames.iter_mut().zip(added) {
         for (tau, du) in f.tau_n_m.iter_mut().zip(u) {
             *tau += du;
+            if *du != 0.0 {
+                sum_sq += du * du;
+                count += 1;
+            }
         }
     }
     if count == 0 {

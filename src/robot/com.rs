@@ -35,13 +35,13 @@ fn rot_y_t(q: f64) -> Matrix3<f64> {
     Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
 }
 
-/// Mass (kg) and first mass moment (kg m, trunk frame about the trunk origin) of one leg: its three
-/// links, its three rotors (the ab/ad rotor rides on the trunk).
-pub fn leg_mass_moment_body(
+/// The point masses of one leg, (kg, trunk-frame position m): its three links at their CoMs and
+/// its three rotors (the ab/ad rotor rides on the trunk, so it does not move with the joints).
+pub fn leg_mass_points_body(
     robot: &RobotDescription,
     leg: usize,
     q: &Vector3<f64>,
-) -> (f64, Vector3<f64>) {
+) -> [(f64, Vector3<f64>); 6] {
     let g = &robot.legs;
     let m_rot = robot.rotors.mass_kg;
     let pivot = Vector3::from(robot.abad_pivot_body_m(leg));
@@ -57,29 +57,36 @@ pub fn leg_mass_moment_body(
     let r_shank = rot_y_t(q[2]);
     let shank_origin = with_leg_signs([0.0, 0.0, -g.hip_link_m], leg);
     let shank = |p: Vector3<f64>| thigh(shank_origin + r_shank * p);
+    [
+        (
+            robot.abad_link.mass_kg,
+            abad(link_com(&robot.abad_link, leg)),
+        ),
+        (
+            robot.hip_link.mass_kg,
+            thigh(link_com(&robot.hip_link, leg)),
+        ),
+        (
+            robot.knee_link.mass_kg,
+            shank(link_com(&robot.knee_link, leg)),
+        ),
+        (m_rot, with_leg_signs(g.abad_rotor_body_m, leg)),
+        (m_rot, abad(with_leg_signs(g.hip_rotor_abad_m, leg))),
+        (m_rot, thigh(with_leg_signs(g.knee_rotor_thigh_m, leg))),
+    ]
+}
 
-    let mut mass = 0.0;
-    let mut moment = Vector3::zeros();
-    let mut add = |m: f64, p: Vector3<f64>| {
-        mass += m;
-        moment += p * m;
-    };
-    add(
-        robot.abad_link.mass_kg,
-        abad(link_com(&robot.abad_link, leg)),
-    );
-    add(
-        robot.hip_link.mass_kg,
-        thigh(link_com(&robot.hip_link, leg)),
-    );
-    add(
-        robot.knee_link.mass_kg,
-        shank(link_com(&robot.knee_link, leg)),
-    );
-    add(m_rot, with_leg_signs(g.abad_rotor_body_m, leg));
-    add(m_rot, abad(with_leg_signs(g.hip_rotor_abad_m, leg)));
-    add(m_rot, thigh(with_leg_signs(g.knee_rotor_thigh_m, leg)));
-    (mass, moment)
+/// Mass (kg) and first mass moment (kg m, trunk frame about the trunk origin) of one leg.
+pub fn leg_mass_moment_body(
+    robot: &RobotDescription,
+    leg: usize,
+    q: &Vector3<f64>,
+) -> (f64, Vector3<f64>) {
+    leg_mass_points_body(robot, leg, q)
+        .iter()
+        .fold((0.0, Vector3::zeros()), |(m, mm), (mi, pi)| {
+            (m + mi, mm + pi * *mi)
+        })
 }
 
 /// The whole-body CoM in the trunk frame, relative to the trunk origin, m, for joint angles `q`

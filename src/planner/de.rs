@@ -427,34 +427,16 @@ pub fn optimize<O: Objective>(obj: &O, settings: &DeSettings) -> DeResult {
                     // every fitness is monotone in the violations and the energy, so a partial
                     // evaluation already above the parent decides the selection exactly as the
                     // full one would.
-                    let parent = pop_fit_ref[i];
-                    let reject = |e: &Evaluation| fitness.scalar(e) > parent;
-                    let t = rayon::current_thread_index().unwrap_or(0) % scratches_ref.len();
-                    let rejected = match scratches_ref[t].try_lock() {
-                        Ok(mut guard) => {
-                            obj.evaluate_or_reject(u, &mut guard, shortcut, &reject, out)
-                        }
-                        Err(TryLockError::Poisoned(poisoned)) => obj.evaluate_or_reject(
-                            u,
-                            &mut poisoned.into_inner(),
-                            shortcut,
-                            &reject,
-                            out,
-                        ),
-                        Err(TryLockError::WouldBlock) => obj.evaluate_or_reject(
-                            u,
-                            &mut obj.new_scratch(),
-                            shortcut,
-                            &reject,
-                            out,
-                        ),
-                    };
-                    *fit = if rejected {
-                        f64::INFINITY
-                    } else {
-                        fitness.scalar(out)
-                    };
-                    *cut = rejected;
+                    *cut = evaluate_one(
+                        obj,
+                        scratches_ref,
+                        u,
+                        shortcut,
+                        fitness,
+                        Some(pop_fit_ref[i]),
+                        out,
+                        fit,
+                    );
                 });
         }
         rejected_total += trial_rejected.iter().filter(|&&r| r).count() as u64;
@@ -554,32 +536,49 @@ fn evaluate_all<O: Objective>(
         .zip(evals.par_iter_mut())
         .zip(fits.par_iter_mut())
         .for_each(|((x, out), fit)| {
-            evaluate_one(obj, scratches, x, shortcut, fitness, out, fit);
+            evaluate_one(obj, scratches, x, shortcut, fitness, None, out, fit);
         });
 }
 
 /// Evaluates `x` with the scratch of the current rayon worker. If that scratch is busy (an
 /// objective that itself uses rayon can let this worker steal another evaluation while it waits),
 /// a fresh scratch is made rather than deadlocking; that is the only allocation path, and it does
-/// not occur with objectives that do not nest rayon calls.
+/// not occur with objectives that do not nest rayon calls. With `parent` (a trial against its
+/// parent's fitness) the objective may stop as soon as the trial is sure to lose; it then gets
+/// fitness +inf and the function returns true.
+#[allow(clippy::too_many_arguments)]
 fn evaluate_one<O: Objective>(
     obj: &O,
     scratches: &[Mutex<O::Scratch>],
     x: &[f64],
     shortcut: bool,
     fitness: FitnessKind,
+    parent: Option<f64>,
     out: &mut Evaluation,
     fit: &mut f64,
-) {
-    let t = rayon::current_thread_index().unwrap_or(0) % scratches.len();
-    match scratches[t].try_lock() {
-        Ok(mut guard) => obj.evaluate(x, &mut guard, shortcut, out),
-        Err(TryLockError::Poisoned(poisoned)) => {
-            obj.evaluate(x, &mut poisoned.into_inner(), shortcut, out)
+) -> bool {
+    let run = |scratch: &mut O::Scratch, out: &mut Evaluation| match parent {
+        Some(parent) => {
+            let reject = |e: &Evaluation| fitness.scalar(e) > parent;
+            obj.evaluate_or_reject(x, scratch, shortcut, &reject, out)
         }
-        Err(TryLockError::WouldBlock) => obj.evaluate(x, &mut obj.new_scratch(), shortcut, out),
-    }
-    *fit = fitness.scalar(out);
+        None => {
+            obj.evaluate(x, scratch, shortcut, out);
+            false
+        }
+    };
+    let t = rayon::current_thread_index().unwrap_or(0) % scratches.len();
+    let rejected = match scratches[t].try_lock() {
+        Ok(mut guard) => run(&mut guard, out),
+        Err(TryLockError::Poisoned(poisoned)) => run(&mut poisoned.into_inner(), out),
+        Err(TryLockError::WouldBlock) => run(&mut obj.new_scratch(), out),
+    };
+    *fit = if rejected {
+        f64::INFINITY
+    } else {
+        fitness.scalar(out)
+    };
+    rejected
 }
 
 fn next_control(strategy: Strategy, current: Control, rng: &mut StreamRng) -> Control {

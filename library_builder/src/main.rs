@@ -1,7 +1,9 @@
 //! `jump-library`: the offline builder CLI. `plan` solves one jump task with differential
 //! evolution, writes the trajectory file and the convergence history, and re-checks the result
-//! with the independent checker.
+//! with the independent checker; `build` plans a whole pre-motion library from a spec; `select`
+//! picks the library entry for a request (docs/library-format.md).
 use anyhow::{bail, Context};
+use cheetah_jump::library::{Library, LoadedSpec, Outcome, Progress, Query};
 use cheetah_jump::planner::checker;
 use cheetah_jump::planner::constraints::{planner_de_settings, JumpScratch};
 use cheetah_jump::planner::de::{optimize, DeSettings, Evaluation, Strategy};
@@ -26,6 +28,271 @@ struct Cli {
 enum Command {
     /// Plan one jump: DE over the design vector, trajectory file, convergence history, check.
     Plan(PlanArgs),
+    /// Build (or resume) a pre-motion library: plan every task of a spec, write the trajectories
+    /// and the index sorted by energy.
+    Build(BuildArgs),
+    /// Pick the library entry nearest to a request.
+    Select(SelectArgs),
+}
+
+#[derive(Args)]
+struct BuildArgs {
+    /// Library spec (YAML, docs/library-format.md), e.g. library/quick.yaml.
+    #[arg(long, value_name = "FILE")]
+    spec: PathBuf,
+    /// Library directory to write (index.yaml and trajectories/); an existing build there is
+    /// resumed.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Tasks planned at once (each on one thread) [default: one per core].
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
+    /// Print a JSON summary on stdout (progress stays on stderr).
+    #[arg(long)]
+    json: bool,
+    /// No progress lines on stderr.
+    #[arg(long)]
+    quiet: bool,
+    /// Only expand and check the spec: print the task names (or, with --json, a summary) and plan
+    /// nothing.
+    #[arg(long)]
+    dry_run: bool,
+}
+
+#[derive(Args)]
+struct SelectArgs {
+    /// Library directory (holding index.yaml).
+    #[arg(long, value_name = "DIR")]
+    library: PathBuf,
+    /// Motion: front-jump rear-jump left-jump right-jump yaw-spin front-flip back-flip left-flip
+    /// right-flip.
+    #[arg(long, value_name = "KIND")]
+    motion: MotionKind,
+    /// Requested CoM displacement along x at touchdown, m [default: 0; flips: -0.2 back, +0.2 front].
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    dx: Option<f64>,
+    /// Requested CoM displacement along y (left is +y), m [default: 0; flips: +0.2 left, -0.2 right].
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    dy: Option<f64>,
+    /// Requested landing ground height, m [default: 0].
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    dz: Option<f64>,
+    /// Requested rotation about the motion's axis, deg [default: 360 flips, 180 yaw-spin, 0 jumps].
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    rotation: Option<f64>,
+    /// A box the jump must clear, repeatable: start=M,end=M,height=M[,margin=M] (margin default
+    /// 0.02 m); only entries planned over a box covering it qualify.
+    #[arg(
+        long = "ground-obstacle",
+        value_name = "SPEC",
+        allow_negative_numbers = true
+    )]
+    ground_obstacles: Vec<Obstacle>,
+    /// A bar the jump must pass under, repeatable: start=M,end=M,height=M[,margin=M].
+    #[arg(
+        long = "aerial-obstacle",
+        value_name = "SPEC",
+        allow_negative_numbers = true
+    )]
+    aerial_obstacles: Vec<Obstacle>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+fn build(a: BuildArgs) -> anyhow::Result<i32> {
+    let spec = LoadedSpec::load(&a.spec).with_context(|| format!("--spec {}", a.spec.display()))?;
+    if a.threads == Some(0) {
+        bail!("--threads must be at least 1");
+    }
+    if a.dry_run {
+        let tasks = spec.expand()?;
+        if a.json {
+            let mut per_motion: std::collections::BTreeMap<&str, usize> = Default::default();
+            for t in &tasks {
+                *per_motion.entry(t.task.motion.name()).or_default() += 1;
+            }
+            println!(
+                "{}",
+                serde_json::json!({"spec": a.spec.display().to_string(), "tasks": tasks.len(), "per_motion": per_motion})
+            );
+        } else {
+            for t in &tasks {
+                println!("{}", t.name);
+            }
+            eprintln!("{}: {} tasks", a.spec.display(), tasks.len());
+        }
+        return Ok(0);
+    }
+    let quiet = a.quiet;
+    let started = std::time::Instant::now();
+    let progress = move |p: &Progress<'_>| {
+        if quiet {
+            return;
+        }
+        match p {
+            Progress::Start {
+                total,
+                reused,
+                reused_failures,
+                to_plan,
+            } => eprintln!(
+                "{total} tasks: {reused} trajectories reused, {reused_failures} failures reused, {to_plan} to plan"
+            ),
+            Progress::Planned {
+                done,
+                to_plan,
+                outcome,
+            } => {
+                let t = started.elapsed().as_secs_f64();
+                let eta = t / *done as f64 * (*to_plan - *done) as f64;
+                match outcome {
+                    Outcome::Feasible(e) => eprintln!(
+                        "[{done}/{to_plan} {t:.0} s, ~{eta:.0} s left] {}: {:.2} J (seed {}, {:.2} s)",
+                        e.name,
+                        e.energy_j,
+                        e.seed.unwrap_or_default(),
+                        e.plan_time_s.unwrap_or_default()
+                    ),
+                    Outcome::Failed(f) => eprintln!(
+                        "[{done}/{to_plan} {t:.0} s, ~{eta:.0} s left] {}: FAILED at level {} `{}` (violation {:.4}, worst {:.4} {})",
+                        f.name, f.level, f.level_name, f.violation, f.worst_excess, f.unit
+                    ),
+                }
+            }
+        }
+    };
+    let report = cheetah_jump::library::build(&spec, &a.out, a.threads, &progress)
+        .with_context(|| format!("building {} into {}", a.spec.display(), a.out.display()))?;
+    let idx = &report.index;
+    let mut per_motion: std::collections::BTreeMap<&str, (usize, usize)> = Default::default();
+    for e in &idx.entries {
+        per_motion.entry(e.motion.name()).or_default().0 += 1;
+    }
+    for f in &idx.failed {
+        per_motion.entry(f.task.motion.name()).or_default().1 += 1;
+    }
+    if a.json {
+        let motions: serde_json::Map<String, serde_json::Value> = per_motion
+            .iter()
+            .map(|(m, (ok, bad))| {
+                (
+                    m.to_string(),
+                    serde_json::json!({"feasible": ok, "failed": bad}),
+                )
+            })
+            .collect();
+        let obj = serde_json::json!({
+            "spec": a.spec.display().to_string(),
+            "out": a.out.display().to_string(),
+            "index": report.index_path.display().to_string(),
+            "robot": idx.robot,
+            "spec_hash": idx.spec_hash,
+            "tasks": report.tasks,
+            "feasible": idx.entries.len(),
+            "failed": idx.failed.len(),
+            "reused": report.reused,
+            "reused_failures": report.reused_failures,
+            "planned": report.planned,
+            "wall_time_s": report.wall_time_s,
+            "per_motion": motions,
+            "energy_j_min": idx.entries.first().map(|e| e.energy_j),
+            "energy_j_max": idx.entries.last().map(|e| e.energy_j),
+        });
+        println!("{obj}");
+    } else {
+        println!(
+            "{}: {} tasks, {} feasible, {} failed ({} trajectories reused, {} failures reused, {} planned) in {:.1} s; wrote {}",
+            a.spec.display(),
+            report.tasks,
+            idx.entries.len(),
+            idx.failed.len(),
+            report.reused,
+            report.reused_failures,
+            report.planned,
+            report.wall_time_s,
+            report.index_path.display()
+        );
+        for (m, (ok, bad)) in &per_motion {
+            println!("  {m}: {ok} feasible, {bad} failed");
+        }
+    }
+    Ok(0)
+}
+
+fn select(a: SelectArgs) -> anyhow::Result<i32> {
+    let library = Library::load(&a.library)?;
+    let mut q = Query::new(a.motion);
+    for (flag, v) in [
+        ("--dx", a.dx),
+        ("--dy", a.dy),
+        ("--dz", a.dz),
+        ("--rotation", a.rotation),
+    ] {
+        if v.is_some_and(|v| !v.is_finite()) {
+            bail!("{flag} must be finite");
+        }
+    }
+    q.dx_m = a.dx.unwrap_or(q.dx_m);
+    q.dy_m = a.dy.unwrap_or(q.dy_m);
+    q.dz_m = a.dz.unwrap_or(q.dz_m);
+    q.rotation_deg = a.rotation.unwrap_or(q.rotation_deg);
+    let q = Query {
+        ground_obstacles: &a.ground_obstacles,
+        aerial_obstacles: &a.aerial_obstacles,
+        ..q
+    };
+    let Some((e, d)) = library.select_with_distance(&q) else {
+        let same_motion = library
+            .index
+            .entries
+            .iter()
+            .filter(|e| e.motion == a.motion)
+            .count();
+        if same_motion == 0 {
+            eprintln!(
+                "{}: no entry for {} (the library has {} entries)",
+                a.library.display(),
+                a.motion,
+                library.index.entries.len()
+            );
+        } else {
+            eprintln!(
+                "{}: none of the {same_motion} {} entries clears the requested obstacles",
+                a.library.display(),
+                a.motion
+            );
+        }
+        return Ok(2);
+    };
+    let path = library.file_path(e);
+    if a.json {
+        let obj = serde_json::json!({
+            "name": e.name,
+            "file": path.display().to_string(),
+            "motion": e.motion.name(),
+            "dx_m": e.dx_m,
+            "dy_m": e.dy_m,
+            "dz_m": e.dz_m,
+            "rotation_deg": e.rotation_deg,
+            "energy_j": e.energy_j,
+            "distance": d,
+        });
+        println!("{obj}");
+    } else {
+        println!(
+            "{} ({}): energy {:.2} J, distance {:.4} (dx {:.3} m, dy {:.3} m, dz {:.3} m, rotation {:.1} deg)",
+            e.name,
+            path.display(),
+            e.energy_j,
+            d,
+            e.dx_m,
+            e.dy_m,
+            e.dz_m,
+            e.rotation_deg
+        );
+    }
+    Ok(0)
 }
 
 #[derive(Args)]
@@ -286,6 +553,8 @@ fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     let code = match cli.command {
         Command::Plan(a) => plan(a)?,
+        Command::Build(a) => build(a)?,
+        Command::Select(a) => select(a)?,
     };
     if code != 0 {
         std::process::exit(code);

@@ -1,0 +1,337 @@
+//! The library index (`<library>/index.yaml`): the paper's YAML file of name -> trajectory, here
+//! with a versioned header, the spec it was built from, one entry per feasible trajectory sorted
+//! by energy (lowest first), and the tasks that failed with the level that stopped them. Loading
+//! checks every entry, so the selector can trust what it reads.
+use super::spec::LibrarySpec;
+use super::LibraryError;
+use crate::planner::task::{MotionKind, Obstacle};
+use serde::{Deserialize, Serialize};
+use std::path::{Component, Path, PathBuf};
+
+/// Value of the `format` field.
+pub const INDEX_FORMAT: &str = "cheetah-jump-library";
+/// Current version; readers refuse others.
+pub const INDEX_VERSION: u32 = 1;
+/// File name of the index inside a library directory.
+pub const INDEX_FILE: &str = "index.yaml";
+/// Directory of the trajectory files inside a library directory.
+pub const TRAJECTORY_DIR: &str = "trajectories";
+
+/// The index file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Index {
+    pub format: String,
+    pub version: u32,
+    /// Name of the robot description the trajectories were planned for.
+    pub robot: String,
+    /// FNV-1a 64 (hex) of the spec file the library was built from, and a copy of the spec.
+    pub spec_hash: String,
+    pub spec: LibrarySpec,
+    /// Tasks of the spec not yet planned (0 when the build finished; a checkpoint written during a
+    /// build has more).
+    pub pending: usize,
+    /// Feasible trajectories, energy ascending.
+    pub entries: Vec<Entry>,
+    /// Tasks without a feasible trajectory after every seed.
+    pub failed: Vec<Failure>,
+}
+
+/// One trajectory of the library.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Entry {
+    /// Unique name (see `spec::task_name`).
+    pub name: String,
+    /// Trajectory file, relative to the library directory.
+    pub file: String,
+    pub motion: MotionKind,
+    /// The resolved task: displacement of the CoM at touchdown (m), rotation about the motion's
+    /// axis in its own sense (deg), platform edge (m), obstacles.
+    pub dx_m: f64,
+    pub dy_m: f64,
+    pub dz_m: f64,
+    pub rotation_deg: f64,
+    pub platform_edge_m: f64,
+    /// The start crouch height the plan chose, m.
+    pub start_height_m: f64,
+    #[serde(default)]
+    pub ground_obstacles: Vec<Obstacle>,
+    #[serde(default)]
+    pub aerial_obstacles: Vec<Obstacle>,
+    /// Joint energy up to touchdown, J.
+    pub energy_j: f64,
+    /// DE seed that found it, evaluations and wall time of that run (absent when the trajectory
+    /// was reused from an earlier build whose index did not record them).
+    pub seed: Option<u64>,
+    pub evaluations: Option<u64>,
+    pub plan_time_s: Option<f64>,
+    /// The design vector and the names of its components.
+    pub design: Vec<f64>,
+    pub design_names: Vec<String>,
+}
+
+/// A task the build could not plan.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Failure {
+    pub name: String,
+    pub task: crate::planner::task::Task,
+    /// Seeds tried.
+    pub seeds: Vec<u64>,
+    /// Of the best attempt (the one that got deepest into the hierarchy): the first violated
+    /// level, its name, its unit, the violation measure DE minimised and the worst excess over the
+    /// trajectory in that unit. Level 10 (`checker: <checks>`) means the planner found the design
+    /// feasible but the independent checker refused it: `violation` is then the number of refused
+    /// checks and `worst_excess` the largest excess over its allowance, each in its check's unit
+    /// (listed in the name).
+    pub level: usize,
+    pub level_name: String,
+    pub unit: String,
+    pub violation: f64,
+    pub worst_excess: f64,
+}
+
+impl Entry {
+    /// Checks one entry; `i` and `path` name it in errors.
+    fn validate(&self, i: usize, path: &Path) -> Result<(), LibraryError> {
+        let bad = |field: &str, reason: String| LibraryError::Index {
+            path: path.to_path_buf(),
+            field: format!("entries[{i}].{field}"),
+            reason,
+        };
+        if self.name.is_empty() {
+            return Err(bad("name", "empty".into()));
+        }
+        relative_inside(&self.file).map_err(|r| bad("file", r))?;
+        for (f, v) in [
+            ("dx_m", self.dx_m),
+            ("dy_m", self.dy_m),
+            ("dz_m", self.dz_m),
+            ("rotation_deg", self.rotation_deg),
+            ("platform_edge_m", self.platform_edge_m),
+            ("start_height_m", self.start_height_m),
+            ("energy_j", self.energy_j),
+        ] {
+            if !v.is_finite() {
+                return Err(bad(f, format!("must be finite, got {v}")));
+            }
+        }
+        if self.energy_j < 0.0 {
+            return Err(bad(
+                "energy_j",
+                format!("must be >= 0, got {}", self.energy_j),
+            ));
+        }
+        if self.plan_time_s.is_some_and(|t| !t.is_finite() || t < 0.0) {
+            return Err(bad("plan_time_s", "must be finite and >= 0".into()));
+        }
+        for (field, list) in [
+            ("ground_obstacles", &self.ground_obstacles),
+            ("aerial_obstacles", &self.aerial_obstacles),
+        ] {
+            for (k, o) in list.iter().enumerate() {
+                for (n, v) in [
+                    ("start_m", o.start_m),
+                    ("end_m", o.end_m),
+                    ("height_m", o.height_m),
+                    ("margin_m", o.margin_m),
+                ] {
+                    if !v.is_finite() {
+                        return Err(bad(
+                            &format!("{field}[{k}].{n}"),
+                            format!("must be finite, got {v}"),
+                        ));
+                    }
+                }
+                if o.end_m <= o.start_m || o.margin_m < 0.0 {
+                    return Err(bad(
+                        &format!("{field}[{k}]"),
+                        "needs end_m > start_m and margin_m >= 0".into(),
+                    ));
+                }
+            }
+        }
+        if self.design.len() != self.design_names.len() {
+            return Err(bad(
+                "design",
+                format!(
+                    "{} values for {} names",
+                    self.design.len(),
+                    self.design_names.len()
+                ),
+            ));
+        }
+        if let Some(k) = self.design.iter().position(|v| !v.is_finite()) {
+            return Err(bad(&format!("design[{k}]"), "must be finite".into()));
+        }
+        Ok(())
+    }
+}
+
+/// `file` must be a relative path made only of normal components (no `..`, no root, no prefix),
+/// so that it names a file inside the library directory.
+pub fn relative_inside(file: &str) -> Result<(), String> {
+    let p = Path::new(file);
+    if file.is_empty() {
+        return Err("empty path".into());
+    }
+    if p.components().any(|c| !matches!(c, Component::Normal(_))) {
+        return Err(format!(
+            "`{file}` must be a relative path inside the library (no `..`, `.`, or leading `/`)"
+        ));
+    }
+    Ok(())
+}
+
+impl Index {
+    /// Checks the header and every entry, that names are unique and that entries are sorted by
+    /// energy. `path` names the file in errors.
+    pub fn validate(&self, path: &Path) -> Result<(), LibraryError> {
+        let bad = |field: String, reason: String| LibraryError::Index {
+            path: path.to_path_buf(),
+            field,
+            reason,
+        };
+        if self.format != INDEX_FORMAT {
+            return Err(bad(
+                "format".into(),
+                format!("expected `{INDEX_FORMAT}`, got `{}`", self.format),
+            ));
+        }
+        if self.version != INDEX_VERSION {
+            return Err(bad(
+                "version".into(),
+                format!("expected {INDEX_VERSION}, got {}", self.version),
+            ));
+        }
+        let mut names = std::collections::HashSet::new();
+        for (i, e) in self.entries.iter().enumerate() {
+            e.validate(i, path)?;
+            if !names.insert(e.name.as_str()) {
+                return Err(bad(
+                    format!("entries[{i}].name"),
+                    format!("`{}` appears twice", e.name),
+                ));
+            }
+            if i > 0 && self.entries[i - 1].energy_j > e.energy_j {
+                return Err(bad(
+                    format!("entries[{i}].energy_j"),
+                    "entries must be sorted by energy, lowest first".into(),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A loaded, checked library: the index and the directory its files are relative to.
+#[derive(Clone, Debug)]
+pub struct Library {
+    pub dir: PathBuf,
+    pub index: Index,
+}
+
+impl Library {
+    /// Loads `<dir>/index.yaml`, checks it (header, every entry, relative file names inside the
+    /// library, energy order) and checks that every entry's trajectory file exists.
+    pub fn load(dir: &Path) -> Result<Self, LibraryError> {
+        let path = dir.join(INDEX_FILE);
+        if !dir.is_dir() {
+            return Err(LibraryError::NotFound {
+                path: dir.to_path_buf(),
+            });
+        }
+        if !path.is_file() {
+            return Err(LibraryError::NotFound { path });
+        }
+        let index: Index = crate::yaml::load(&path)?;
+        Self::from_index(dir, index, &path)
+    }
+
+    /// Wraps an index already in memory (checked like [`Library::load`]); `path` names it in
+    /// errors.
+    pub fn from_index(dir: &Path, index: Index, path: &Path) -> Result<Self, LibraryError> {
+        index.validate(path)?;
+        for (i, e) in index.entries.iter().enumerate() {
+            if !dir.join(&e.file).is_file() {
+                return Err(LibraryError::Index {
+                    path: path.to_path_buf(),
+                    field: format!("entries[{i}].file"),
+                    reason: format!("`{}` does not exist in {}", e.file, dir.display()),
+                });
+            }
+        }
+        Ok(Library {
+            dir: dir.to_path_buf(),
+            index,
+        })
+    }
+
+    /// Path of an entry's trajectory file.
+    pub fn file_path(&self, entry: &Entry) -> PathBuf {
+        self.dir.join(&entry.file)
+    }
+}
+
+impl Library {
+    /// A synthetic, in-memory library of `n` entries for benches and allocation tests (no files):
+    /// the nine motions in turn, travel in 1 cm steps per motion, every third entry planned over
+    /// a 2 cm box at 0.28-0.30 m of 5 to 35 cm, energies shuffled then sorted.
+    pub fn synthetic(n: usize) -> Library {
+        let m = MotionKind::ALL.len();
+        let mut entries: Vec<Entry> = (0..n)
+            .map(|i| {
+                let k = (i / m) as f64;
+                Entry {
+                    name: format!("e{i}"),
+                    file: format!("{TRAJECTORY_DIR}/e{i}.traj.json"),
+                    motion: MotionKind::ALL[i % m],
+                    dx_m: 0.01 * k,
+                    dy_m: 0.0,
+                    dz_m: 0.0,
+                    rotation_deg: 0.0,
+                    platform_edge_m: 0.005 * k,
+                    start_height_m: 0.2,
+                    ground_obstacles: if i % 3 == 0 {
+                        vec![Obstacle {
+                            start_m: 0.28,
+                            end_m: 0.30,
+                            height_m: 0.05 * (1 + i % 7) as f64,
+                            margin_m: 0.02,
+                        }]
+                    } else {
+                        Vec::new()
+                    },
+                    aerial_obstacles: Vec::new(),
+                    energy_j: 10.0 + (i * 7919 % n.max(1)) as f64 * 0.01,
+                    seed: None,
+                    evaluations: None,
+                    plan_time_s: None,
+                    design: Vec::new(),
+                    design_names: Vec::new(),
+                }
+            })
+            .collect();
+        entries.sort_by(|a, b| a.energy_j.total_cmp(&b.energy_j));
+        Library {
+            dir: PathBuf::from("."),
+            index: Index {
+                format: INDEX_FORMAT.to_string(),
+                version: INDEX_VERSION,
+                robot: "synthetic".to_string(),
+                spec_hash: String::new(),
+                spec: LibrarySpec {
+                    robot: "synthetic".to_string(),
+                    base_seed: 1,
+                    seeds_per_task: 1,
+                    max_generations: None,
+                    families: Vec::new(),
+                },
+                pending: 0,
+                entries,
+                failed: Vec::new(),
+            },
+        }
+    }
+}

@@ -1,0 +1,120 @@
+//! `jump-library build` and `select` as a user runs them: a two-task build with a JSON summary,
+//! a resumed build, selection in text and JSON, and the refusals (no entry, no library, bad spec).
+use std::path::PathBuf;
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_jump-library"))
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("jump-lib-cli-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn build_then_select() {
+    let dir = temp_dir("build");
+    let spec = dir.join("spec.yaml");
+    std::fs::write(
+        &spec,
+        "robot: mini-cheetah-paper\nseeds_per_task: 1\nmax_generations: 40\nfamilies:\n  - motion: yaw-spin\n    rotation_deg: [90, 180]\n",
+    )
+    .unwrap();
+    let lib = dir.join("lib");
+    let run = |extra: &[&str]| {
+        let o = bin()
+            .arg("build")
+            .arg("--spec")
+            .arg(&spec)
+            .arg("--out")
+            .arg(&lib)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+    };
+    let v = run(&["--json", "--threads", "2"]);
+    assert_eq!(v["tasks"], 2);
+    assert_eq!(v["feasible"], 2, "{v}");
+    assert_eq!(v["planned"], 2);
+    assert_eq!(v["per_motion"]["yaw-spin"]["feasible"], 2);
+    let v = run(&["--json", "--quiet"]);
+    assert_eq!(v["planned"], 0);
+    assert_eq!(v["reused"], 2);
+
+    let o = bin()
+        .args([
+            "select",
+            "--motion",
+            "yaw-spin",
+            "--rotation",
+            "100",
+            "--json",
+            "--library",
+        ])
+        .arg(&lib)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["name"], "yaw-spin_rot90.0");
+    assert!((v["distance"].as_f64().unwrap() - 10.0 / 30.0).abs() < 1e-9);
+    let file = PathBuf::from(v["file"].as_str().unwrap());
+    assert!(cheetah_jump::trajectory::Trajectory::load(&file).is_ok());
+
+    let o = bin()
+        .args(["select", "--motion", "back-flip", "--library"])
+        .arg(&lib)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no entry for back-flip"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn refusals_name_what_is_wrong() {
+    let dir = temp_dir("refuse");
+    let o = bin()
+        .args(["select", "--motion", "yaw-spin", "--library"])
+        .arg(dir.join("nowhere"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no library here"));
+
+    let spec = dir.join("bad.yaml");
+    std::fs::write(
+        &spec,
+        "robot: mini-cheetah-paper\nfamilies:\n  - motion: front-jump\n    dx_m: {from: 0.1, to: 0.5, step: 0}\n",
+    )
+    .unwrap();
+    let o = bin()
+        .arg("build")
+        .arg("--spec")
+        .arg(&spec)
+        .arg("--out")
+        .arg(dir.join("lib"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("bad.yaml") && err.contains("families[0].dx_m.step"),
+        "{err}"
+    );
+
+    let o = bin()
+        .args(["build", "--dry-run", "--json", "--out", "unused", "--spec"])
+        .arg(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../library/quick.yaml"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["tasks"], 20);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

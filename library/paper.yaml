@@ -1,6 +1,6 @@
-# The paper's pre-motion library (section III-E and V): about 1000 tasks (925) over the motions
+# The paper's pre-motion library (section III-E and V): about 1000 tasks (918) over the motions
 # of the experiments: the four jumps over a grid of distances (the front jump also onto and off
-# platforms), yaw spins over angles, the four flips over distances, front jumps and left flips
+# platforms), yaw spins over angles, the four flips over distances, front jumps and side flips
 # over ground boxes of 5 to 35 cm (the paper's range). Format: docs/library-format.md.
 # Build: jump-library build --spec library/paper.yaml --out out/library-paper
 # (resumable: run it again to continue an interrupted build).
@@ -50,34 +50,66 @@ families:
       - [{start_m: 0.28, end_m: 0.30, height_m: 0.25}]
       - [{start_m: 0.28, end_m: 0.30, height_m: 0.30}]
       - [{start_m: 0.28, end_m: 0.30, height_m: 0.35}]
-  # Left flips over a 2 cm wide box 5-35 cm high half way between the feet: 7 x 7 = 49.
+  # Side flips over a 2 cm wide box 5-35 cm high, half way: 2 x 3 x 7 = 42. The box with its
+  # margins must lie between the start feet (0.125 m to the side of the CoM) and the landing feet
+  # (dy - 0.125 m) with room to lift them, hence dy >= 0.4 m.
   - motion: left-flip
-    dy_m: [0.20, 0.25]
+    dy_m: 0.40
     ground_obstacles:
-      - [{start_m: 0.10, end_m: 0.12, height_m: 0.05}]
-      - [{start_m: 0.10, end_m: 0.12, height_m: 0.10}]
-      - [{start_m: 0.10, end_m: 0.12, height_m: 0.15}]
-      - [{start_m: 0.10, end_m: 0.12, height_m: 0.20}]
-      - [{start_m: 0.10, end_m: 0.12, height_m: 0.25}]
-      - [{start_m: 0.10, end_m: 0.12, height_m: 0.30}]
-      - [{start_m: 0.10, end_m: 0.12, height_m: 0.35}]
+      - [{start_m: 0.190, end_m: 0.210, height_m: 0.05}]
+      - [{start_m: 0.190, end_m: 0.210, height_m: 0.10}]
+      - [{start_m: 0.190, end_m: 0.210, height_m: 0.15}]
+      - [{start_m: 0.190, end_m: 0.210, height_m: 0.20}]
+      - [{start_m: 0.190, end_m: 0.210, height_m: 0.25}]
+      - [{start_m: 0.190, end_m: 0.210, height_m: 0.30}]
+      - [{start_m: 0.190, end_m: 0.210, height_m: 0.35}]
   - motion: left-flip
-    dy_m: [0.30, 0.35]
+    dy_m: 0.45
     ground_obstacles:
-      - [{start_m: 0.15, end_m: 0.17, height_m: 0.05}]
-      - [{start_m: 0.15, end_m: 0.17, height_m: 0.10}]
-      - [{start_m: 0.15, end_m: 0.17, height_m: 0.15}]
-      - [{start_m: 0.15, end_m: 0.17, height_m: 0.20}]
-      - [{start_m: 0.15, end_m: 0.17, height_m: 0.25}]
-      - [{start_m: 0.15, end_m: 0.17, height_m: 0.30}]
-      - [{start_m: 0.15, end_m: 0.17, height_m: 0.35}]
+      - [{start_m: 0.215, end_m: 0.235, height_m: 0.05}]
+      - [{start_m: 0.215, end_m: 0.235, height_m: 0.10}]
+      - [{start_m: 0.215, end_m: 0.235, height_m: 0.15}]
+      - [{start_m: 0.215, end_m: 0.235, height_m: 0.20}]
+      - [{start_m: 0.215, end_m: 0.235, height_m: 0.25}]
+      - [{start_m: 0.215, end_m: 0.235, height_m: 0.30}]
+      - [{start_m: 0.215, end_m: 0.235, height_m: 0.35}]
   - motion: left-flip
-    dy_m: [0.40, 0.45, 0.50]
+    dy_m: 0.50
     ground_obstacles:
-      - [{start_m: 0.20, end_m: 0.22, height_m: 0.05}]
-      - [{start_m: 0.20, end_m: 0.22, height_m: 0.10}]
-      - [{start_m: 0.20, end_m: 0.22, height_m: 0.15}]
-      - [{start_m: 0.20, end_m: 0.22, height_m: 0.20}]
-      - [{start_m: 0.20, end_m: 0.22, height_m: 0.25}]
-      - [{start_m: 0.20, end_m: 0.22, height_m: 0.30}]
-      - [{start_m: 0.20, end_m: 0.22, height_m: 0.35}]
+      - [{start_m: 0.240, end_m: 0.260, height_m: 0.05}]
+      - [{start_m: 0.240, end_m: 0.260, height_m: 0.10}]
+      - [{start_m: 0.240, end_m: 0.260, height_m: 0.15}]
+      - [{start_m: 0.240, end_m: 0.260, height_m: 0.20}]
+      - [{start_m: 0.240, end_m: 0.260, height_m: 0.25}]
+      - [{start_m: 0.240, end_m: 0.260, height_m: 0.30}]
+      - [{start_m: 0.240, end_m: 0.260, height_m: 0.35}]
+  - motion: right-flip
+    dy_m: -0.40
+    ground_obstacles:
+      - [{start_m: -0.210, end_m: -0.190, height_m: 0.05}]
+      - [{start_m: -0.210, end_m: -0.190, height_m: 0.10}]
+      - [{start_m: -0.210, end_m: -0.190, height_m: 0.15}]
+      - [{start_m: -0.210, end_m: -0.190, height_m: 0.20}]
+      - [{start_m: -0.210, end_m: -0.190, height_m: 0.25}]
+      - [{start_m: -0.210, end_m: -0.190, height_m: 0.30}]
+      - [{start_m: -0.210, end_m: -0.190, height_m: 0.35}]
+  - motion: right-flip
+    dy_m: -0.45
+    ground_obstacles:
+      - [{start_m: -0.235, end_m: -0.215, height_m: 0.05}]
+      - [{start_m: -0.235, end_m: -0.215, height_m: 0.10}]
+      - [{start_m: -0.235, end_m: -0.215, height_m: 0.15}]
+      - [{start_m: -0.235, end_m: -0.215, height_m: 0.20}]
+      - [{start_m: -0.235, end_m: -0.215, height_m: 0.25}]
+      - [{start_m: -0.235, end_m: -0.215, height_m: 0.30}]
+      - [{start_m: -0.235, end_m: -0.215, height_m: 0.35}]
+  - motion: right-flip
+    dy_m: -0.50
+    ground_obstacles:
+      - [{start_m: -0.260, end_m: -0.240, height_m: 0.05}]
+      - [{start_m: -0.260, end_m: -0.240, height_m: 0.10}]
+      - [{start_m: -0.260, end_m: -0.240, height_m: 0.15}]
+      - [{start_m: -0.260, end_m: -0.240, height_m: 0.20}]
+      - [{start_m: -0.260, end_m: -0.240, height_m: 0.25}]
+      - [{start_m: -0.260, end_m: -0.240, height_m: 0.30}]
+      - [{start_m: -0.260, end_m: -0.240, height_m: 0.35}]

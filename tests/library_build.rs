@@ -121,7 +121,7 @@ fn build_resume_and_select() {
 }
 
 #[test]
-fn a_changed_spec_replans_its_failures_but_keeps_trajectories() {
+fn failures_are_retried_only_when_their_run_would_change() {
     let dir = temp_dir("respec");
     let spec_path = dir.join("spec.yaml");
     let small = "robot: mini-cheetah-paper\nseeds_per_task: 1\nmax_generations: 5\nfamilies:\n  - motion: yaw-spin\n    rotation_deg: 90\n  - motion: left-jump\n    dy_m: 0.3\n";
@@ -135,7 +135,7 @@ fn a_changed_spec_replans_its_failures_but_keeps_trajectories() {
     )
     .unwrap();
     assert_eq!(first.index.failed.len(), 1, "{:?}", first.index);
-    // Same tasks, another generation limit: a new spec hash, so the failure is retried.
+    // Same tasks, another generation limit: the failure is retried.
     std::fs::write(
         &spec_path,
         small.replace("max_generations: 5", "max_generations: 6"),
@@ -151,5 +151,39 @@ fn a_changed_spec_replans_its_failures_but_keeps_trajectories() {
     assert_eq!(second.reused, first.index.entries.len());
     assert_eq!(second.reused_failures, 0);
     assert_eq!(second.planned, 1);
+    // Another family added: the old failure stands (same task, seeds and generation limit).
+    std::fs::write(
+        &spec_path,
+        format!(
+            "{}  - motion: yaw-spin\n    rotation_deg: 120\n",
+            small.replace("max_generations: 5", "max_generations: 6")
+        ),
+    )
+    .unwrap();
+    let third = build(
+        &LoadedSpec::load(&spec_path).unwrap(),
+        &out,
+        Some(2),
+        &quiet,
+    )
+    .unwrap();
+    assert_eq!(third.reused_failures, second.index.failed.len());
+    assert_eq!(third.planned, 1);
+    // Another seed count: the failure is retried.
+    std::fs::write(
+        &spec_path,
+        small
+            .replace("max_generations: 5", "max_generations: 6")
+            .replace("seeds_per_task: 1", "seeds_per_task: 2"),
+    )
+    .unwrap();
+    let fourth = build(
+        &LoadedSpec::load(&spec_path).unwrap(),
+        &out,
+        Some(2),
+        &quiet,
+    )
+    .unwrap();
+    assert_eq!(fourth.reused_failures, 0);
     std::fs::remove_dir_all(&dir).unwrap();
 }

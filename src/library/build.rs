@@ -2,7 +2,8 @@
 //! one-thread rayon pool so that a task's result does not depend on how many tasks run beside it), write each
 //! feasible trajectory under `<out>/trajectories/` and the index `<out>/index.yaml`. Resumable: a
 //! task whose trajectory file exists, loads and matches the task is not planned again, and a failure
-//! recorded by an index of the same spec is not retried.
+//! recorded by the previous index for the same robot, task, seeds and generation limit is not
+//! retried.
 use super::index::{
     Entry, Failure, Index, INDEX_FILE, INDEX_FORMAT, INDEX_VERSION, TRAJECTORY_DIR,
 };
@@ -12,7 +13,7 @@ use crate::planner::checker;
 use crate::planner::constraints::{planner_de_settings, JumpScratch};
 use crate::planner::de::{optimize, Evaluation};
 use crate::planner::model::{JumpProblem, LEVELS, N_LEVELS};
-use crate::planner::task::{Obstacle, ResolvedTask};
+use crate::planner::task::{Obstacle, ResolvedTask, Task};
 use crate::trajectory::Trajectory;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -111,6 +112,34 @@ fn same_task(traj: &ResolvedTask, want: &ResolvedTask) -> bool {
         && same_obstacles(&traj.aerial_obstacles, &want.aerial_obstacles)
 }
 
+fn close_opt(a: Option<f64>, b: Option<f64>) -> bool {
+    match (a, b) {
+        (None, None) => true,
+        (Some(a), Some(b)) => close(a, b),
+        _ => false,
+    }
+}
+
+/// Two task requests are the same (to 1e-9).
+fn same_request(a: &Task, b: &Task) -> bool {
+    a.motion == b.motion
+        && close_opt(a.dx_m, b.dx_m)
+        && close_opt(a.dy_m, b.dy_m)
+        && close_opt(a.dz_m, b.dz_m)
+        && close_opt(a.rotation_deg, b.rotation_deg)
+        && close_opt(a.platform_edge_m, b.platform_edge_m)
+        && close_opt(a.start_height_m, b.start_height_m)
+        && same_obstacles(&a.ground_obstacles, &b.ground_obstacles)
+        && same_obstacles(&a.aerial_obstacles, &b.aerial_obstacles)
+}
+
+/// The seeds a task of `spec` is tried with.
+fn seeds_of(spec: &LoadedSpec) -> Vec<u64> {
+    (0..spec.spec.seeds_per_task)
+        .map(|k| spec.spec.base_seed.wrapping_add(u64::from(k)))
+        .collect()
+}
+
 /// An index entry from a trajectory.
 pub fn entry_from_trajectory(
     name: &str,
@@ -174,8 +203,7 @@ pub fn plan_task(
             best = Some((level, violation, worst, checks));
         }
     };
-    for k in 0..spec.spec.seeds_per_task {
-        let seed = spec.spec.base_seed.wrapping_add(u64::from(k));
+    for seed in seeds_of(spec) {
         seeds.push(seed);
         let mut settings = planner_de_settings(seed);
         if let Some(g) = spec.spec.max_generations {
@@ -298,10 +326,16 @@ pub fn build(
         .iter()
         .flat_map(|i| i.entries.iter().map(|e| (e.name.as_str(), e)))
         .collect();
+    // A failure stands for (robot, task, seeds, generation limit): anything else in the spec may
+    // change (families added or removed) without retrying it.
+    let seeds = seeds_of(spec);
     let old_failures: HashMap<&str, &Failure> = old
         .iter()
-        .filter(|i| i.spec_hash == spec.hash && i.robot == spec.robot.name)
+        .filter(|i| {
+            i.robot == spec.robot.name && i.spec.max_generations == spec.spec.max_generations
+        })
         .flat_map(|i| i.failed.iter().map(|f| (f.name.as_str(), f)))
+        .filter(|(_, f)| f.seeds == seeds)
         .collect();
     let mut entries = Vec::new();
     let mut failed: Vec<(usize, Failure)> = Vec::new();
@@ -326,7 +360,10 @@ pub fn build(
                 }
             }
         }
-        if let Some(f) = old_failures.get(t.name.as_str()) {
+        if let Some(f) = old_failures
+            .get(t.name.as_str())
+            .filter(|f| same_request(&f.task, &t.task))
+        {
             failed.push((ti, (*f).clone()));
             reused_failures += 1;
             continue;

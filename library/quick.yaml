@@ -1,5 +1,5 @@
 # A small pre-motion library (20 tasks) for the demo and the tests: a few distances of each jump,
-# three spins and the four flips at their defaults. Format: docs/library-format.md.
+# three spins, the four flips at their defaults and a left flip over boxes. Format: docs/library-format.md.
 # Build: jump-library build --spec library/quick.yaml --out out/library-quick
 robot: mini-cheetah-paper
 base_seed: 1
@@ -23,9 +23,10 @@ families:
     dy_m: [0.2]
   - motion: right-flip
     dy_m: [-0.2]
-  - motion: front-jump
-    dx_m: 0.5
+  # A side flip over a 2 cm box of 5, 10 and 15 cm half way (paper.yaml found these on seed 2).
+  - motion: left-flip
+    dy_m: 0.4
     ground_obstacles:
-      - [{start_m: 0.24, end_m: 0.26, height_m: 0.05}]
-      - [{start_m: 0.24, end_m: 0.26, height_m: 0.10}]
-      - [{start_m: 0.24, end_m: 0.26, height_m: 0.15}]
+      - [{start_m: 0.19, end_m: 0.21, height_m: 0.05}]
+      - [{start_m: 0.19, end_m: 0.21, height_m: 0.10}]
+      - [{start_m: 0.19, end_m: 0.21, height_m: 0.15}]

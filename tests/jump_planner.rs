@@ -31,15 +31,9 @@ fn plan_and_check(robot_name: &str, task: Task, seed: u64) {
     let path = dir.join("t.json");
     traj.save(&path).unwrap();
     let back = Trajectory::load(&path).unwrap();
-    // JSON keeps f64 to the last ulp or so (serde_json without float_roundtrip).
-    assert_eq!(back.frames.len(), traj.frames.len());
-    let max_diff = back
-        .frames
-        .iter()
-        .zip(&traj.frames)
-        .flat_map(|(a, b)| a.q_rad.iter().zip(&b.q_rad).map(|(x, y)| (x - y).abs()))
-        .fold(0.0, f64::max);
-    assert!(max_diff < 1e-12, "{max_diff}");
+    // Every f64 survives the file exactly (serde_json's float_roundtrip): what is checked and
+    // played is what was planned.
+    assert!(back == traj, "the trajectory file does not round-trip exactly");
     let report = checker::check(&back, &robot);
     assert!(
         report.passed(),

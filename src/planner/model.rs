@@ -408,6 +408,41 @@ impl JumpProblem {
         } else {
             0.0
         };
+        if task.dz_m != 0.0 && plane != MotionPlane::Yaw {
+            // The start feet stand on the start floor and the landing feet on the platform, so
+            // the edge must lie beyond the leading start feet and short of the trailing landing
+            // feet. The foot offsets only move start feet back from the edge, and the landing
+            // posture puts the feet where the stand posture does.
+            let along = |v: &Vector3<f64>| match plane {
+                MotionPlane::Sagittal => v[0],
+                _ => v[1],
+            };
+            let lead = foot_stance_world
+                .iter()
+                .map(|f| dir * along(f))
+                .fold(f64::MIN, f64::max);
+            let trail = (0..NUM_LEGS)
+                .map(|leg| {
+                    let p =
+                        Vector3::from(robot.abad_pivot_body_m(leg)) + kin.foot_pos_hip(leg, &stand);
+                    -dir * along(&p)
+                })
+                .fold(f64::MIN, f64::max);
+            let edge = dir * task.platform_edge_m;
+            if !(edge > lead && dir * travel - edge > trail) {
+                return Err(SetupError::Task(TaskError {
+                    field: "platform_edge_m".into(),
+                    reason: format!(
+                        "the platform edge at {} m must lie beyond the start feet ({:.3} m from \
+                         the start CoM) and short of the landing feet ({:.3} m before the landing \
+                         CoM at {travel} m)",
+                        task.platform_edge_m,
+                        dir * lead,
+                        trail
+                    ),
+                }));
+            }
+        }
         let theta_target = m.rotation_sign() * task.rotation_deg.to_radians();
         // Pairs: the pair that pushes last is the trailing one for jumps and the one the body
         // rotates over for flips.
@@ -1267,6 +1302,37 @@ pub fn flight_time(z0: f64, vz0: f64, z1: f64) -> Result<f64, f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A platform edge under the start feet or under the landing feet is refused with the field
+    /// named (a start foot would stand on the platform's face); the desk of the issue is accepted.
+    #[test]
+    fn a_platform_edge_under_the_feet_is_refused() {
+        let robot = RobotDescription::builtin("mini-cheetah-paper").unwrap();
+        let task = |dx: f64, dz: f64, edge: Option<f64>| {
+            let mut t = Task::new(MotionKind::FrontJump);
+            t.dx_m = Some(dx);
+            t.dz_m = Some(dz);
+            t.platform_edge_m = edge;
+            t
+        };
+        for (dx, dz, edge) in [
+            (0.05, -0.1, None),
+            (0.5, 0.27, Some(0.1)),
+            (0.5, 0.27, Some(0.45)),
+        ] {
+            match JumpProblem::new(&robot, &task(dx, dz, edge)) {
+                Err(SetupError::Task(e)) => assert_eq!(e.field, "platform_edge_m", "{e}"),
+                other => panic!("dx {dx} edge {edge:?}: accepted ({:?})", other.is_ok()),
+            }
+        }
+        assert!(JumpProblem::new(&robot, &task(0.5, 0.27, Some(0.3))).is_ok());
+        let mut side = Task::new(MotionKind::LeftJump);
+        side.dy_m = Some(0.5);
+        side.dz_m = Some(0.1);
+        assert!(JumpProblem::new(&robot, &side).is_ok());
+        side.platform_edge_m = Some(0.05);
+        assert!(JumpProblem::new(&robot, &side).is_err());
+    }
 
     #[test]
     fn flight_time_at_the_apex_is_the_rise_time() {

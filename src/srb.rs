@@ -6,7 +6,7 @@
 //! Equations (docs/robot.md has the derivation and why the gyroscopic term is kept):
 //! - m p'' = sum_i f_i + m g
 //! - I_B w_B' + w_B x (I_B w_B) = R^T sum_i (p_i - p) x f_i
-//! - R' = R [w_B]x, integrated as the unit quaternion q' = q (0, w_B) / 2.
+//! - `R' = R [w_B]x`, integrated as the unit quaternion `q' = q (0, w_B) / 2`.
 use crate::robot::{rot_world_body_from_rpy, rpy_from_rot_world_body, RobotDescription};
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 

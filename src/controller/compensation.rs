@@ -1,7 +1,9 @@
 //! Feed-forward compensation of what the planner's single-rigid-body model leaves out of a joint
 //! torque: the rotors' reflected inertia (gear^2 I_spin) and each link's own inertia about its
 //! joint axis times the planned joint acceleration, plus the description's joint losses (viscous
-//! damping and dry friction). The planner's torques are J^T f of the stance feet only, so under
+//! damping and dry friction); and the torque that carries the legs' own mass with the trunk
+//! against gravity (`compensate_leg_weight`). The planner's torques are J^T f of the stance feet
+//! only, as if the legs were massless, so under
 //! the soft playback gains the stance joints lag the plan and the push delivers too little
 //! momentum. Applied once at load time to the planner's `Trajectory` (never to upstream's `.dat`,
 //! whose torques come from another model), on stance legs only: at a lift-off the planned swing
@@ -92,9 +94,9 @@ const MOMENT_DIFF_STEP_RAD: f64 = 1e-6;
 /// x p)` (a: the plan's CoM acceleration, the trunk origin's to first order; omega: the trunk's
 /// rate, body frame), so together with gravity the joints must supply
 /// `tau_j = sum_i m_i (dp_i/dq_j) . (R^T (g e_z + a) + omega_dot x p_i + omega x (omega x p_i))`.
-/// In flight the bracket is the centripetal and angular terms only (`a = -g e_z`). The leg's
-/// motion relative to the trunk (joint accelerations) is the other compensation's. Returns the RMS
-/// added torque over the compensated samples, N m.
+/// Stance legs only, like [`compensate_unmodelled_torque`], which covers the legs' motion
+/// relative to the trunk (joint accelerations). Returns the RMS added torque over the compensated
+/// samples, N m.
 pub fn compensate_leg_weight(traj: &mut Trajectory, robot: &RobotDescription) -> f64 {
     use crate::robot::com::leg_mass_points_body;
     use crate::robot::rot_world_body_from_quat_wxyz;

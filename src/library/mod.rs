@@ -1,6 +1,6 @@
 //! The pre-motion library (paper, section III-E): many jumps planned offline from a spec
 //! ([`spec`]), stored as trajectory files with a YAML index sorted by energy ([`index`], built by
-//! [`build`]), and the selector that picks the entry to play for a request at run time
+//! [`build`](mod@build)), and the selector that picks the entry to play for a request at run time
 //! ([`select`]). Format: `docs/library-format.md`.
 pub mod build;
 pub mod index;

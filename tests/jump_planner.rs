@@ -33,7 +33,10 @@ fn plan_and_check(robot_name: &str, task: Task, seed: u64) {
     let back = Trajectory::load(&path).unwrap();
     // Every f64 survives the file exactly (serde_json's float_roundtrip): what is checked and
     // played is what was planned.
-    assert!(back == traj, "the trajectory file does not round-trip exactly");
+    assert!(
+        back == traj,
+        "the trajectory file does not round-trip exactly"
+    );
     let report = checker::check(&back, &robot);
     assert!(
         report.passed(),

@@ -1,30 +1,9 @@
 //! The control tick allocates nothing: a counting global allocator over a whole run (passive,
 //! stand-up, stand, crouch, the stock back flip, landing, stand) and a fault.
+mod alloc_counter;
 mod controller_common;
 use cheetah_jump::controller::{RequestMotion, StateId};
 use controller_common::*;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
-
-struct Counting;
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn the_tick_does_not_allocate() {
@@ -52,9 +31,9 @@ fn the_tick_does_not_allocate() {
         if k == 5000 {
             inp.leg.q_rad[3] = f64::NAN;
         }
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let before = alloc_counter::allocations();
         rig.ctrl.tick(&inp, &mut out);
-        counted += ALLOCATIONS.load(Ordering::Relaxed) - before;
+        counted += alloc_counter::allocations() - before;
         ticks += 1;
         states[out.status.state as usize] = true;
     }

@@ -1,31 +1,9 @@
 //! Checks that DE allocates nothing per fitness evaluation: a counting global allocator compares
 //! two runs that differ only in population size (hence in evaluations, not in generations).
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
+mod alloc_counter;
 
 use cheetah_jump::planner::de::{optimize, DeSettings, Evaluation, Objective, Strategy};
 use cheetah_jump::planner::fitness::FitnessKind;
-
-struct Counting;
-
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 /// Minimise x^2 + y^2 + z^2 subject to x + y + z >= 1 (level 0) and z >= 0.5 (level 1).
 struct Toy;
@@ -76,9 +54,9 @@ fn allocations_of_run(
         ..DeSettings::default()
     };
     pool.install(|| {
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = alloc_counter::allocations();
         let r = optimize(&Toy, &settings);
-        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        let after = alloc_counter::allocations();
         assert!(r.best_eval.is_feasible());
         (after - before, r.evaluations)
     })

@@ -1,31 +1,10 @@
 //! The physics step allocates nothing: a counting global allocator watches `Simulator::step` and
 //! a control period with contact, a box in the world and the leg law active.
+#[path = "../../tests/alloc_counter/mod.rs"]
+mod alloc_counter;
 use cheetah_jump::robot::RobotDescription;
 use cheetah_sim::world::BoxObstacle;
 use cheetah_sim::{LegCommand, Simulator, World};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn physics_steps_do_not_allocate() {
@@ -44,13 +23,13 @@ fn physics_steps_do_not_allocate() {
     cmd.p_des = [0.0, 0.0, -0.28].repeat(4).try_into().unwrap();
     sim.set_command(&cmd).unwrap();
     sim.advance(0.05, |_| {});
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = alloc_counter::allocations();
     let mut events = 0;
     for _ in 0..500 {
         sim.step();
         sim.advance(1e-3, |_| events += 1);
     }
-    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    let after = alloc_counter::allocations();
     assert!(sim.contacts.iter().any(|c| c.in_contact));
     assert_eq!(
         after - before,

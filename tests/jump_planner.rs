@@ -5,7 +5,7 @@ use cheetah_jump::planner::checker;
 use cheetah_jump::planner::constraints::planner_de_settings;
 use cheetah_jump::planner::de::optimize;
 use cheetah_jump::planner::model::{JumpProblem, Plan, GRAVITY_M_S2};
-use cheetah_jump::planner::task::{MotionKind, Obstacle, Task};
+use cheetah_jump::planner::task::{MotionKind, Obstacle, Takeoff, Task};
 use cheetah_jump::robot::RobotDescription;
 use cheetah_jump::srb::{Contact, SrbModel, SrbState};
 use cheetah_jump::trajectory::Trajectory;
@@ -196,6 +196,29 @@ fn left_flip_over_a_27_cm_box() {
     plan_and_check("mini-cheetah-paper", t, 3);
 }
 
+/// The desk of the paper's figure: 27 cm high, its edge 0.3 m ahead, the CoM landing 0.5 m ahead.
+/// Pushing on all four feet to the takeoff: with the paper's last-pair takeoff no seed is
+/// feasible (docs/formulation.md section 9).
+#[test]
+fn jump_onto_a_27_cm_desk() {
+    let mut t = travel(MotionKind::FrontJump, 0.5, 0.0);
+    t.dz_m = Some(0.27);
+    t.platform_edge_m = Some(0.3);
+    t.takeoff = Some(Takeoff::AllFeet);
+    plan_and_check("mini-cheetah-paper", t, 1);
+}
+
+/// A window: a 30 cm ground bar and the top bar's lower edge at 0.8 m, both 2 cm thick, 0.4 m
+/// ahead (2 cm margins on every side); the CoM lands 0.9 m ahead.
+#[test]
+fn jump_through_a_window_over_a_30_cm_bar() {
+    let mut t = travel(MotionKind::FrontJump, 0.9, 0.0);
+    t.ground_obstacles.push(obstacle(0.4, 0.42, 0.3));
+    t.aerial_obstacles.push(obstacle(0.4, 0.42, 0.8));
+    t.takeoff = Some(Takeoff::AllFeet);
+    plan_and_check("mini-cheetah-paper", t, 3);
+}
+
 fn obstacle(start_m: f64, end_m: f64, height_m: f64) -> Obstacle {
     Obstacle {
         start_m,
@@ -241,4 +264,17 @@ fn checker_catches_corrupted_trajectories() {
     let mut t = good.clone();
     t.landing_rotation_rad += 0.1;
     assert!(failing(&t).contains(&"landing attitude error"));
+    // A knee motoring at 95 % of its no-load speed with 10 N m: inside the torque clamp and the
+    // rate limit, beyond what the battery voltage leaves (about 4.8 N m there).
+    let mut t = good.clone();
+    let qd_knee = 0.95 * robot.joints.qd_max_rad_s[2];
+    t.frames[10].qd_rad_s[2] = qd_knee;
+    t.frames[10].tau_n_m[2] = 10.0;
+    let f = failing(&t);
+    assert!(
+        f.contains(&"drive voltage R i + back EMF <= battery")
+            && !f.contains(&"joint torque limits")
+            && !f.contains(&"joint velocity limits"),
+        "{f:?}"
+    );
 }

@@ -9,7 +9,7 @@ use cheetah_jump::planner::constraints::{planner_de_settings, JumpScratch};
 use cheetah_jump::planner::de::{optimize, DeSettings, Evaluation, Strategy};
 use cheetah_jump::planner::fitness::FitnessKind;
 use cheetah_jump::planner::model::{JumpProblem, SetupError, LEVELS, N_LEVELS};
-use cheetah_jump::planner::task::{MotionKind, Obstacle, Task};
+use cheetah_jump::planner::task::{MotionKind, Obstacle, Takeoff, Task};
 use cheetah_jump::robot::RobotDescription;
 use clap::{Args, Parser, Subcommand};
 use std::io::Write;
@@ -321,6 +321,11 @@ struct PlanArgs {
     /// leg length l2 + l3].
     #[arg(long, value_name = "M")]
     start_height: Option<f64>,
+    /// Which feet push until takeoff: last-pair (the paper's four-feet then two-feet phases) or
+    /// all-feet (one four-feet push, pitch or roll controlled to the takeoff) [default: last-pair;
+    /// yaw-spin: all-feet].
+    #[arg(long, value_name = "FEET")]
+    takeoff: Option<Takeoff>,
     /// A box on the ground, repeatable: start=M,end=M,height=M[,margin=M] (along the travel axis
     /// from the start CoM; margin default 0.02 m).
     #[arg(
@@ -338,7 +343,7 @@ struct PlanArgs {
     )]
     aerial_obstacles: Vec<Obstacle>,
     /// The whole task as a YAML or JSON file (docs/task-format.md); excludes the task flags.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["motion", "dx", "dy", "dz", "rotation", "platform_edge", "start_height", "ground_obstacles", "aerial_obstacles"])]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["motion", "dx", "dy", "dz", "rotation", "platform_edge", "start_height", "takeoff", "ground_obstacles", "aerial_obstacles"])]
     task: Option<PathBuf>,
     /// Robot description: a built-in name (mini-cheetah, mini-cheetah-paper) or a YAML file.
     #[arg(long, default_value = "mini-cheetah-paper")]
@@ -381,6 +386,7 @@ fn field_flag(field: &str) -> &str {
         "rotation_deg" => "--rotation",
         "platform_edge_m" => "--platform-edge",
         "start_height_m" => "--start-height",
+        "takeoff" => "--takeoff",
         f if f.starts_with("ground_obstacles") => "--ground-obstacle",
         f if f.starts_with("aerial_obstacles") => "--aerial-obstacle",
         _ => "--task",
@@ -414,6 +420,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
             t.rotation_deg = a.rotation;
             t.platform_edge_m = a.platform_edge;
             t.start_height_m = a.start_height;
+            t.takeoff = a.takeoff;
             t.ground_obstacles = a.ground_obstacles.clone();
             t.aerial_obstacles = a.aerial_obstacles.clone();
             (t, false)

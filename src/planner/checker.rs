@@ -160,6 +160,10 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
     let mut angle = Tracker::new("joint angle limits", "rad", 1e-9);
     let mut vel = Tracker::new("joint velocity limits", "rad/s", 1e-9);
     let mut torque = Tracker::new("joint torque limits", "N m", 1e-9);
+    // The drive in its electrical form: the winding voltage the torque and rate need,
+    // `R i + bemf` with `i = tau / (1.5 kt gr)` and `bemf = 2 kt gr qd`, within the battery's.
+    let mut voltage = Tracker::new("drive voltage R i + back EMF <= battery", "V", 1e-9);
+    let motor = &robot.motor;
     let mut clear = Tracker::new(
         "joints >= 0.05 m above ground, feet in flight above ground",
         "m",
@@ -209,7 +213,13 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
             for j in 0..3 {
                 angle.see((jl.q_min_rad[j] - q[j]).max(q[j] - jl.q_max_rad[j]), t);
                 vel.see(qd[j].abs() - jl.qd_max_rad_s[j], t);
+                let gr = robot.rotors.gear_ratio[j];
                 torque.see(tau[j].abs() - jl.tau_max_n_m[j], t);
+                torque.see(tau[j].abs() - gr * motor.motor_tau_max_n_m, t);
+                let current_a = tau[j] / (gr * 1.5 * motor.kt_n_m_per_a);
+                let bemf_v = 2.0 * motor.kt_n_m_per_a * gr * qd[j];
+                let volts = current_a * motor.resistance_ohm + bemf_v;
+                voltage.see(volts.abs() - motor.battery_voltage_v, t);
                 if !landing {
                     energy += (tau[j] * qd[j]).abs() * dt;
                 }
@@ -352,6 +362,7 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
             angle.check,
             vel.check,
             torque.check,
+            voltage.check,
             clear.check,
             obst.check,
             stance_fixed.check,

@@ -222,7 +222,7 @@ impl JumpProblem {
                     let (q, qd, tau) = (s.q[leg][j], s.qd[leg][j], s.tau[leg][j]);
                     angle.add((jl.q_min_rad[j] - q).max(q - jl.q_max_rad[j]));
                     vel.add(qd.abs() - jl.qd_max_rad_s[j]);
-                    torque.add(tau.abs() - jl.tau_max_n_m[j]);
+                    torque.add(self.drive[j].excess(tau, qd));
                     energy += (tau * qd).abs() * dt;
                 }
                 for p in [&s.hip_world[leg], &s.knee_world[leg]] {

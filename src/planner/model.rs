@@ -5,7 +5,7 @@
 //! posture) that both the fitness and the trajectory file use. The equations are in
 //! `docs/formulation.md`.
 use super::grf::{linear_force, position_from_force, quadratic_force, Move1d, Poly};
-use super::task::{MotionKind, MotionPlane, ResolvedTask, Task, TaskError};
+use super::task::{MotionKind, MotionPlane, ResolvedTask, Takeoff, Task, TaskError};
 use crate::robot::kinematics::{KneeDirection, LegKinematics};
 use crate::robot::{RobotDescription, JOINTS_PER_LEG, NUM_LEGS};
 use nalgebra::{Matrix3, Rotation3, Vector3};
@@ -33,6 +33,48 @@ pub const LANDING_WINDOW_S: f64 = 0.02;
 pub const HEIGHT_RESOLUTION_M: f64 = 1e-9;
 /// Duration of the landing hold appended to the trajectory file, s.
 pub const LANDING_HOLD_S: f64 = 0.3;
+
+/// What one joint's drive can give, from the motor model of the description (Cheetah-Software's
+/// `ActuatorModel`, the law the simulator applies): the per-joint clamp, the motor's peak torque
+/// through the gear, and the battery voltage against the back EMF. A motoring joint (torque and
+/// rate of one sign) loses torque linearly with speed and has none left at the no-load speed; a
+/// braking one is not limited by the voltage within that speed. The paper checks the torque and
+/// the rate apart; a plan that needs 19 N m from a knee at 99 % of its no-load speed would pass
+/// that and then fall short on the robot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DriveLimit {
+    /// min(joint clamp, gear x motor peak), N m.
+    pub cap_n_m: f64,
+    /// Joint torque at zero speed when the battery voltage alone limits it, N m.
+    pub stall_n_m: f64,
+    /// Torque lost per unit of motoring speed, N m s / rad.
+    pub slope_n_m_s_per_rad: f64,
+}
+
+impl DriveLimit {
+    /// The drive of joint `joint` (0 ab/ad, 1 hip, 2 knee).
+    pub fn new(robot: &RobotDescription, joint: usize) -> Self {
+        let m = &robot.motor;
+        let gr = robot.rotors.gear_ratio[joint];
+        // Upstream: tau_motor = 1.5 kt (V - bemf) / R, bemf = 2 kt gr qd.
+        let per_volt = gr * 1.5 * m.kt_n_m_per_a / m.resistance_ohm;
+        DriveLimit {
+            cap_n_m: robot.joints.tau_max_n_m[joint].min(gr * m.motor_tau_max_n_m),
+            stall_n_m: per_volt * m.battery_voltage_v,
+            slope_n_m_s_per_rad: per_volt * 2.0 * m.kt_n_m_per_a * gr,
+        }
+    }
+
+    /// How far `|tau|` at rate `qd` lies beyond what the drive gives, N m (<= 0 inside).
+    #[inline]
+    pub fn excess(&self, tau: f64, qd: f64) -> f64 {
+        let motoring_qd = if tau >= 0.0 { qd } else { -qd };
+        tau.abs()
+            - self
+                .cap_n_m
+                .min(self.stall_n_m - self.slope_n_m_s_per_rad * motoring_qd)
+    }
+}
 
 /// The phase a sample belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -104,6 +146,22 @@ pub const FLIP_DESIGN: [&str; 17] = [
     "vz_takeoff_m_s",
     "fz_takeoff_pair_n",
     "friction_ratio_takeoff",
+    "tuck",
+    "start_height_m",
+    "foot_offset_last_pair_m",
+    "foot_offset_first_pair_m",
+];
+/// Names of the design variables of the jumps that take off from all four feet
+/// ([`Takeoff::AllFeet`]): 12, as many as the paper's vector.
+pub const ALL_FEET_DESIGN: [&str; 12] = [
+    "four_feet_duration_s",
+    "s_takeoff_m",
+    "z_takeoff_m",
+    "theta_takeoff_rad",
+    "vz_takeoff_m_s",
+    "fz_takeoff_n",
+    "friction_ratio_takeoff",
+    "last_pair_share_takeoff",
     "tuck",
     "start_height_m",
     "foot_offset_last_pair_m",
@@ -315,6 +373,8 @@ pub struct JumpProblem {
     pub f_leg_max_n: f64,
     /// Upper bound of the takeoff speed the legs can produce, m/s.
     pub v_max_m_s: f64,
+    /// The drive of each joint kind (ab/ad, hip, knee): the torque level's limit.
+    pub drive: [DriveLimit; JOINTS_PER_LEG],
     pub lower: Vec<f64>,
     pub upper: Vec<f64>,
     pub names: &'static [&'static str],
@@ -478,6 +538,7 @@ impl JumpProblem {
             q_tuck,
             f_leg_max_n: f_leg_max,
             v_max_m_s: v_max,
+            drive: [0, 1, 2].map(|j| DriveLimit::new(robot, j)),
             lower: Vec::new(),
             upper: Vec::new(),
             names: &PLANAR_DESIGN,
@@ -546,6 +607,45 @@ impl JumpProblem {
         // ahead of its hip lowers the knee toward the floor), as far as the leg reaches at 80 %
         // of its length from the deepest crouch.
         let foot_reach = ((0.8 * l).powi(2) - h_lo * h_lo).max(0.0).sqrt();
+        if self.task.takeoff == Takeoff::AllFeet {
+            // The two phases' variables collapse into one push: its duration spans both phases'
+            // ranges; the takeoff state is bounded like the four-feet state at t1 (all feet down:
+            // legs not straight, the pitch the stroke allows), the CoM along the travel axis like
+            // the last pair's takeoff; the takeoff force is the whole body's, shared between the
+            // pairs by `last_pair_share_takeoff`.
+            self.names = &ALL_FEET_DESIGN;
+            let (a, b) = signed(dir, -0.15, 0.8 * l + lever);
+            let s2 = (s_last + a, s_last + b);
+            self.lower = vec![
+                dur.0,
+                s2.0,
+                0.5 * l,
+                th1.0,
+                0.3,
+                4.0 * 2.0 * F_Z_MIN_N,
+                -MU,
+                0.0,
+                0.0,
+                h_lo,
+                -foot_reach,
+                -foot_reach,
+            ];
+            self.upper = vec![
+                dur.1 + dur.1,
+                s2.1,
+                0.95 * l,
+                th1.1,
+                vmax,
+                mg,
+                MU,
+                1.0,
+                1.0,
+                h_hi,
+                0.0,
+                0.0,
+            ];
+            return;
+        }
         let s2 = if flip {
             (s_last - 0.5 * l, s_last + 0.5 * l)
         } else {
@@ -727,6 +827,9 @@ impl JumpProblem {
             plan.landing_angle_err_rad = (psi1 + om1 * tf - self.theta_target_rad).abs();
             return true;
         }
+        if self.task.takeoff == Takeoff::AllFeet {
+            return self.decode_all_feet(x, plan);
+        }
         let (d1, d2) = (x[0], x[1]);
         let (s1, z1, vs1, vz1, om1) = (x[2], x[3], x[5], x[6], x[7]);
         let th1 = if self.task.motion.is_flip() {
@@ -737,23 +840,7 @@ impl JumpProblem {
         let (s2, z2, vz2, fz_end, kappa, tuck) = (x[8], x[9], x[10], x[11], x[12], x[13]);
         let h0 = x[14];
         plan.h0 = h0;
-        plan.foot_world = self.foot_stance_world;
-        for (pair, off) in [(self.last_pair, x[15]), (self.first_pair, x[16])] {
-            for leg in pair {
-                let axis = if self.plane == MotionPlane::Lateral {
-                    1
-                } else {
-                    0
-                };
-                // Lateral: positive offsets widen the stance (outward of each side).
-                let sign = if axis == 1 {
-                    crate::robot::side_sign(leg)
-                } else {
-                    1.0
-                };
-                plan.foot_world[leg][axis] += sign * off;
-            }
-        }
+        self.place_feet(plan, x[15], x[16]);
         if d1 <= 0.0 || d2 <= 0.0 {
             return false;
         }
@@ -797,12 +884,7 @@ impl JumpProblem {
             },
         );
         plan.tau1 = Poly::from_coeffs(&[a, b]);
-        plan.c1_s = position_from_force(&plan.f1_s, m, 0.0, 0.0, 0.0);
-        plan.c1_z = position_from_force(&plan.f1_z, m, -g, h0, 0.0);
-        plan.th1 = position_from_force(&plan.tau1, ia, 0.0, 0.0, 0.0);
-        plan.v1_s = plan.c1_s.derivative();
-        plan.v1_z = plan.c1_z.derivative();
-        plan.om1 = plan.th1.derivative();
+        self.four_feet_motion(plan, h0);
         // Flight time from the takeoff height and vertical speed to the landing height; the
         // takeoff speed along the travel axis then lands the CoM exactly on the target.
         let tf = match flight_time(z2, vz2, z_land) {
@@ -861,6 +943,125 @@ impl JumpProblem {
         plan.om_to = plan.om2.eval(d2);
         plan.t3 = plan.t2 + tf;
         plan.landing_angle_err_rad = (plan.th_to + plan.om_to * tf - self.theta_target_rad).abs();
+        true
+    }
+
+    /// Places the stance feet of a planar plan by the foot offsets of the last and first pair.
+    fn place_feet(&self, plan: &mut Plan, off_last: f64, off_first: f64) {
+        plan.foot_world = self.foot_stance_world;
+        let axis = if self.plane == MotionPlane::Lateral {
+            1
+        } else {
+            0
+        };
+        for (pair, off) in [(self.last_pair, off_last), (self.first_pair, off_first)] {
+            for leg in pair {
+                // Lateral: positive offsets widen the stance (outward of each side).
+                let sign = if axis == 1 {
+                    crate::robot::side_sign(leg)
+                } else {
+                    1.0
+                };
+                plan.foot_world[leg][axis] += sign * off;
+            }
+        }
+    }
+
+    /// The CoM and angle of the four-feet phase from rest at (0, h0, 0) under its net wrench.
+    fn four_feet_motion(&self, plan: &mut Plan, h0: f64) {
+        let (m, ia) = (self.mass_kg, self.inertia_axis_kg_m2);
+        plan.c1_s = position_from_force(&plan.f1_s, m, 0.0, 0.0, 0.0);
+        plan.c1_z = position_from_force(&plan.f1_z, m, -GRAVITY_M_S2, h0, 0.0);
+        plan.th1 = position_from_force(&plan.tau1, ia, 0.0, 0.0, 0.0);
+        plan.v1_s = plan.c1_s.derivative();
+        plan.v1_z = plan.c1_z.derivative();
+        plan.om1 = plan.th1.derivative();
+    }
+
+    /// [`Self::decode`] for [`Takeoff::AllFeet`]: one four-feet push from rest to the takeoff
+    /// state, the net wrench quadratic in time with its takeoff values given (docs/formulation.md
+    /// section 3), then flight. Both contact lines stay down, so the angle is imposed like the
+    /// CoM: the takeoff angle is a design variable and the takeoff rate lands on the target angle.
+    fn decode_all_feet(&self, x: &[f64], plan: &mut Plan) -> bool {
+        let g = GRAVITY_M_S2;
+        let m = self.mass_kg;
+        let ia = self.inertia_axis_kg_m2;
+        let z_land = self.land_height_m + self.task.dz_m;
+        let (d1, s2, z2, th2, vz2) = (x[0], x[1], x[2], x[3], x[4]);
+        let (fz_end, kappa, share, tuck, h0) = (x[5], x[6], x[7], x[8], x[9]);
+        plan.h0 = h0;
+        self.place_feet(plan, x[10], x[11]);
+        if d1 <= 0.0 {
+            return false;
+        }
+        plan.t1 = d1;
+        plan.t2 = d1;
+        plan.tuck = tuck;
+        plan.f2_s = Poly::ZERO;
+        plan.f2_z = Poly::ZERO;
+        let tf = match flight_time(z2, vz2, z_land) {
+            Ok(tf) => tf,
+            Err(short) => {
+                plan.landing_height_short_m = short;
+                plan.landing_angle_err_rad = 0.0;
+                return true;
+            }
+        };
+        plan.landing_height_short_m = 0.0;
+        let vs2 = (self.s_target_m - s2) / tf;
+        let om2 = (self.theta_target_rad - th2) / tf;
+        let fs_end = kappa * fz_end;
+        plan.f1_s = quadratic_force(
+            m,
+            0.0,
+            d1,
+            Move1d {
+                p0: 0.0,
+                v0: 0.0,
+                p1: s2,
+                v1: vs2,
+            },
+            fs_end,
+        );
+        plan.f1_z = quadratic_force(
+            m,
+            -g,
+            d1,
+            Move1d {
+                p0: h0,
+                v0: 0.0,
+                p1: z2,
+                v1: vz2,
+            },
+            fz_end,
+        );
+        // The takeoff moment that gives the last pair `share` of the vertical force: the inverse
+        // of the split in `body_at` at the takeoff state.
+        let ra = self.plan_s(plan, self.last_pair[0]) - s2;
+        let rb = self.plan_s(plan, self.first_pair[0]) - s2;
+        let fza = share * fz_end;
+        let tau_end = -(fza * (ra - rb) + rb * fz_end) - z2 * fs_end;
+        plan.tau1 = quadratic_force(
+            ia,
+            0.0,
+            d1,
+            Move1d {
+                p0: 0.0,
+                v0: 0.0,
+                p1: th2,
+                v1: om2,
+            },
+            tau_end,
+        );
+        self.four_feet_motion(plan, h0);
+        plan.s_to = s2;
+        plan.z_to = z2;
+        plan.vs_to = vs2;
+        plan.vz_to = vz2;
+        plan.th_to = th2;
+        plan.om_to = om2;
+        plan.t3 = d1 + tf;
+        plan.landing_angle_err_rad = (th2 + om2 * tf - self.theta_target_rad).abs();
         true
     }
 
@@ -1348,5 +1549,95 @@ mod tests {
         let vz0 = (2.0 * g * 0.2).sqrt();
         let short = flight_time(0.3, vz0, 0.51).unwrap_err();
         assert!((short - 0.01).abs() < 1e-12, "{short}");
+    }
+
+    /// The all-feet push reaches the takeoff state of the design, ends on the takeoff forces it
+    /// names (the last pair's share included), and the flight lands on the target CoM and angle,
+    /// for designs spread over the bounds of a sagittal desk jump and a lateral jump.
+    #[test]
+    fn the_all_feet_push_meets_its_takeoff_values_and_lands_on_target() {
+        let robot = RobotDescription::builtin("mini-cheetah-paper").unwrap();
+        let mut desk = Task::new(MotionKind::FrontJump);
+        desk.dx_m = Some(0.5);
+        desk.dz_m = Some(0.27);
+        desk.platform_edge_m = Some(0.3);
+        desk.takeoff = Some(Takeoff::AllFeet);
+        let mut side = Task::new(MotionKind::RightJump);
+        side.dy_m = Some(-0.2);
+        side.takeoff = Some(Takeoff::AllFeet);
+        let mut checked = 0;
+        for task in [desk, side] {
+            let p = JumpProblem::new(&robot, &task).unwrap();
+            assert_eq!(p.lower.len(), ALL_FEET_DESIGN.len());
+            let mut plan = Plan::default();
+            for k in 0..40 {
+                // A deterministic spread over the box (golden-ratio sequence per coordinate).
+                let x: Vec<f64> = (0..p.lower.len())
+                    .map(|i| {
+                        let u = ((k as f64 + 1.0) * (0.618_033_988_75 + 0.1 * i as f64)).fract();
+                        p.lower[i] + u * (p.upper[i] - p.lower[i])
+                    })
+                    .collect();
+                assert!(p.decode(&x, &mut plan));
+                if plan.landing_height_short_m > 0.0 {
+                    continue;
+                }
+                checked += 1;
+                let d1 = x[0];
+                assert_eq!(plan.t1, plan.t2, "no two-feet phase");
+                let start = p.body_at(&plan, 0.0);
+                assert!((start.com_pos_world[2] - x[9]).abs() < 1e-12);
+                assert!(start.com_vel_world.norm() < 1e-12 && start.omega_rad_s.abs() < 1e-12);
+                let near = |a: f64, b: f64, tol: f64, what: &str| {
+                    assert!((a - b).abs() < tol, "{}: {what} {a} vs {b}", task.motion)
+                };
+                // The takeoff state, from the phase's polynomials at its end.
+                near(plan.c1_s.eval(d1), x[1], 1e-9, "s at takeoff");
+                near(plan.c1_z.eval(d1), x[2], 1e-9, "z at takeoff");
+                near(plan.th1.eval(d1), x[3], 1e-9, "angle at takeoff");
+                near(plan.v1_z.eval(d1), x[4], 1e-8, "vz at takeoff");
+                near(plan.v1_s.eval(d1), plan.vs_to, 1e-8, "vs at takeoff");
+                near(plan.om1.eval(d1), plan.om_to, 1e-8, "omega at takeoff");
+                // The takeoff forces, summed over the feet of `body_at` just before takeoff.
+                let b = p.body_at(&plan, d1 * (1.0 - 1e-12));
+                assert_eq!(b.phase, Phase::FourFeet);
+                let axis = if p.plane == MotionPlane::Lateral {
+                    1
+                } else {
+                    0
+                };
+                let fz: f64 = b.grf_world.iter().map(|f| f[2]).sum();
+                let fs: f64 = b.grf_world.iter().map(|f| f[axis]).sum();
+                let fz_last: f64 = p.last_pair.iter().map(|&l| b.grf_world[l][2]).sum();
+                near(fz, x[5], 1e-6, "vertical force at takeoff");
+                near(fs, x[6] * x[5], 1e-6, "horizontal force at takeoff");
+                near(
+                    fz_last,
+                    x[7] * x[5],
+                    1e-6,
+                    "last pair's vertical force at takeoff",
+                );
+                // Ballistic flight onto the target.
+                let tf = plan.t3 - plan.t2;
+                let z_land = p.land_height_m + p.task.dz_m;
+                near(plan.s_to + plan.vs_to * tf, p.s_target_m, 1e-9, "landing s");
+                near(
+                    plan.z_to + plan.vz_to * tf - 0.5 * GRAVITY_M_S2 * tf * tf,
+                    z_land,
+                    1e-6,
+                    "landing z",
+                );
+                near(
+                    plan.th_to + plan.om_to * tf,
+                    p.theta_target_rad,
+                    1e-12,
+                    "landing angle",
+                );
+            }
+        }
+        assert!(
+            checked > 20,
+            "only {checked} designs reached the landing height"
+        );
     }
 }

@@ -147,6 +147,46 @@ impl FromStr for MotionKind {
     }
 }
 
+/// How the stance ends: which feet push until takeoff.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Takeoff {
+    /// The paper's phases: four feet, then the last pair alone, then flight.
+    #[default]
+    LastPair,
+    /// Four feet push until takeoff (no two-feet phase): the two contact lines control the pitch
+    /// (or roll) up to the takeoff, which one pair alone cannot. The yaw spin always takes off so.
+    AllFeet,
+}
+
+impl Takeoff {
+    pub fn name(self) -> &'static str {
+        match self {
+            Takeoff::LastPair => "last-pair",
+            Takeoff::AllFeet => "all-feet",
+        }
+    }
+}
+
+impl fmt::Display for Takeoff {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Takeoff {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "last-pair" => Ok(Takeoff::LastPair),
+            "all-feet" => Ok(Takeoff::AllFeet),
+            _ => Err(format!(
+                "unknown takeoff `{s}` (expected last-pair or all-feet)"
+            )),
+        }
+    }
+}
+
 /// An obstacle, as a band along the motion's travel axis (x for sagittal motions, y for lateral
 /// ones, measured in the world frame from the start position of the CoM).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -239,6 +279,10 @@ pub struct Task {
     /// design variable within 0.4 to 0.7 of the leg length l2 + l3).
     #[serde(default)]
     pub start_height_m: Option<f64>,
+    /// Which feet push until takeoff; default: the last pair (the paper's phases), all four for
+    /// the yaw spin. Flips take off from the last pair only.
+    #[serde(default)]
+    pub takeoff: Option<Takeoff>,
     #[serde(default)]
     pub ground_obstacles: Vec<Obstacle>,
     #[serde(default)]
@@ -281,6 +325,9 @@ pub struct ResolvedTask {
     pub platform_edge_m: f64,
     /// Fixed start crouch height, m; None: a design variable.
     pub start_height_m: Option<f64>,
+    /// Which feet push until takeoff (files written before this field read as the default).
+    #[serde(default)]
+    pub takeoff: Takeoff,
     pub ground_obstacles: Vec<Obstacle>,
     pub aerial_obstacles: Vec<Obstacle>,
 }
@@ -307,6 +354,7 @@ impl Task {
             rotation_deg: None,
             platform_edge_m: None,
             start_height_m: None,
+            takeoff: None,
             ground_obstacles: Vec::new(),
             aerial_obstacles: Vec::new(),
         }
@@ -553,6 +601,20 @@ impl Task {
                 }
             }
         }
+        let takeoff = match (m, self.takeoff) {
+            (MotionKind::YawSpin, Some(Takeoff::LastPair)) => return Err(task_err(
+                "takeoff",
+                "yaw-spin pushes with all four feet until takeoff: use all-feet or leave it out",
+            )),
+            (MotionKind::YawSpin, _) => Takeoff::AllFeet,
+            (m, Some(Takeoff::AllFeet)) if m.is_flip() => return Err(task_err(
+                "takeoff",
+                format!(
+                    "{m} takes off from the pair it rotates over: use last-pair or leave it out"
+                ),
+            )),
+            (_, t) => t.unwrap_or_default(),
+        };
         Ok(ResolvedTask {
             motion: m,
             dx_m: dx,
@@ -561,6 +623,7 @@ impl Task {
             rotation_deg: rot,
             platform_edge_m: edge,
             start_height_m: h0,
+            takeoff,
             ground_obstacles: self.ground_obstacles.clone(),
             aerial_obstacles: self.aerial_obstacles.clone(),
         })
@@ -615,6 +678,13 @@ mod tests {
         t.rotation_deg = Some(-10.0);
         assert_eq!(t.resolve(l).unwrap_err().field, "rotation_deg");
         assert!("hop".parse::<MotionKind>().is_err());
+        let mut t = Task::new(MotionKind::YawSpin);
+        t.takeoff = Some(Takeoff::LastPair);
+        assert_eq!(t.resolve(l).unwrap_err().field, "takeoff");
+        let mut t = Task::new(MotionKind::LeftFlip);
+        t.takeoff = Some(Takeoff::AllFeet);
+        assert_eq!(t.resolve(l).unwrap_err().field, "takeoff");
+        assert!("both".parse::<Takeoff>().is_err());
     }
 
     #[test]
@@ -627,5 +697,15 @@ mod tests {
         assert_eq!(r.start_height_m, None);
         let t: Task = serde_json::from_str(r#"{"motion":"front-jump","dx_m":0.3}"#).unwrap();
         assert_eq!(t.resolve(0.4).unwrap().dx_m, 0.3);
+        assert_eq!(t.resolve(0.4).unwrap().takeoff, Takeoff::LastPair);
+        assert_eq!(
+            r.takeoff,
+            Takeoff::AllFeet,
+            "the spin has no two-feet phase"
+        );
+        let t: Task =
+            serde_json::from_str(r#"{"motion":"front-jump","dx_m":0.5,"takeoff":"all-feet"}"#)
+                .unwrap();
+        assert_eq!(t.resolve(0.4).unwrap().takeoff, Takeoff::AllFeet);
     }
 }

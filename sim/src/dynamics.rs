@@ -5,7 +5,11 @@
 //! bias (RNEA). The trunk velocity is the spatial velocity in trunk coordinates `[omega; v]`; its
 //! time derivative is the trunk's spatial acceleration in trunk coordinates.
 use crate::model::{Model, NUM_BODIES, NUM_DOF, NUM_LINKS};
-use crate::spatial::{ang, cross_force, inertia_to_parent_revolute, join, lin, Xform};
+use crate::spatial::{
+    ang, cross_force, diag_apply_force_transpose, inertia_to_parent_revolute, join, lin,
+    rev_apply_force_transpose, rev_apply_motion, Xform,
+};
+use cheetah_jump::robot::{JOINTS_PER_LEG, NUM_LEGS};
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, UnitQuaternion, Vector3, Vector6};
 
 /// `v x m` for `m = [w e_ax; 0]` (a joint's velocity about a unit axis): the motion cross
@@ -92,6 +96,8 @@ pub struct Workspace {
     pa_rot: [Vector6<f64>; NUM_BODIES],
     u_tot: [Vector6<f64>; NUM_BODIES],
     d: [f64; NUM_BODIES],
+    /// `1 / d` (the fast paths multiply by it).
+    inv_d: [f64; NUM_BODIES],
     u: [f64; NUM_BODIES],
     a: [Vector6<f64>; NUM_BODIES],
     /// External spatial forces on each body, body coordinates (contact), N and N m.
@@ -116,6 +122,7 @@ impl Default for Workspace {
             pa_rot: [Vector6::zeros(); NUM_BODIES],
             u_tot: [Vector6::zeros(); NUM_BODIES],
             d: [0.0; NUM_BODIES],
+            inv_d: [0.0; NUM_BODIES],
             u: [0.0; NUM_BODIES],
             a: [Vector6::zeros(); NUM_BODIES],
             f_ext: [Vector6::zeros(); NUM_BODIES],
@@ -237,12 +244,13 @@ impl Workspace {
     /// this state. `tau` are the joint torques, `gravity_world` the gravity acceleration, m/s^2.
     #[inline(always)]
     pub fn aba(&mut self, model: &Model, tau: &JointVec, gravity_world: &Vector3<f64>) -> Accel {
-        self.aba_with::<false>(model, tau, gravity_world)
+        self.aba_generic(model, tau, gravity_world)
     }
 
-    /// [`Self::aba`] with the trunk's 6x6 solve by [`spd_solve6`] instead of nalgebra's
-    /// Cholesky: the same result to rounding, several times cheaper. The adaptive mode's long
-    /// steps use it; the fixed steps keep [`Self::aba`], bitwise as before.
+    /// [`Self::aba`] for the adaptive mode's long steps: the same recursion, with the trunk's 6x6
+    /// solve by [`spd_solve6`] instead of nalgebra's Cholesky and the per-link work specialised
+    /// (see [`Self::articulated_pass`]). The same result to rounding, cheaper. The fixed steps
+    /// keep [`Self::aba`], bitwise as before.
     #[inline(always)]
     pub fn aba_fast_root(
         &mut self,
@@ -250,19 +258,19 @@ impl Workspace {
         tau: &JointVec,
         gravity_world: &Vector3<f64>,
     ) -> Accel {
-        self.aba_with::<true>(model, tau, gravity_world)
+        self.bias_forces(model);
+        let rel = self.articulated_pass::<false>(model, tau, &JointVec::zeros());
+        let rt = self.rot_world[0].transpose();
+        Accel {
+            base: rel.base + join(&Vector3::zeros(), &(rt * gravity_world)),
+            qdd: rel.qdd,
+        }
     }
 
+    /// The bias forces `v x* I v - f_ext` of the bodies and `v_rot x* I_rot v_rot` of the rotors,
+    /// the start of the articulated-body backward pass.
     #[inline(always)]
-    fn aba_with<const FAST_ROOT: bool>(
-        &mut self,
-        model: &Model,
-        tau: &JointVec,
-        gravity_world: &Vector3<f64>,
-    ) -> Accel {
-        // Gravity enters as a fictitious acceleration of the trunk, so the recursions below work
-        // with accelerations relative to free fall.
-        self.ia = model.body_inertia_with_rotors;
+    fn bias_forces(&mut self, model: &Model) {
         let v0 = self.v[0];
         self.pa[0] = cross_force(&v0, &(model.trunk_inertia * v0)) - self.f_ext[0];
         for (k, link) in model.links.iter().enumerate() {
@@ -272,6 +280,156 @@ impl Workspace {
             let vr = self.v_rot[i];
             self.pa_rot[i] = cross_force(&vr, &link.rotor_inertia_diag.component_mul(&vr));
         }
+    }
+
+    /// The backward and forward passes of the articulated-body algorithm for the long steps,
+    /// written for the model's fixed layout (every leg an ab/ad joint about x, then hip and knee
+    /// about y; checked by `Model::new`) so that each joint axis is a compile-time constant:
+    /// - the link transforms act through the two products their joint rotation mixes
+    ///   ([`rev_apply_motion`]) and the rotor transforms through their signed diagonal;
+    /// - a shank is a leaf, so its articulated inertia is its body inertia, read in place, and
+    ///   the thighs and ab/ad links (one child each) get theirs written as `I + child - U U^T/D`
+    ///   without a copy of all thirteen first;
+    /// - the velocity-product terms `c` are zero on the joint axis, so `Ia c` skips two
+    ///   columns and the rotor's `U_rot c_rot` (zero) is left out;
+    /// - the shanks' accelerations, needed by no child, are not formed.
+    ///
+    /// With `IMPULSE` there are no velocity terms, the bias forces start at zero and `extra_d`
+    /// adds to each joint's `D`: the solve of [`Self::joint_impulse_response`]. Otherwise `tau`
+    /// are the joint torques and the bias forces `pa`, `pa_rot` must be set. Returns the trunk
+    /// acceleration relative to free fall (or the twist change) and the joint accelerations.
+    #[inline(always)]
+    fn articulated_pass<const IMPULSE: bool>(
+        &mut self,
+        model: &Model,
+        tau: &JointVec,
+        extra_d: &JointVec,
+    ) -> Accel {
+        self.ia[0] = model.body_inertia_with_rotors[0];
+        if IMPULSE {
+            self.pa[0] = Vector6::zeros();
+        }
+        for leg in (0..NUM_LEGS).rev() {
+            let o = leg * JOINTS_PER_LEG;
+            self.backward_link::<1, IMPULSE>(model, o + 2, tau[o + 2], extra_d[o + 2]);
+            self.backward_link::<1, IMPULSE>(model, o + 1, tau[o + 1], extra_d[o + 1]);
+            self.backward_link::<0, IMPULSE>(model, o, tau[o], extra_d[o]);
+        }
+        let a0 = -spd_solve6(&self.ia[0], &self.pa[0]);
+        self.a[0] = a0;
+        let mut qdd = JointVec::zeros();
+        for leg in 0..NUM_LEGS {
+            let o = leg * JOINTS_PER_LEG;
+            qdd[o] = self.forward_link::<0, IMPULSE, true>(model, o);
+            qdd[o + 1] = self.forward_link::<1, IMPULSE, true>(model, o + 1);
+            qdd[o + 2] = self.forward_link::<1, IMPULSE, false>(model, o + 2);
+        }
+        Accel { base: a0, qdd }
+    }
+
+    /// One link of the backward pass of [`Self::articulated_pass`], joint axis `AX`.
+    #[inline(always)]
+    fn backward_link<const AX: usize, const IMPULSE: bool>(
+        &mut self,
+        model: &Model,
+        k: usize,
+        tau: f64,
+        extra_d: f64,
+    ) {
+        let i = k + 1;
+        let link = &model.links[k];
+        debug_assert_eq!(link.axis.index(), AX);
+        let p = link.parent;
+        let leaf = k % JOINTS_PER_LEG == JOINTS_PER_LEG - 1;
+        let ia = if leaf {
+            &model.body_inertia_with_rotors[i]
+        } else {
+            &self.ia[i]
+        };
+        let (c, s) = self.cos_sin[i];
+        let (t, r) = (&link.tree_diag, &link.tree.r);
+        let u_vec: Vector6<f64> = ia.column(AX).into_owned();
+        let u_tot = rev_apply_force_transpose::<AX>(c, s, t, r, &u_vec) + link.rotor_u_parent;
+        let d = u_vec[AX] + link.rotor_d + if IMPULSE { extra_d } else { 0.0 };
+        let inv_d = 1.0 / d;
+        let pa_i = if IMPULSE && leaf {
+            Vector6::zeros()
+        } else {
+            self.pa[i]
+        };
+        let (u, pa_up) = if IMPULSE {
+            let u = tau - pa_i[AX];
+            (u, rev_apply_force_transpose::<AX>(c, s, t, r, &pa_i))
+        } else {
+            let ci = &self.c[i];
+            let u = tau - pa_i[AX] - link.gear_ratio * self.pa_rot[i][AX] - u_vec.dot(ci);
+            let pa_link = pa_i + mat_vec_off_axis::<AX>(ia, ci);
+            let pa_rotor = self.pa_rot[i] + link.rotor_inertia_diag.component_mul(&self.c_rot[i]);
+            let up = rev_apply_force_transpose::<AX>(c, s, t, r, &pa_link)
+                + diag_apply_force_transpose(&link.rotor_tree_diag, &link.rotor_tree.r, &pa_rotor);
+            (u, up)
+        };
+        let child = inertia_to_parent_revolute(ia, AX, c, s, t, r);
+        let pa_child = pa_up + u_tot * (u * inv_d);
+        self.u_tot[i] = u_tot;
+        self.inv_d[i] = inv_d;
+        self.u[i] = u;
+        if p == 0 {
+            fold_child(&mut self.ia[0], &child, &u_tot, inv_d);
+            self.pa[0] += pa_child;
+        } else {
+            fold_child_onto(
+                &mut self.ia[p],
+                &model.body_inertia_with_rotors[p],
+                &child,
+                &u_tot,
+                inv_d,
+            );
+            if IMPULSE {
+                self.pa[p] = pa_child;
+            } else {
+                self.pa[p] += pa_child;
+            }
+        }
+    }
+
+    /// One link of the forward pass of [`Self::articulated_pass`]: returns the joint
+    /// acceleration, and stores the link's acceleration when `CHILDREN` need it.
+    #[inline(always)]
+    fn forward_link<const AX: usize, const IMPULSE: bool, const CHILDREN: bool>(
+        &mut self,
+        model: &Model,
+        k: usize,
+    ) -> f64 {
+        let i = k + 1;
+        let link = &model.links[k];
+        let ap = self.a[link.parent];
+        let qdd = (self.u[i] - self.u_tot[i].dot(&ap)) * self.inv_d[i];
+        if CHILDREN {
+            let (c, s) = self.cos_sin[i];
+            let mut a = rev_apply_motion::<AX>(c, s, &link.tree_diag, &link.tree.r, &ap);
+            if !IMPULSE {
+                a += self.c[i];
+            }
+            a[AX] += qdd;
+            self.a[i] = a;
+        }
+        qdd
+    }
+
+    /// [`Self::aba`] on the generic transforms, with nalgebra's Cholesky for the trunk: the
+    /// fixed steps' path, kept bitwise as it was.
+    #[inline(always)]
+    fn aba_generic(
+        &mut self,
+        model: &Model,
+        tau: &JointVec,
+        gravity_world: &Vector3<f64>,
+    ) -> Accel {
+        // Gravity enters as a fictitious acceleration of the trunk, so the recursions below work
+        // with accelerations relative to free fall.
+        self.ia = model.body_inertia_with_rotors;
+        self.bias_forces(model);
         for k in (0..NUM_LINKS).rev() {
             let i = k + 1;
             let link = &model.links[k];
@@ -307,14 +465,10 @@ impl Workspace {
         let rt = self.rot_world[0].transpose();
         let a_grav = join(&Vector3::zeros(), &(rt * gravity_world));
         let ia0 = self.ia[0];
-        let a0_rel = if FAST_ROOT {
-            -spd_solve6(&ia0, &self.pa[0])
-        } else {
-            -ia0.cholesky().map_or_else(
-                || ia0.lu().solve(&self.pa[0]).unwrap_or_else(Vector6::zeros),
-                |ch| ch.solve(&self.pa[0]),
-            )
-        };
+        let a0_rel = -ia0.cholesky().map_or_else(
+            || ia0.lu().solve(&self.pa[0]).unwrap_or_else(Vector6::zeros),
+            |ch| ch.solve(&self.pa[0]),
+        );
         self.a[0] = a0_rel;
         let mut qdd = JointVec::zeros();
         for (k, link) in model.links.iter().enumerate() {
@@ -345,43 +499,7 @@ impl Workspace {
         impulse: &JointVec,
         extra_d: &JointVec,
     ) -> Accel {
-        self.ia = model.body_inertia_with_rotors;
-        self.pa = [Vector6::zeros(); NUM_BODIES];
-        for k in (0..NUM_LINKS).rev() {
-            let i = k + 1;
-            let link = &model.links[k];
-            let p = link.parent;
-            let ax = link.axis.index();
-            let xup = &self.xup[i];
-            let ia = &self.ia[i];
-            let u_vec: Vector6<f64> = ia.column(ax).into_owned();
-            let u_tot = xup.apply_force_transpose(&u_vec) + link.rotor_u_parent;
-            self.u_tot[i] = u_tot;
-            let d = u_vec[ax] + link.rotor_d + extra_d[k];
-            self.d[i] = d;
-            let u = impulse[k] - self.pa[i][ax];
-            self.u[i] = u;
-            let inv_d = 1.0 / d;
-            let (cos_q, sin_q) = self.cos_sin[i];
-            let child =
-                inertia_to_parent_revolute(ia, ax, cos_q, sin_q, &link.tree_diag, &link.tree.r);
-            let pa_child = xup.apply_force_transpose(&self.pa[i]) + u_tot * (u * inv_d);
-            fold_child(&mut self.ia[p], &child, &u_tot, inv_d);
-            self.pa[p] += pa_child;
-        }
-        let ia0 = self.ia[0];
-        let a0 = -spd_solve6(&ia0, &self.pa[0]);
-        self.a[0] = a0;
-        let mut qdd = JointVec::zeros();
-        for (k, link) in model.links.iter().enumerate() {
-            let i = k + 1;
-            let ap_parent = self.a[link.parent];
-            let mut a = self.xup[i].apply_motion(&ap_parent);
-            qdd[k] = (self.u[i] - self.u_tot[i].dot(&ap_parent)) / self.d[i];
-            a[link.axis.index()] += qdd[k];
-            self.a[i] = a;
-        }
-        Accel { base: a0, qdd }
+        self.articulated_pass::<true>(model, impulse, extra_d)
     }
 
     /// Joint-space mass matrix by the composite-rigid-body algorithm, generalised velocity
@@ -543,29 +661,34 @@ impl Workspace {
     }
 }
 
-/// `a x = b` for a symmetric positive definite 6x6 `a` by a Cholesky factorisation written out on
-/// the fixed size and inlined (nalgebra's generic one is a call and several times slower here).
-/// A matrix that is not positive definite falls back to LU, and a singular one gives zero, as
-/// the nalgebra path does.
+/// `a x = b` for a symmetric positive definite 6x6 `a` by an `L D L^T` factorisation written out
+/// on the fixed size and inlined (nalgebra's generic Cholesky is a call and several times slower
+/// here). `L D L^T` needs no square roots, and the solves multiply by the six reciprocal pivots
+/// instead of dividing: the root solve is on the critical path of every evaluation, and a
+/// square root or a division costs as much latency as a dozen products. A matrix that is not
+/// positive definite falls back to LU, and a singular one gives zero, as the nalgebra path does.
 #[inline(always)]
 pub fn spd_solve6(a: &Matrix6<f64>, b: &Vector6<f64>) -> Vector6<f64> {
+    // l[i][k] = L_ik (unit lower triangular), w[i][k] = L_ik d_k, inv_d[k] = 1 / d_k.
     let mut l = [[0.0f64; 6]; 6];
+    let mut w = [[0.0f64; 6]; 6];
+    let mut inv_d = [0.0f64; 6];
     for j in 0..6 {
         let mut d = a[(j, j)];
-        for v in &l[j][..j] {
-            d -= v * v;
+        for (lv, wv) in l[j][..j].iter().zip(&w[j][..j]) {
+            d -= lv * wv;
         }
         if d.is_nan() || d <= 0.0 {
             return a.lu().solve(b).unwrap_or_else(Vector6::zeros);
         }
-        let ljj = d.sqrt();
-        l[j][j] = ljj;
-        let inv = 1.0 / ljj;
+        let inv = 1.0 / d;
+        inv_d[j] = inv;
         for i in j + 1..6 {
             let mut s = a[(i, j)];
-            for (x, y) in l[i][..j].iter().zip(&l[j][..j]) {
+            for (x, y) in l[i][..j].iter().zip(&w[j][..j]) {
                 s -= x * y;
             }
+            w[i][j] = s;
             l[i][j] = s * inv;
         }
     }
@@ -575,15 +698,15 @@ pub fn spd_solve6(a: &Matrix6<f64>, b: &Vector6<f64>) -> Vector6<f64> {
         for k in 0..i {
             s -= l[i][k] * y[k];
         }
-        y[i] = s / l[i][i];
+        y[i] = s;
     }
     let mut x = Vector6::zeros();
     for i in (0..6).rev() {
-        let mut s = y[i];
+        let mut s = y[i] * inv_d[i];
         for k in i + 1..6 {
             s -= l[k][i] * x[k];
         }
-        x[i] = s / l[i][i];
+        x[i] = s;
     }
     x
 }
@@ -604,6 +727,47 @@ fn fold_child(parent: &mut Matrix6<f64>, child: &Matrix6<f64>, u_tot: &Vector6<f
             *pv += cv - wc * ur;
         }
     }
+}
+
+/// `parent = base + child - u_tot u_tot^T / d`: [`fold_child`] for a parent with this one child,
+/// written without first copying `base` into `parent`.
+#[inline(always)]
+fn fold_child_onto(
+    parent: &mut Matrix6<f64>,
+    base: &Matrix6<f64>,
+    child: &Matrix6<f64>,
+    u_tot: &Vector6<f64>,
+    inv_d: f64,
+) {
+    let w = u_tot * inv_d;
+    for (((pc, bc), cc), wc) in parent
+        .data
+        .0
+        .iter_mut()
+        .zip(base.data.0.iter())
+        .zip(child.data.0.iter())
+        .zip(w.iter())
+    {
+        for (((pv, bv), cv), ur) in pc.iter_mut().zip(bc).zip(cc).zip(u_tot.iter()) {
+            *pv = bv + cv - wc * ur;
+        }
+    }
+}
+
+/// `m c` for a velocity-product term `c` of a joint about axis `AX`, whose entries `AX` and
+/// `AX + 3` are zero (`v x [w e_AX; 0]`): those two columns are skipped.
+#[inline(always)]
+fn mat_vec_off_axis<const AX: usize>(m: &Matrix6<f64>, c: &Vector6<f64>) -> Vector6<f64> {
+    let mut out = Vector6::zeros();
+    for (j, col) in m.data.0.iter().enumerate() {
+        if j == AX || j == AX + 3 {
+            continue;
+        }
+        for (o, v) in out.iter_mut().zip(col) {
+            *o += v * c[j];
+        }
+    }
+    out
 }
 
 /// Foot position in the hip frame and its Jacobian.

@@ -79,6 +79,8 @@ pub struct LinkModel {
     pub com_link_m: Vector3<f64>,
     /// Parent frame to the rotor frame (the rotor is a body of the parent link).
     pub rotor_tree: Xform,
+    /// Diagonal of `rotor_tree.e` (a signed diagonal too).
+    pub rotor_tree_diag: Vector3<f64>,
     /// Rotor spatial inertia in the rotor frame (axisymmetric about its spin axis, so constant in
     /// the parent frame whatever the rotor angle).
     pub rotor_inertia: Matrix6<f64>,
@@ -233,8 +235,10 @@ impl Model {
                 let xr = rotor_tree.to_matrix();
                 let urot = irot * srot;
                 let tree_diag = tree.e.diagonal();
+                let rotor_tree_diag = rotor_tree.e.diagonal();
                 assert!(
-                    (tree.e - Matrix3::from_diagonal(&tree_diag)).norm() == 0.0,
+                    (tree.e - Matrix3::from_diagonal(&tree_diag)).norm() == 0.0
+                        && (rotor_tree.e - Matrix3::from_diagonal(&rotor_tree_diag)).norm() == 0.0,
                     "tree rotations must be signed diagonals"
                 );
                 links.push(LinkModel {
@@ -246,6 +250,7 @@ impl Model {
                     mass_kg: inertia.mass_kg,
                     com_link_m: com,
                     rotor_tree,
+                    rotor_tree_diag,
                     rotor_inertia: irot,
                     rotor_inertia_diag: irot.diagonal(),
                     rotor_s: srot,
@@ -257,6 +262,14 @@ impl Model {
                 });
                 debug_assert!((irot - Matrix6::from_diagonal(&irot.diagonal())).norm() == 0.0);
             }
+        }
+        // The fast paths of the dynamics rely on this layout: per leg an ab/ad joint about x on
+        // the trunk, then the hip and the knee about y, each on the previous link.
+        for (k, l) in links.iter().enumerate() {
+            let j = k % JOINTS_PER_LEG;
+            let axis = if j == 0 { Axis::X } else { Axis::Y };
+            let parent = if j == 0 { 0 } else { k };
+            assert!(l.axis == axis && l.parent == parent, "leg layout");
         }
         let mut points = [PointDef {
             body: 0,

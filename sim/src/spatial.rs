@@ -124,6 +124,89 @@ impl Xform {
     }
 }
 
+/// `E x` for the rotation `E = R_AX(q) diag(t)` of a revolute link's transform (`R_AX` the
+/// coordinate rotation about axis `AX`, 0 x or 1 y, at `(cos q, sin q)`; `t` the signed diagonal
+/// of the tree rotation): the two products that mix, nothing else. The fast paths of the
+/// articulated-body recursion use it in place of the 3x3 product.
+#[inline(always)]
+fn rev_rotate<const AX: usize>(c: f64, s: f64, t: &Vector3<f64>, x: &Vector3<f64>) -> Vector3<f64> {
+    let (y0, y1, y2) = (t.x * x.x, t.y * x.y, t.z * x.z);
+    if AX == 0 {
+        Vector3::new(y0, c * y1 + s * y2, c * y2 - s * y1)
+    } else {
+        Vector3::new(c * y0 - s * y2, y1, s * y0 + c * y2)
+    }
+}
+
+/// `E^T x` for the `E` of [`rev_rotate`].
+#[inline(always)]
+fn rev_rotate_t<const AX: usize>(
+    c: f64,
+    s: f64,
+    t: &Vector3<f64>,
+    x: &Vector3<f64>,
+) -> Vector3<f64> {
+    let y = if AX == 0 {
+        Vector3::new(x.x, c * x.y - s * x.z, s * x.y + c * x.z)
+    } else {
+        Vector3::new(c * x.x + s * x.z, x.y, c * x.z - s * x.x)
+    };
+    Vector3::new(t.x * y.x, t.y * y.y, t.z * y.z)
+}
+
+/// [`Xform::apply_motion`] for the transform `X = XJ(q) Xtree` of a revolute joint about axis
+/// `AX` (0 x, 1 y) at `(cos q, sin q)`, with the tree rotation the signed diagonal `t` and the
+/// tree translation `r`.
+#[inline(always)]
+pub fn rev_apply_motion<const AX: usize>(
+    c: f64,
+    s: f64,
+    t: &Vector3<f64>,
+    r: &Vector3<f64>,
+    v: &Vector6<f64>,
+) -> Vector6<f64> {
+    let w = ang(v);
+    let vl = lin(v) - r.cross(&w);
+    join(
+        &rev_rotate::<AX>(c, s, t, &w),
+        &rev_rotate::<AX>(c, s, t, &vl),
+    )
+}
+
+/// [`Xform::apply_force_transpose`] for the revolute transform of [`rev_apply_motion`].
+#[inline(always)]
+pub fn rev_apply_force_transpose<const AX: usize>(
+    c: f64,
+    s: f64,
+    t: &Vector3<f64>,
+    r: &Vector3<f64>,
+    f: &Vector6<f64>,
+) -> Vector6<f64> {
+    let n = rev_rotate_t::<AX>(c, s, t, &ang(f));
+    let fl = rev_rotate_t::<AX>(c, s, t, &lin(f));
+    join(&(n + r.cross(&fl)), &fl)
+}
+
+/// [`Xform::apply_motion`] for a transform whose rotation is the signed diagonal `t` (the rotor
+/// frames).
+#[inline(always)]
+pub fn diag_apply_motion(t: &Vector3<f64>, r: &Vector3<f64>, v: &Vector6<f64>) -> Vector6<f64> {
+    let w = ang(v);
+    let vl = lin(v) - r.cross(&w);
+    join(&t.component_mul(&w), &t.component_mul(&vl))
+}
+
+/// [`Xform::apply_force_transpose`] for a transform whose rotation is the signed diagonal `t`.
+#[inline(always)]
+pub fn diag_apply_force_transpose(
+    t: &Vector3<f64>,
+    r: &Vector3<f64>,
+    f: &Vector6<f64>,
+) -> Vector6<f64> {
+    let fl = t.component_mul(&lin(f));
+    join(&(t.component_mul(&ang(f)) + r.cross(&fl)), &fl)
+}
+
 /// The parent-coordinates inertia `X^T M X` of a revolute link whose transform is `X = XJ(q) *
 /// Xtree`, with the joint rotation about coordinate axis `axis` (0 x, 1 y, 2 z) at angle `q`
 /// given as `(cos q, sin q)`, and a tree transform whose rotation is diagonal (entries +-1):
@@ -341,6 +424,36 @@ mod tests {
                 let got = inertia_to_parent_revolute(&m, axis, q.cos(), q.sin(), &diag, &r);
                 assert!((got - want).norm() < 1e-14, "axis {axis}");
             }
+        }
+    }
+
+    #[test]
+    fn revolute_and_diagonal_transforms_match_the_generic_ones() {
+        let v = Vector6::new(0.3, -1.0, 2.0, 0.5, 0.25, -0.75);
+        let r = Vector3::new(0.02, -0.062, -0.209);
+        for diag in [Vector3::new(1.0, 1.0, 1.0), Vector3::new(-1.0, -1.0, 1.0)] {
+            let t = Matrix3::from_diagonal(&diag);
+            for q in [0.83, -2.4] {
+                let (s, c) = f64::sin_cos(q);
+                let x = Xform::new(rot_x(q) * t, r);
+                assert!(
+                    (rev_apply_motion::<0>(c, s, &diag, &r, &v) - x.apply_motion(&v)).norm()
+                        < 1e-15
+                );
+                let f = rev_apply_force_transpose::<0>(c, s, &diag, &r, &v);
+                assert!((f - x.apply_force_transpose(&v)).norm() < 1e-15);
+                let y = Xform::new(rot_y(q) * t, r);
+                assert!(
+                    (rev_apply_motion::<1>(c, s, &diag, &r, &v) - y.apply_motion(&v)).norm()
+                        < 1e-15
+                );
+                let f = rev_apply_force_transpose::<1>(c, s, &diag, &r, &v);
+                assert!((f - y.apply_force_transpose(&v)).norm() < 1e-15);
+            }
+            let x = Xform::new(t, r);
+            assert!((diag_apply_motion(&diag, &r, &v) - x.apply_motion(&v)).norm() < 1e-15);
+            let f = diag_apply_force_transpose(&diag, &r, &v);
+            assert!((f - x.apply_force_transpose(&v)).norm() < 1e-15);
         }
     }
 

@@ -5,18 +5,20 @@ use cheetah_jump::planner::checker;
 use cheetah_jump::planner::constraints::planner_de_settings;
 use cheetah_jump::planner::de::optimize;
 use cheetah_jump::planner::model::{JumpProblem, Plan, GRAVITY_M_S2};
+use cheetah_jump::planner::plan;
 use cheetah_jump::planner::task::{MotionKind, Obstacle, Takeoff, Task};
 use cheetah_jump::robot::RobotDescription;
 use cheetah_jump::srb::{Contact, SrbModel, SrbState};
 use cheetah_jump::trajectory::Trajectory;
 use nalgebra::{Rotation3, Unit, Vector3};
 
-/// Plans `task` with the default DE settings and `seed`, then checks everything.
-fn plan_and_check(robot_name: &str, task: Task, seed: u64) {
+/// Plans `task` as `jump-library plan` does (`planner::plan`: the default DE settings and `seed`,
+/// the default takeoff rule), then checks everything. Returns the takeoff the plan uses.
+fn plan_and_check(robot_name: &str, task: Task, seed: u64) -> Takeoff {
     let robot = RobotDescription::builtin(robot_name).unwrap();
-    let problem = JumpProblem::new(&robot, &task).unwrap();
     let settings = planner_de_settings(seed);
-    let r = optimize(&problem, &settings);
+    let planned = plan::plan(&robot, &task, &settings).unwrap();
+    let (problem, r) = (planned.problem, planned.result);
     assert!(
         r.feasible(),
         "{:?} on {robot_name}: not feasible, violations {:?}",
@@ -45,6 +47,8 @@ fn plan_and_check(robot_name: &str, task: Task, seed: u64) {
     );
     assert!((report.energy_j - r.best_eval.energy_j).abs() < 1e-6 * r.best_eval.energy_j.max(1.0));
     srb_replay_lands(&problem, &r.best_x, &robot);
+    assert_eq!(back.task.takeoff, problem.task.takeoff);
+    problem.task.takeoff
 }
 
 /// Integrates the SRB at 1 kHz (RK4, forces sampled at the step midpoint) with the planned GRFs
@@ -196,15 +200,14 @@ fn left_flip_over_a_27_cm_box() {
     plan_and_check("mini-cheetah-paper", t, 3);
 }
 
-/// The desk of the paper's figure: 27 cm high, its edge 0.3 m ahead, the CoM landing 0.5 m ahead.
-/// Pushing on all four feet to the takeoff: with the paper's last-pair takeoff no seed is
-/// feasible (docs/formulation.md section 9).
+/// The desk of the paper's figure: 27 cm high, its edge 0.3 m ahead, the CoM landing 0.5 m ahead,
+/// with the default takeoff rule (the all-feet takeoff is what reaches it: with the paper's
+/// last-pair takeoff no seed of 25 was feasible, docs/formulation.md section 9).
 #[test]
 fn jump_onto_a_27_cm_desk() {
     let mut t = travel(MotionKind::FrontJump, 0.5, 0.0);
     t.dz_m = Some(0.27);
     t.platform_edge_m = Some(0.3);
-    t.takeoff = Some(Takeoff::AllFeet);
     plan_and_check("mini-cheetah-paper", t, 1);
 }
 
@@ -215,8 +218,20 @@ fn jump_through_a_window_over_a_30_cm_bar() {
     let mut t = travel(MotionKind::FrontJump, 0.9, 0.0);
     t.ground_obstacles.push(obstacle(0.4, 0.42, 0.3));
     t.aerial_obstacles.push(obstacle(0.4, 0.42, 0.8));
-    t.takeoff = Some(Takeoff::AllFeet);
     plan_and_check("mini-cheetah-paper", t, 3);
+}
+
+/// A plain jump keeps the paper's phases by default; a takeoff the task names is the one planned.
+#[test]
+fn the_takeoff_rule_keeps_the_paper_phases_where_they_work() {
+    let fj = || travel(MotionKind::FrontJump, 0.3, 0.0);
+    assert_eq!(
+        plan_and_check("mini-cheetah-paper", fj(), 1),
+        Takeoff::LastPair
+    );
+    let mut t = fj();
+    t.takeoff = Some(Takeoff::AllFeet);
+    assert_eq!(plan_and_check("mini-cheetah-paper", t, 1), Takeoff::AllFeet);
 }
 
 fn obstacle(start_m: f64, end_m: f64, height_m: f64) -> Obstacle {

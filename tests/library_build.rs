@@ -4,7 +4,7 @@
 //! planned again, and the built library answers a selection.
 use cheetah_jump::library::index::{INDEX_FILE, INDEX_FORMAT};
 use cheetah_jump::library::{build, Index, Library, LoadedSpec, Progress, Query};
-use cheetah_jump::planner::task::MotionKind;
+use cheetah_jump::planner::task::{MotionKind, Takeoff};
 use cheetah_jump::trajectory::Trajectory;
 use std::path::{Path, PathBuf};
 
@@ -18,9 +18,9 @@ families:
     rotation_deg: [60, 90]
   - motion: right-jump
     dy_m: -0.2
-  # Infeasible within 60 generations on seed 1: exercises the failed list.
+  # Infeasible within 60 generations on seed 1 with either takeoff: exercises the failed list.
   - motion: left-jump
-    dy_m: 0.3
+    dy_m: 0.8
 ";
 
 fn temp_dir(tag: &str) -> PathBuf {
@@ -70,8 +70,9 @@ fn build_resume_and_select() {
     }
     assert_eq!(index.failed.len(), 1);
     let f = &index.failed[0];
-    assert_eq!(f.name, "left-jump_dy0.300");
+    assert_eq!(f.name, "left-jump_dy0.800");
     assert_eq!(f.seeds, vec![1]);
+    assert_eq!(f.takeoffs, vec![Takeoff::LastPair, Takeoff::AllFeet]);
     assert!(f.violation > 0.0 && !f.level_name.is_empty(), "{f:?}");
     for w in index.entries.windows(2) {
         assert!(w[0].energy_j <= w[1].energy_j, "not sorted by energy");

@@ -6,9 +6,10 @@ use anyhow::{bail, Context};
 use cheetah_jump::library::{Library, LoadedSpec, Outcome, Progress, Query};
 use cheetah_jump::planner::checker;
 use cheetah_jump::planner::constraints::{planner_de_settings, JumpScratch};
-use cheetah_jump::planner::de::{optimize, DeSettings, Evaluation, Strategy};
+use cheetah_jump::planner::de::{DeSettings, Evaluation, Strategy};
 use cheetah_jump::planner::fitness::FitnessKind;
-use cheetah_jump::planner::model::{JumpProblem, SetupError, LEVELS, N_LEVELS};
+use cheetah_jump::planner::model::{SetupError, LEVELS, N_LEVELS};
+use cheetah_jump::planner::plan;
 use cheetah_jump::planner::task::{MotionKind, Obstacle, Takeoff, Task};
 use cheetah_jump::robot::RobotDescription;
 use clap::{Args, Parser, Subcommand};
@@ -322,7 +323,8 @@ struct PlanArgs {
     #[arg(long, value_name = "M")]
     start_height: Option<f64>,
     /// Which feet push until takeoff: last-pair (the paper's four-feet then two-feet phases) or
-    /// all-feet (one four-feet push, pitch or roll controlled to the takeoff) [default: last-pair;
+    /// all-feet (one four-feet push, pitch or roll controlled to the takeoff) [default for the
+    /// jumps: last-pair, then all-feet if last-pair finds no feasible design; flips: last-pair;
     /// yaw-spin: all-feet].
     #[arg(long, value_name = "FEET")]
     takeoff: Option<Takeoff>,
@@ -428,7 +430,16 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
     };
     let robot =
         RobotDescription::resolve(&a.robot).with_context(|| format!("--robot {}", a.robot))?;
-    let problem = match JumpProblem::new(&robot, &task) {
+    let settings = DeSettings {
+        strategy: a.strategy,
+        seed: a.seed,
+        fitness: a.fitness,
+        population: a.population,
+        max_generations: a.generations,
+        time_budget: a.time_budget.map(Duration::from_secs_f64),
+        ..planner_de_settings(a.seed)
+    };
+    let planned = match plan::plan(&robot, &task, &settings) {
         Ok(p) => p,
         Err(SetupError::Task(e)) => {
             let origin = if from_file {
@@ -443,16 +454,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
         }
         Err(e) => bail!("{e}"),
     };
-    let settings = DeSettings {
-        strategy: a.strategy,
-        seed: a.seed,
-        fitness: a.fitness,
-        population: a.population,
-        max_generations: a.generations,
-        time_budget: a.time_budget.map(Duration::from_secs_f64),
-        ..planner_de_settings(a.seed)
-    };
-    let result = optimize(&problem, &settings);
+    let (problem, result, attempts) = (planned.problem, planned.result, planned.attempts);
     let motion = problem.task.motion;
     let out = a
         .out
@@ -500,6 +502,14 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
                     "violation": eval.violation[i], "worst": worst[i]})
             })
             .collect();
+        let attempts_json: Vec<_> = attempts
+            .iter()
+            .map(|t| {
+                serde_json::json!({"takeoff": t.takeoff.name(), "feasible": t.feasible,
+                    "first_violated_level": t.first_violated,
+                    "evaluations": t.evaluations, "wall_time_s": t.wall_time.as_secs_f64()})
+            })
+            .collect();
         let obj = serde_json::json!({
             "feasible": feasible,
             "motion": motion.name(),
@@ -517,6 +527,10 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
             "generations_to_first_feasible": result.generation_of_first_feasible,
             "evaluations_to_first_feasible": result.evaluations_to_first_feasible,
             "wall_time_s": wall,
+            "takeoff": problem.task.takeoff.name(),
+            "attempts": attempts_json,
+            "total_evaluations": attempts.iter().map(|t| t.evaluations).sum::<u64>(),
+            "total_wall_time_s": attempts.iter().map(|t| t.wall_time.as_secs_f64()).sum::<f64>(),
             "stop_reason": format!("{:?}", result.stop_reason),
             "design": result.best_x,
             "design_names": problem.names,
@@ -527,9 +541,25 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
         });
         let mut so = std::io::stdout().lock();
         writeln!(so, "{obj}")?;
-    } else if feasible {
+    } else {
+        for t in attempts
+            .iter()
+            .filter(|t| !t.feasible && t.takeoff != problem.task.takeoff)
+        {
+            let i = t.first_violated.unwrap_or(0);
+            println!(
+                "{motion}: {} takeoff: no feasible design after {} evaluations ({:.2} s), stopped at level {i} `{}`",
+                t.takeoff,
+                t.evaluations,
+                t.wall_time.as_secs_f64(),
+                LEVELS[i.min(N_LEVELS - 1)].0
+            );
+        }
+    }
+    if !a.json && feasible {
         println!(
-            "{motion}: feasible, energy {:.2} J; first feasible after {} evaluations (generation {}), {} evaluations in {} generations, {:.2} s; checker {}; wrote {} and {}",
+            "{motion}: feasible ({} takeoff), energy {:.2} J; first feasible after {} evaluations (generation {}), {} evaluations in {} generations, {:.2} s; checker {}; wrote {} and {}",
+            problem.task.takeoff,
             eval.energy_j,
             result.evaluations_to_first_feasible.map_or("-".into(), |v| v.to_string()),
             result.generation_of_first_feasible.map_or("-".into(), |v| v.to_string()),

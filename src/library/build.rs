@@ -13,6 +13,7 @@ use crate::planner::checker;
 use crate::planner::constraints::{planner_de_settings, JumpScratch};
 use crate::planner::de::{optimize, Evaluation};
 use crate::planner::model::{JumpProblem, LEVELS, N_LEVELS};
+use crate::planner::plan::{takeoffs_to_try, with_takeoff};
 use crate::planner::task::{Obstacle, ResolvedTask, Task};
 use crate::trajectory::Trajectory;
 use std::collections::HashMap;
@@ -96,8 +97,9 @@ fn same_obstacles(a: &[Obstacle], b: &[Obstacle]) -> bool {
 
 /// The trajectory's task is the library task (to 1e-9; the crouch height only if the task fixed
 /// it, since a trajectory records the one the planner chose).
-fn same_task(traj: &ResolvedTask, want: &ResolvedTask) -> bool {
+fn same_task(traj: &ResolvedTask, want: &ResolvedTask, request: &Task) -> bool {
     traj.motion == want.motion
+        && takeoffs_to_try(request).contains(&traj.takeoff)
         && close(traj.dx_m, want.dx_m)
         && close(traj.dy_m, want.dy_m)
         && close(traj.dz_m, want.dz_m)
@@ -129,6 +131,7 @@ fn same_request(a: &Task, b: &Task) -> bool {
         && close_opt(a.rotation_deg, b.rotation_deg)
         && close_opt(a.platform_edge_m, b.platform_edge_m)
         && close_opt(a.start_height_m, b.start_height_m)
+        && a.takeoff == b.takeoff
         && same_obstacles(&a.ground_obstacles, &b.ground_obstacles)
         && same_obstacles(&a.aerial_obstacles, &b.aerial_obstacles)
 }
@@ -163,6 +166,7 @@ pub fn entry_from_trajectory(
         rotation_deg: t.rotation_deg,
         platform_edge_m: t.platform_edge_m,
         start_height_m,
+        takeoff: t.takeoff,
         ground_obstacles: t.ground_obstacles.clone(),
         aerial_obstacles: t.aerial_obstacles.clone(),
         energy_j: traj.energy_j,
@@ -181,17 +185,24 @@ pub fn plan_task(
     task: &LibraryTask,
     out_dir: &Path,
 ) -> Result<Outcome, LibraryError> {
-    let problem = JumpProblem::new(&spec.robot, &task.task).map_err(|e| LibraryError::Spec {
-        path: spec.path.clone(),
-        field: format!("families[{}]", task.family),
-        reason: format!("task `{}`: {e}", task.name),
-    })?;
+    let problems = takeoffs_to_try(&task.task)
+        .iter()
+        .map(|&takeoff| {
+            JumpProblem::new(&spec.robot, &with_takeoff(&task.task, takeoff)).map_err(|e| {
+                LibraryError::Spec {
+                    path: spec.path.clone(),
+                    field: format!("families[{}]", task.family),
+                    reason: format!("task `{}`: {e}", task.name),
+                }
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .map_err(|e| LibraryError::ThreadPool(e.to_string()))?;
     let mut scratch = JumpScratch::default();
-    let mut seeds = Vec::new();
+    let seeds = seeds_of(spec);
     // Best failure so far: (level, violation, worst excess, the checks the checker refused).
     let mut best: Option<(usize, f64, f64, String)> = None;
     let mut note = |level: usize, violation: f64, worst: f64, checks: String| {
@@ -203,13 +214,16 @@ pub fn plan_task(
             best = Some((level, violation, worst, checks));
         }
     };
-    for seed in seeds_of(spec) {
-        seeds.push(seed);
+    // The paper's takeoff on every seed before the all-feet one (the order of `plan::plan`).
+    for (problem, &seed) in problems
+        .iter()
+        .flat_map(|p| seeds.iter().map(move |s| (p, s)))
+    {
         let mut settings = planner_de_settings(seed);
         if let Some(g) = spec.spec.max_generations {
             settings.max_generations = g;
         }
-        let result = pool.install(|| optimize(&problem, &settings));
+        let result = pool.install(|| optimize(problem, &settings));
         let mut eval = Evaluation::default();
         let mut worst = [0.0; N_LEVELS];
         problem.evaluate_detailed(&result.best_x, &mut scratch, false, &mut eval, &mut worst);
@@ -268,6 +282,7 @@ pub fn plan_task(
         name: task.name.clone(),
         task: task.task.clone(),
         seeds,
+        takeoffs: takeoffs_to_try(&task.task).to_vec(),
         level,
         level_name,
         unit,
@@ -335,7 +350,7 @@ pub fn build(
             i.robot == spec.robot.name && i.spec.max_generations == spec.spec.max_generations
         })
         .flat_map(|i| i.failed.iter().map(|f| (f.name.as_str(), f)))
-        .filter(|(_, f)| f.seeds == seeds)
+        .filter(|(_, f)| f.seeds == seeds && f.takeoffs == takeoffs_to_try(&f.task))
         .collect();
     let mut entries = Vec::new();
     let mut failed: Vec<(usize, Failure)> = Vec::new();
@@ -345,7 +360,7 @@ pub fn build(
         let path = out_dir.join(trajectory_file(&t.name));
         if path.is_file() {
             if let Ok(traj) = Trajectory::load(&path) {
-                if traj.robot == spec.robot.name && same_task(&traj.task, &t.resolved) {
+                if traj.robot == spec.robot.name && same_task(&traj.task, &t.resolved, &t.task) {
                     let prev = old_entries
                         .get(t.name.as_str())
                         .filter(|e| close(e.energy_j, traj.energy_j));

@@ -55,6 +55,9 @@ pub struct Entry {
     pub platform_edge_m: f64,
     /// The start crouch height the plan chose, m.
     pub start_height_m: f64,
+    /// Which feet pushed until takeoff (indexes written before the field read as last-pair).
+    #[serde(default)]
+    pub takeoff: crate::planner::task::Takeoff,
     #[serde(default)]
     pub ground_obstacles: Vec<Obstacle>,
     #[serde(default)]
@@ -79,6 +82,10 @@ pub struct Failure {
     pub task: crate::planner::task::Task,
     /// Seeds tried.
     pub seeds: Vec<u64>,
+    /// Takeoffs tried, each with every seed (`planner::plan::takeoffs_to_try`); empty in indexes
+    /// written before the all-feet takeoff, whose failures are planned again.
+    #[serde(default)]
+    pub takeoffs: Vec<crate::planner::task::Takeoff>,
     /// Of the best attempt (the one that got deepest into the hierarchy): the first violated
     /// level, its name, its unit, the violation measure DE minimised and the worst excess over the
     /// trajectory in that unit. Level 10 (`checker: <checks>`) means the planner found the design
@@ -293,6 +300,7 @@ impl Library {
                     rotation_deg: 0.0,
                     platform_edge_m: 0.005 * k,
                     start_height_m: 0.2,
+                    takeoff: Default::default(),
                     ground_obstacles: if i % 3 == 0 {
                         vec![Obstacle {
                             start_m: 0.28,

@@ -7,4 +7,5 @@ pub mod fitness;
 pub mod generate;
 pub mod grf;
 pub mod model;
+pub mod plan;
 pub mod task;

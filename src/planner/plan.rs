@@ -1,0 +1,90 @@
+//! Planning a task end to end, as every caller (the CLI, the library builder, the tests) does it:
+//! the takeoff the task names, or, for a jump that names none, the paper's last-pair takeoff first
+//! and the all-feet one only when DE finds no feasible design with it (docs/formulation.md,
+//! sections 3 and 9). A plain jump keeps the paper's motion; a desk or a window, which the
+//! last-pair takeoff cannot reach, still gets a plan without the user knowing the difference.
+use super::de::{optimize, DeResult, DeSettings};
+use super::model::{JumpProblem, SetupError};
+use super::task::{MotionKind, Takeoff, Task};
+use crate::robot::RobotDescription;
+use std::time::Duration;
+
+/// The takeoffs to try for `task`, in order: the one it names, or for a jump that names none the
+/// paper's last-pair takeoff and then all-feet. Flips and the spin have one takeoff each.
+pub fn takeoffs_to_try(task: &Task) -> &'static [Takeoff] {
+    match task.takeoff {
+        Some(Takeoff::LastPair) => &[Takeoff::LastPair],
+        Some(Takeoff::AllFeet) => &[Takeoff::AllFeet],
+        None if task.motion.is_flip() => &[Takeoff::LastPair],
+        None if task.motion == MotionKind::YawSpin => &[Takeoff::AllFeet],
+        None => &[Takeoff::LastPair, Takeoff::AllFeet],
+    }
+}
+
+/// `task` with its takeoff fixed to `takeoff`.
+pub fn with_takeoff(task: &Task, takeoff: Takeoff) -> Task {
+    Task {
+        takeoff: Some(takeoff),
+        ..task.clone()
+    }
+}
+
+/// What one DE run reached.
+#[derive(Clone, Copy, Debug)]
+pub struct Attempt {
+    pub takeoff: Takeoff,
+    pub feasible: bool,
+    /// The first violated level of the run's best design (`None`: feasible).
+    pub first_violated: Option<usize>,
+    pub evaluations: u64,
+    pub wall_time: Duration,
+}
+
+/// A planned task: the problem and the DE run the result stands on, and every run made.
+pub struct Planned {
+    pub problem: JumpProblem,
+    pub result: DeResult,
+    pub attempts: Vec<Attempt>,
+}
+
+/// Plans `task` on `robot` with `settings` (the same settings, seed included, for every takeoff
+/// tried). When no takeoff gives a feasible design, the result is the run that got furthest down
+/// the priority levels (the first on a tie).
+pub fn plan(
+    robot: &RobotDescription,
+    task: &Task,
+    settings: &DeSettings,
+) -> Result<Planned, SetupError> {
+    let mut best: Option<(JumpProblem, DeResult)> = None;
+    let mut attempts = Vec::new();
+    for &takeoff in takeoffs_to_try(task) {
+        let problem = JumpProblem::new(robot, &with_takeoff(task, takeoff))?;
+        let result = optimize(&problem, settings);
+        let first_violated = result.best_eval.first_violated();
+        attempts.push(Attempt {
+            takeoff,
+            feasible: result.feasible(),
+            first_violated,
+            evaluations: result.evaluations,
+            wall_time: result.wall_time,
+        });
+        let depth = |r: &DeResult| r.best_eval.first_violated().unwrap_or(usize::MAX);
+        let better = match &best {
+            None => true,
+            Some((_, b)) => depth(&result) > depth(b),
+        };
+        let feasible = result.feasible();
+        if better {
+            best = Some((problem, result));
+        }
+        if feasible {
+            break;
+        }
+    }
+    let (problem, result) = best.expect("every task has at least one takeoff to try");
+    Ok(Planned {
+        problem,
+        result,
+        attempts,
+    })
+}

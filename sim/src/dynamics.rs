@@ -26,6 +26,23 @@ fn cross_motion_axis(v: &Vector6<f64>, ax: usize, w: f64) -> Vector6<f64> {
 pub type JointVec = SVector<f64, NUM_LINKS>;
 pub type DofVec = SVector<f64, NUM_DOF>;
 pub type MassMatrix = SMatrix<f64, NUM_DOF, NUM_DOF>;
+/// `(cos q, sin q)` of each body's joint (index 0, the trunk, unused).
+pub type JointCosSin = [(f64, f64); NUM_BODIES];
+
+/// `(cos d, sin d)` for `|d| < 0.1` by their Taylor series to `d^10` and `d^9`: the first
+/// term left out is below 3e-19 there.
+#[inline(always)]
+fn small_angle_cos_sin(d: f64) -> (f64, f64) {
+    let d2 = d * d;
+    let sin = d + d
+        * d2
+        * (-1.0 / 6.0 + d2 * (1.0 / 120.0 + d2 * (-1.0 / 5040.0 + d2 * (1.0 / 362_880.0))));
+    let cos = 1.0
+        + d2 * (-0.5
+            + d2 * (1.0 / 24.0
+                + d2 * (-1.0 / 720.0 + d2 * (1.0 / 40_320.0 + d2 * (-1.0 / 3_628_800.0)))));
+    (cos, sin)
+}
 
 /// The mechanical state.
 #[derive(Clone, Debug, PartialEq)]
@@ -82,7 +99,7 @@ pub struct Workspace {
     /// Parent to body transforms (index 0 unused).
     pub xup: [Xform; NUM_BODIES],
     /// (cos q, sin q) of each joint.
-    cos_sin: [(f64, f64); NUM_BODIES],
+    cos_sin: JointCosSin,
     /// Body orientation and origin in the world.
     pub rot_world: [Matrix3<f64>; NUM_BODIES],
     pub pos_world: [Vector3<f64>; NUM_BODIES],
@@ -135,18 +152,60 @@ impl Workspace {
     /// Forward kinematics: transforms, world poses, velocities and velocity-product accelerations.
     #[inline(always)]
     pub fn update_kinematics(&mut self, model: &Model, state: &State) {
+        self.update_transforms(model, state);
+        self.propagate_kinematics(model, state);
+    }
+
+    /// [`Self::update_kinematics`] for joint angles `q0 + dq` near angles `q0` whose cosines and
+    /// sines `base` holds (from [`Self::joint_cos_sin`]): the RK4 stages of a long step, whose
+    /// angles differ from the step's start by `h qd`. Each joint's cosine and sine come from the
+    /// angle sum with the Taylor series of `cos dq` and `sin dq`, cut where the next term is below
+    /// 1e-18 for `|dq| < 0.1` rad, instead of a call to `sin_cos`; a joint that moved farther
+    /// gets `sin_cos`. The result agrees with `sin_cos(q0 + dq)` to a few units in the last place
+    /// (test `stage_kinematics_match_the_direct_ones`).
+    #[inline(always)]
+    pub fn update_kinematics_near(
+        &mut self,
+        model: &Model,
+        state: &State,
+        base: &JointCosSin,
+        dq: &JointVec,
+    ) {
+        if !self.transforms_are_for(&state.q_rad) {
+            for (k, link) in model.links.iter().enumerate() {
+                let i = k + 1;
+                let d = dq[k];
+                let (cos_q, sin_q) = if d.abs() < 0.1 {
+                    let (c0, s0) = base[i];
+                    let (cd, sd) = small_angle_cos_sin(d);
+                    (c0 * cd - s0 * sd, s0 * cd + c0 * sd)
+                } else {
+                    let (s, c) = state.q_rad[k].sin_cos();
+                    (c, s)
+                };
+                self.set_transform(link, i, cos_q, sin_q);
+            }
+            self.transforms_q = state.q_rad;
+        }
+        self.propagate_kinematics(model, state);
+    }
+
+    /// The cosines and sines of the joint angles of the last kinematics (index 1 + joint).
+    pub fn joint_cos_sin(&self) -> &JointCosSin {
+        &self.cos_sin
+    }
+
+    /// World poses, velocities and velocity-product accelerations from the transforms.
+    #[inline(always)]
+    fn propagate_kinematics(&mut self, model: &Model, state: &State) {
         self.rot_world[0] = *state.rot_world_body.to_rotation_matrix().matrix();
         self.pos_world[0] = state.pos_world_m;
         self.v[0] = state.twist_body;
         self.c[0] = Vector6::zeros();
-        let reuse = self.transforms_are_for(&state.q_rad);
         for (k, link) in model.links.iter().enumerate() {
             let i = k + 1;
             let p = link.parent;
             let qd = state.qd_rad_s[k];
-            if !reuse {
-                self.update_transform(link, i, state.q_rad[k]);
-            }
             let xup = self.xup[i];
             self.rot_world[i] = self.rot_world[p] * xup.e.transpose();
             self.pos_world[i] = self.pos_world[p] + self.rot_world[p] * xup.r;
@@ -161,7 +220,6 @@ impl Workspace {
             self.v_rot[i] = vr;
             self.c_rot[i] = cross_motion_axis(&vr, ax, wr);
         }
-        self.transforms_q = state.q_rad;
     }
 
     /// True when `xup` and `cos_sin` were computed for exactly these joint angles (bit for bit):
@@ -177,6 +235,12 @@ impl Workspace {
     #[inline(always)]
     fn update_transform(&mut self, link: &crate::model::LinkModel, i: usize, q: f64) {
         let (sin_q, cos_q) = q.sin_cos();
+        self.set_transform(link, i, cos_q, sin_q);
+    }
+
+    /// `xup` and `cos_sin` of body `i` (link `link`) from the joint angle's cosine and sine.
+    #[inline(always)]
+    fn set_transform(&mut self, link: &crate::model::LinkModel, i: usize, cos_q: f64, sin_q: f64) {
         self.cos_sin[i] = (cos_q, sin_q);
         // The tree rotation is a signed diagonal: scale the columns.
         let mut e = link.axis.rotation_cs(cos_q, sin_q);
@@ -187,7 +251,7 @@ impl Workspace {
     }
 
     /// The joint transforms only (`xup` and the joint angles' cosines and sines), for
-    /// [`Self::joint_impulse_response`].
+    /// [`Self::joint_impulse_response`]; nothing when they are already for these angles.
     #[inline(always)]
     pub fn update_transforms(&mut self, model: &Model, state: &State) {
         if self.transforms_are_for(&state.q_rad) {

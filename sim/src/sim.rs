@@ -4,7 +4,7 @@
 //! adaptive mode, each pair of such steps as one step of twice the length when the stiffness
 //! estimate of the state allows: RK4 without the joint losses, then the losses by a linearised
 //! backward-Euler step solved exactly by the articulated-body recursion (docs/simulator.md).
-use crate::dynamics::{Accel, JointVec, State, Workspace};
+use crate::dynamics::{Accel, JointCosSin, JointVec, State, Workspace};
 use crate::model::{Model, PointKind, NUM_POINTS};
 use crate::motor::{
     actuator_torque, joint_losses, leg_law, LegCommand, DRY_FRICTION_SMOOTHING_RAD_S,
@@ -260,13 +260,15 @@ impl Simulator {
         let saved_count = self.collision_count;
         let saved_tau = self.tau_motor_n_m;
         let s0 = self.state.clone();
-        let k1 = self.derivative::<false>(&s0, true);
+        let k1 = self.derivative::<false>(&s0, true, None);
+        // The stages' joint angles are s0's plus h qd: their cosines and sines by the angle sum.
+        let base = *self.ws.joint_cos_sin();
         let s1 = add_scaled(&s0, &k1, 0.5 * h);
-        let k2 = self.derivative::<false>(&s1, false);
+        let k2 = self.derivative::<false>(&s1, false, Some((&base, &(k1.qd * (0.5 * h)))));
         let s2 = add_scaled(&s0, &k2, 0.5 * h);
-        let k3 = self.derivative::<false>(&s2, false);
+        let k3 = self.derivative::<false>(&s2, false, Some((&base, &(k2.qd * (0.5 * h)))));
         let s3 = add_scaled(&s0, &k3, h);
-        let k4 = self.derivative::<false>(&s3, false);
+        let k4 = self.derivative::<false>(&s3, false, Some((&base, &(k3.qd * h))));
         let rho = detected_stiffness(h, &k1, &k2, &k3, &k4);
         self.last_detected_stiffness_per_s = rho;
         // A NaN stiffness compares false and rejects the step.
@@ -346,17 +348,17 @@ impl Simulator {
     fn step_impl(&mut self) {
         let h = self.world.physics_dt_s;
         let s0 = self.state.clone();
-        let k1 = self.derivative::<true>(&s0, true);
+        let k1 = self.derivative::<true>(&s0, true, None);
         let acc = Accel {
             base: k1.twist_dot,
             qdd: k1.qdd,
         };
         let s1 = add_scaled(&s0, &k1, 0.5 * h);
-        let k2 = self.derivative::<true>(&s1, false);
+        let k2 = self.derivative::<true>(&s1, false, None);
         let s2 = add_scaled(&s0, &k2, 0.5 * h);
-        let k3 = self.derivative::<true>(&s2, false);
+        let k3 = self.derivative::<true>(&s2, false, None);
         let s3 = add_scaled(&s0, &k3, h);
-        let k4 = self.derivative::<true>(&s3, false);
+        let k4 = self.derivative::<true>(&s3, false, None);
         let sum = rk4_sum(&k1, &k2, &k3, &k4);
         self.state = add_scaled(&s0, &sum, h / 6.0);
         self.time_s += h;
@@ -364,10 +366,19 @@ impl Simulator {
     }
 
     /// Time derivative of a state: kinematics, contact, motors (with the joint losses when
-    /// `LOSSES`), articulated-body dynamics.
+    /// `LOSSES`), articulated-body dynamics. `near`: the joint angles' cosines and sines at
+    /// angles `q - dq` and `dq`, for [`Workspace::update_kinematics_near`].
     #[inline(always)]
-    fn derivative<const LOSSES: bool>(&mut self, s: &State, commit: bool) -> Deriv {
-        self.ws.update_kinematics(&self.model, s);
+    fn derivative<const LOSSES: bool>(
+        &mut self,
+        s: &State,
+        commit: bool,
+        near: Option<(&JointCosSin, &JointVec)>,
+    ) -> Deriv {
+        match near {
+            Some((base, dq)) => self.ws.update_kinematics_near(&self.model, s, base, dq),
+            None => self.ws.update_kinematics(&self.model, s),
+        }
         self.ws.clear_forces();
         self.contact_forces(commit);
         let tau = self.joint_torques::<LOSSES>(s, commit);
@@ -399,12 +410,12 @@ impl Simulator {
     /// adaptive mode integrates by RK4.
     pub fn linearisation(&mut self, with_losses: bool) -> nalgebra::SMatrix<f64, 36, 36> {
         let s0 = self.state.clone();
-        let _ = self.derivative::<true>(&s0, true);
+        let _ = self.derivative::<true>(&s0, true, None);
         let tangent = |sim: &mut Self, s: &State| -> nalgebra::SVector<f64, 36> {
             let d = if with_losses {
-                sim.derivative::<true>(s, false)
+                sim.derivative::<true>(s, false, None)
             } else {
-                sim.derivative::<false>(s, false)
+                sim.derivative::<false>(s, false, None)
             };
             let mut out = nalgebra::SVector::<f64, 36>::zeros();
             out.fixed_rows_mut::<3>(0).copy_from(&d.pos_dot);

@@ -46,6 +46,39 @@ fn the_inlined_root_solve_gives_the_articulated_body_result() {
 }
 
 #[test]
+fn stage_kinematics_match_the_direct_ones() {
+    // The long steps' stages take the joint angles' cosines and sines from the step's start by
+    // the angle sum; against sin_cos of the angles themselves, for increments up to and past the
+    // 0.1 rad where the series gives way to sin_cos.
+    let model = Model::new(&RobotDescription::resolve("mini-cheetah").unwrap());
+    let (mut near, mut direct) = (Workspace::default(), Workspace::default());
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let mut worst = 0.0f64;
+    for scale in [1e-9, 1e-4, 0.01, 0.05, 0.0999, 0.3] {
+        for _ in 0..20 {
+            let s0 = random_state(&mut rng);
+            let dq = JointVec::from_fn(|_, _| rng.random_range(-scale..scale));
+            let mut s = s0.clone();
+            s.q_rad += dq;
+            near.update_kinematics(&model, &s0);
+            let base = *near.joint_cos_sin();
+            near.update_kinematics_near(&model, &s, &base, &dq);
+            direct.update_kinematics(&model, &s);
+            for i in 1..13 {
+                let (a, b) = (near.joint_cos_sin()[i], direct.joint_cos_sin()[i]);
+                worst = worst.max((a.0 - b.0).abs()).max((a.1 - b.1).abs());
+                worst = worst.max((near.xup[i].e - direct.xup[i].e).norm());
+                worst = worst.max((near.rot_world[i] - direct.rot_world[i]).norm());
+                worst = worst.max((near.pos_world[i] - direct.pos_world[i]).norm());
+                worst = worst.max((near.v[i] - direct.v[i]).norm() / 10.0);
+            }
+        }
+    }
+    println!("stage kinematics: worst difference {worst:.2e}");
+    assert!(worst < 2e-15, "{worst}");
+}
+
+#[test]
 fn joint_impulse_response_solves_the_mass_matrix_plus_the_diagonal() {
     let model = Model::new(&RobotDescription::resolve("mini-cheetah").unwrap());
     let mut ws = Workspace::default();

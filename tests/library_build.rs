@@ -1,7 +1,7 @@
 //! Builds a tiny library (four quick tasks, DE cut to 60 generations) into a temporary directory:
 //! the trajectories load, the index is sorted by energy and records the failure, a second build
-//! plans nothing, a build with another thread count gives the same library, a damaged trajectory is
-//! planned again, and the built library answers a selection.
+//! plans nothing, a build with another thread count gives the same library, a damaged trajectory or
+//! one the checker refuses is planned again, and the built library answers a selection.
 use cheetah_jump::library::index::{INDEX_FILE, INDEX_FORMAT};
 use cheetah_jump::library::{build, Index, Library, LoadedSpec, Progress, Query};
 use cheetah_jump::planner::task::{MotionKind, Takeoff};
@@ -109,6 +109,21 @@ fn build_resume_and_select() {
         assert_eq!(a, b, "entry {} differs", a.name);
     }
     assert_eq!(fresh, old, "re-planned entry differs");
+
+    // A trajectory that loads but that the checker refuses (a torque past the drive's limit, as a
+    // file planned before that constraint) is planned again too.
+    let victim = &index.entries[1];
+    let path = out.join(&victim.file);
+    let mut traj = Trajectory::load(&path).unwrap();
+    traj.frames[5].tau_n_m[2] += 30.0;
+    traj.save(&path).unwrap();
+    let fourth = build(&spec, &out, Some(1), &quiet).unwrap();
+    assert_eq!(fourth.planned, 1);
+    assert_eq!(fourth.reused, 2);
+    assert!(
+        cheetah_jump::planner::checker::check(&Trajectory::load(&path).unwrap(), &spec.robot)
+            .passed()
+    );
 
     // The built library loads and selects.
     let lib = Library::load(&out).unwrap();

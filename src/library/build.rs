@@ -360,7 +360,12 @@ pub fn build(
         let path = out_dir.join(trajectory_file(&t.name));
         if path.is_file() {
             if let Ok(traj) = Trajectory::load(&path) {
-                if traj.robot == spec.robot.name && same_task(&traj.task, &t.resolved, &t.task) {
+                // Kept only if today's checker still confirms it: a file planned before a
+                // constraint was added (the drive's torque-speed line) is planned again.
+                if traj.robot == spec.robot.name
+                    && same_task(&traj.task, &t.resolved, &t.task)
+                    && checker::check(&traj, &spec.robot).passed()
+                {
                     let prev = old_entries
                         .get(t.name.as_str())
                         .filter(|e| close(e.energy_j, traj.energy_j));

@@ -6,8 +6,8 @@
 //! time derivative is the trunk's spatial acceleration in trunk coordinates.
 use crate::model::{Model, NUM_BODIES, NUM_DOF, NUM_LINKS};
 use crate::spatial::{
-    ang, cross_force, diag_apply_force_transpose, inertia_to_parent_revolute, join, lin,
-    rev_apply_force_transpose, rev_apply_motion, Xform,
+    ang, cross_force, diag_apply_force_transpose, diag_apply_motion, inertia_to_parent_revolute,
+    join, lin, rev_apply_force_transpose, rev_apply_motion, Xform,
 };
 use cheetah_jump::robot::{JOINTS_PER_LEG, NUM_LEGS};
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, UnitQuaternion, Vector3, Vector6};
@@ -195,31 +195,64 @@ impl Workspace {
         &self.cos_sin
     }
 
-    /// World poses, velocities and velocity-product accelerations from the transforms.
+    /// World poses, velocities and velocity-product accelerations from the transforms, for the
+    /// model's fixed leg layout (ab/ad about x, hip and knee about y; checked by `Model::new`):
+    /// with each joint axis known at compile time, the link transforms act through the products
+    /// their joint rotation mixes. Only zero products are left out, so the results are bitwise
+    /// those of the generic 3x3 products.
     #[inline(always)]
     fn propagate_kinematics(&mut self, model: &Model, state: &State) {
         self.rot_world[0] = *state.rot_world_body.to_rotation_matrix().matrix();
         self.pos_world[0] = state.pos_world_m;
         self.v[0] = state.twist_body;
         self.c[0] = Vector6::zeros();
-        for (k, link) in model.links.iter().enumerate() {
-            let i = k + 1;
-            let p = link.parent;
-            let qd = state.qd_rad_s[k];
-            let xup = self.xup[i];
-            self.rot_world[i] = self.rot_world[p] * xup.e.transpose();
-            self.pos_world[i] = self.pos_world[p] + self.rot_world[p] * xup.r;
-            let ax = link.axis.index();
-            let mut v = xup.apply_motion(&self.v[p]);
-            v[ax] += qd;
-            self.v[i] = v;
-            self.c[i] = cross_motion_axis(&v, ax, qd);
-            let mut vr = link.rotor_tree.apply_motion(&self.v[p]);
-            let wr = link.gear_ratio * qd;
-            vr[ax] += wr;
-            self.v_rot[i] = vr;
-            self.c_rot[i] = cross_motion_axis(&vr, ax, wr);
+        for leg in 0..NUM_LEGS {
+            let o = leg * JOINTS_PER_LEG;
+            self.propagate_link::<0>(model, state, o);
+            self.propagate_link::<1>(model, state, o + 1);
+            self.propagate_link::<1>(model, state, o + 2);
         }
+    }
+
+    /// One link of [`Self::propagate_kinematics`], joint axis `AX`.
+    #[inline(always)]
+    fn propagate_link<const AX: usize>(&mut self, model: &Model, state: &State, k: usize) {
+        let i = k + 1;
+        let link = &model.links[k];
+        debug_assert_eq!(link.axis.index(), AX);
+        let p = link.parent;
+        let qd = state.qd_rad_s[k];
+        let xup = &self.xup[i];
+        let (c, s) = self.cos_sin[i];
+        let rp = self.rot_world[p];
+        // rot_world[p] * E^T: column j is the combination of rot_world[p]'s columns by row j of
+        // E, whose zero entries are skipped.
+        let e = &xup.e;
+        let (c0, c1, c2) = (rp.column(0), rp.column(1), rp.column(2));
+        self.rot_world[i] = if AX == 0 {
+            Matrix3::from_columns(&[
+                c0 * e[(0, 0)],
+                c1 * e[(1, 1)] + c2 * e[(1, 2)],
+                c1 * e[(2, 1)] + c2 * e[(2, 2)],
+            ])
+        } else {
+            Matrix3::from_columns(&[
+                c0 * e[(0, 0)] + c2 * e[(0, 2)],
+                c1 * e[(1, 1)],
+                c0 * e[(2, 0)] + c2 * e[(2, 2)],
+            ])
+        };
+        self.pos_world[i] = self.pos_world[p] + rp * xup.r;
+        let vp = self.v[p];
+        let mut v = rev_apply_motion::<AX>(c, s, &link.tree_diag, &link.tree.r, &vp);
+        v[AX] += qd;
+        self.v[i] = v;
+        self.c[i] = cross_motion_axis(&v, AX, qd);
+        let mut vr = diag_apply_motion(&link.rotor_tree_diag, &link.rotor_tree.r, &vp);
+        let wr = link.gear_ratio * qd;
+        vr[AX] += wr;
+        self.v_rot[i] = vr;
+        self.c_rot[i] = cross_motion_axis(&vr, AX, wr);
     }
 
     /// True when `xup` and `cos_sin` were computed for exactly these joint angles (bit for bit):

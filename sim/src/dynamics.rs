@@ -6,8 +6,8 @@
 //! time derivative is the trunk's spatial acceleration in trunk coordinates.
 use crate::model::{Model, NUM_BODIES, NUM_DOF, NUM_LINKS};
 use crate::spatial::{
-    ang, cross_force, diag_apply_force_transpose, diag_apply_motion, inertia_to_parent_revolute,
-    join, lin, rev_apply_force_transpose, rev_apply_motion, Xform,
+    ang, cross_force, diag_apply_force_transpose, diag_apply_motion, fold_revolute_child,
+    inertia_to_parent_revolute, join, lin, rev_apply_force_transpose, rev_apply_motion, Xform,
 };
 use cheetah_jump::robot::{JOINTS_PER_LEG, NUM_LEGS};
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, UnitQuaternion, Vector3, Vector6};
@@ -438,10 +438,13 @@ impl Workspace {
         debug_assert_eq!(link.axis.index(), AX);
         let p = link.parent;
         let leaf = k % JOINTS_PER_LEG == JOINTS_PER_LEG - 1;
+        // The parent's index is below the link's: split so that the child's inertia is read
+        // while the parent's is written.
+        let (ia_lo, ia_hi) = self.ia.split_at_mut(i);
         let ia = if leaf {
             &model.body_inertia_with_rotors[i]
         } else {
-            &self.ia[i]
+            &ia_hi[0]
         };
         let (c, s) = self.cos_sin[i];
         let (t, r) = (&link.tree_diag, &link.tree.r);
@@ -466,22 +469,17 @@ impl Workspace {
                 + diag_apply_force_transpose(&link.rotor_tree_diag, &link.rotor_tree.r, &pa_rotor);
             (u, up)
         };
-        let child = inertia_to_parent_revolute(ia, AX, c, s, t, r);
         let pa_child = pa_up + u_tot * (u * inv_d);
         self.u_tot[i] = u_tot;
         self.inv_d[i] = inv_d;
         self.u[i] = u;
         if p == 0 {
-            fold_child(&mut self.ia[0], &child, &u_tot, inv_d);
+            // The trunk's articulated inertia gathers the four legs.
+            fold_revolute_child(&mut ia_lo[0], None, ia, AX, c, s, t, r, &u_tot, inv_d);
             self.pa[0] += pa_child;
         } else {
-            fold_child_onto(
-                &mut self.ia[p],
-                &model.body_inertia_with_rotors[p],
-                &child,
-                &u_tot,
-                inv_d,
-            );
+            let base = Some(&model.body_inertia_with_rotors[p]);
+            fold_revolute_child(&mut ia_lo[p], base, ia, AX, c, s, t, r, &u_tot, inv_d);
             if IMPULSE {
                 self.pa[p] = pa_child;
             } else {
@@ -822,31 +820,6 @@ fn fold_child(parent: &mut Matrix6<f64>, child: &Matrix6<f64>, u_tot: &Vector6<f
     {
         for ((pv, cv), ur) in pc.iter_mut().zip(cc.iter()).zip(u_tot.iter()) {
             *pv += cv - wc * ur;
-        }
-    }
-}
-
-/// `parent = base + child - u_tot u_tot^T / d`: [`fold_child`] for a parent with this one child,
-/// written without first copying `base` into `parent`.
-#[inline(always)]
-fn fold_child_onto(
-    parent: &mut Matrix6<f64>,
-    base: &Matrix6<f64>,
-    child: &Matrix6<f64>,
-    u_tot: &Vector6<f64>,
-    inv_d: f64,
-) {
-    let w = u_tot * inv_d;
-    for (((pc, bc), cc), wc) in parent
-        .data
-        .0
-        .iter_mut()
-        .zip(base.data.0.iter())
-        .zip(child.data.0.iter())
-        .zip(w.iter())
-    {
-        for (((pv, bv), cv), ur) in pc.iter_mut().zip(bc).zip(cc).zip(u_tot.iter()) {
-            *pv = bv + cv - wc * ur;
         }
     }
 }

@@ -263,10 +263,7 @@ fn skew_times(r: &[f64; 3], x: &Block) -> Block {
     o
 }
 
-/// [`inertia_to_parent_revolute`] for the rotation mixing coordinates `I` and `J`, on the 3x3
-/// blocks `[A B; B^T C]`: each block turned by the joint rotation (it mixes two rows and two
-/// columns), signs flipped by the signed-diagonal tree rotation, then the tree translation:
-/// `[A + r^ B^T - B2 r^, B2; B2^T, C]` with `B2 = B + r^ C`.
+/// [`inertia_to_parent_revolute`] for the rotation mixing coordinates `I` and `J`.
 #[inline(always)]
 fn revolute_congruence<const I: usize, const J: usize>(
     m: &Matrix6<f64>,
@@ -275,6 +272,32 @@ fn revolute_congruence<const I: usize, const J: usize>(
     t: &Vector3<f64>,
     r: &Vector3<f64>,
 ) -> Matrix6<f64> {
+    let (tl, b2, cc) = congruence_blocks::<I, J>(m, c, s, t, r);
+    let mut out = [[0.0; 6]; 6];
+    for row in 0..3 {
+        for col in 0..3 {
+            out[col][row] = tl[row][col];
+            out[3 + col][row] = b2[row][col];
+            out[col][3 + row] = b2[col][row];
+            out[3 + col][3 + row] = cc[row][col];
+        }
+    }
+    Matrix6::from_data(nalgebra::ArrayStorage(out))
+}
+
+/// The 3x3 blocks `[TL B2; B2^T C]` of the revolute congruence `X^T M X` of
+/// [`inertia_to_parent_revolute`], for the rotation mixing coordinates `I` and `J`: each block of
+/// `M = [A B; B^T C]` turned by the joint rotation (it mixes two rows and two columns), signs
+/// flipped by the signed-diagonal tree rotation, then the tree translation:
+/// `TL = A + r^ B^T - B2 r^` with `B2 = B + r^ C`.
+#[inline(always)]
+fn congruence_blocks<const I: usize, const J: usize>(
+    m: &Matrix6<f64>,
+    c: f64,
+    s: f64,
+    t: &Vector3<f64>,
+    r: &Vector3<f64>,
+) -> (Block, Block, Block) {
     // Column-major input: m.data.0[col][row].
     let d = &m.data.0;
     let mut a: Block = [[0.0; 3]; 3];
@@ -322,16 +345,59 @@ fn revolute_congruence<const I: usize, const J: usize>(
     // - B2 r^ = (r^ B2^T)^T.
     let rbt = skew_times(&r, &bt);
     let rb2t = skew_times(&r, &b2t);
-    let mut out = [[0.0; 6]; 6];
+    let mut tl: Block = [[0.0; 3]; 3];
     for row in 0..3 {
         for col in 0..3 {
-            out[col][row] = a[row][col] + rbt[row][col] + rb2t[col][row];
-            out[3 + col][row] = b2[row][col];
-            out[col][3 + row] = b2[col][row];
-            out[3 + col][3 + row] = cc[row][col];
+            tl[row][col] = a[row][col] + rbt[row][col] + rb2t[col][row];
         }
     }
-    Matrix6::from_data(nalgebra::ArrayStorage(out))
+    (tl, b2, cc)
+}
+
+/// The articulated-body fold of a revolute child into its parent, fused with the congruence:
+/// `dst = base + X^T m X - u u^T inv_d`, or `dst += X^T m X - u u^T inv_d` without `base`, for
+/// the transform of [`inertia_to_parent_revolute`]. `m` and the result are symmetric, so only
+/// the lower triangle is formed and mirrored (the result is symmetric to the last bit), and the
+/// child's parent-coordinates inertia is never stored.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn fold_revolute_child(
+    dst: &mut Matrix6<f64>,
+    base: Option<&Matrix6<f64>>,
+    m: &Matrix6<f64>,
+    axis: usize,
+    cos_q: f64,
+    sin_q: f64,
+    tree_diag: &Vector3<f64>,
+    tree_r: &Vector3<f64>,
+    u: &Vector6<f64>,
+    inv_d: f64,
+) {
+    let (tl, b2, cc) = match axis {
+        0 => congruence_blocks::<1, 2>(m, cos_q, sin_q, tree_diag, tree_r),
+        1 => congruence_blocks::<2, 0>(m, cos_q, sin_q, tree_diag, tree_r),
+        _ => congruence_blocks::<0, 1>(m, cos_q, sin_q, tree_diag, tree_r),
+    };
+    let w = u * inv_d;
+    let mut put = |col: usize, row: usize, v: f64| {
+        let prev = match base {
+            Some(b) => b.data.0[col][row],
+            None => dst.data.0[col][row],
+        };
+        let x = prev + (v - w[col] * u[row]);
+        dst.data.0[col][row] = x;
+        dst.data.0[row][col] = x;
+    };
+    for col in 0..6 {
+        for row in col..6 {
+            let v = match (row < 3, col < 3) {
+                (true, _) => tl[row][col],
+                (false, true) => b2[col][row - 3],
+                (false, false) => cc[row - 3][col - 3],
+            };
+            put(col, row, v);
+        }
+    }
 }
 
 /// Spatial inertia of a rigid body of mass `m`, centre of mass `c` and rotational inertia `i_com`
@@ -402,7 +468,7 @@ mod tests {
     }
 
     #[test]
-    fn revolute_fast_path_matches_the_generic_transform() {
+    fn revolute_fast_paths_match_the_generic_transform() {
         let i = spatial_inertia(
             1.3,
             &Vector3::new(0.01, 0.03, -0.02),
@@ -423,6 +489,19 @@ mod tests {
                 let want = x.inertia_to_parent(&m);
                 let got = inertia_to_parent_revolute(&m, axis, q.cos(), q.sin(), &diag, &r);
                 assert!((got - want).norm() < 1e-14, "axis {axis}");
+                // The fused fold: onto a base, and accumulated, against the generic congruence
+                // and the rank-one update.
+                let base = i * 2.0;
+                let w = Vector6::new(0.1, 0.2, -0.3, 0.05, 0.4, -0.2);
+                let want = base + want - w * w.transpose() * 1.7;
+                let (c, s) = (q.cos(), q.sin());
+                let mut got = Matrix6::zeros();
+                fold_revolute_child(&mut got, Some(&base), &m, axis, c, s, &diag, &r, &w, 1.7);
+                assert!((got - want).norm() < 1e-14, "axis {axis}");
+                assert_eq!(got, got.transpose());
+                let mut acc = base;
+                fold_revolute_child(&mut acc, None, &m, axis, c, s, &diag, &r, &w, 1.7);
+                assert!((acc - want).norm() < 1e-14, "axis {axis}");
             }
         }
     }

@@ -6,7 +6,7 @@ use cheetah_jump::planner::constraints::{planner_de_settings, JumpScratch};
 use cheetah_jump::planner::de::{optimize, DeResult, Evaluation, Objective};
 use cheetah_jump::planner::fitness::FitnessKind;
 use cheetah_jump::planner::model::JumpProblem;
-use cheetah_jump::planner::task::{MotionKind, Task};
+use cheetah_jump::planner::task::{MotionKind, Takeoff, Task};
 use cheetah_jump::robot::RobotDescription;
 
 /// The jump problem with the trait's default `evaluate_or_reject` (always the full evaluation).
@@ -47,8 +47,20 @@ fn same(a: &DeResult, b: &DeResult) -> bool {
 #[test]
 fn early_rejection_takes_the_decisions_of_the_full_evaluation() {
     let robot = RobotDescription::builtin("mini-cheetah-paper").unwrap();
-    for motion in [MotionKind::FrontJump, MotionKind::BackFlip] {
-        let problem = JumpProblem::new(&robot, &Task::reference(motion)).unwrap();
+    // The desk with the all-feet takeoff: the other design vector and decode.
+    let mut desk = Task::reference(MotionKind::FrontJump);
+    desk.dx_m = Some(0.5);
+    desk.dz_m = Some(0.27);
+    desk.platform_edge_m = Some(0.3);
+    desk.takeoff = Some(Takeoff::AllFeet);
+    let tasks = [
+        Task::reference(MotionKind::FrontJump),
+        Task::reference(MotionKind::BackFlip),
+        desk,
+    ];
+    for task in tasks {
+        let motion = task.motion;
+        let problem = JumpProblem::new(&robot, &task).unwrap();
         for fitness in FitnessKind::ALL {
             let mut s = planner_de_settings(2);
             s.fitness = fitness;

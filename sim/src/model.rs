@@ -270,6 +270,10 @@ impl Model {
             let axis = if j == 0 { Axis::X } else { Axis::Y };
             let parent = if j == 0 { 0 } else { k };
             assert!(l.axis == axis && l.parent == parent, "leg layout");
+            // The thigh sits along y of the ab/ad frame and the knee along z of the thigh's.
+            let r = l.tree.r;
+            assert!(j != 1 || (r.x == 0.0 && r.z == 0.0), "thigh offset along y");
+            assert!(j != 2 || (r.x == 0.0 && r.y == 0.0), "knee offset along z");
         }
         let mut points = [PointDef {
             body: 0,

@@ -250,19 +250,6 @@ fn rotate_block<const I: usize, const J: usize>(x: &mut Block, c: f64, s: f64) {
     }
 }
 
-/// `r^ X` (row-major): column k is `r x X[:, k]`.
-#[inline(always)]
-fn skew_times(r: &[f64; 3], x: &Block) -> Block {
-    let mut o = [[0.0; 3]; 3];
-    for k in 0..3 {
-        let (x0, x1, x2) = (x[0][k], x[1][k], x[2][k]);
-        o[0][k] = r[1] * x2 - r[2] * x1;
-        o[1][k] = r[2] * x0 - r[0] * x2;
-        o[2][k] = r[0] * x1 - r[1] * x0;
-    }
-    o
-}
-
 /// [`inertia_to_parent_revolute`] for the rotation mixing coordinates `I` and `J`.
 #[inline(always)]
 fn revolute_congruence<const I: usize, const J: usize>(
@@ -272,7 +259,7 @@ fn revolute_congruence<const I: usize, const J: usize>(
     t: &Vector3<f64>,
     r: &Vector3<f64>,
 ) -> Matrix6<f64> {
-    let (tl, b2, cc) = congruence_blocks::<I, J>(m, c, s, t, r);
+    let (tl, b2, cc) = congruence_blocks::<I, J, TRANSLATION_XYZ, false>(m, c, s, t, r);
     let mut out = [[0.0; 6]; 6];
     for row in 0..3 {
         for col in 0..3 {
@@ -285,20 +272,80 @@ fn revolute_congruence<const I: usize, const J: usize>(
     Matrix6::from_data(nalgebra::ArrayStorage(out))
 }
 
+/// Which components of a tree translation may be nonzero, bit `k` for component `k`: the
+/// thighs' translations lie along y and the shanks' along z by construction (`Model::new`
+/// checks it), so the fused fold skips the products with the zero components.
+pub const TRANSLATION_XYZ: u8 = 0b111;
+pub const TRANSLATION_Y: u8 = 0b010;
+pub const TRANSLATION_Z: u8 = 0b100;
+
+/// `p - q` where `p` or `q` may be known to be zero (`P`, `Q` false): the zero term is not
+/// formed.
+#[inline(always)]
+fn diff_known(p_on: bool, q_on: bool, p: impl FnOnce() -> f64, q: impl FnOnce() -> f64) -> f64 {
+    match (p_on, q_on) {
+        (true, true) => p() - q(),
+        (true, false) => p(),
+        (false, true) => -q(),
+        (false, false) => 0.0,
+    }
+}
+
+/// `r^ X` (row-major: column k is `r x X[:, k]`) for a translation `r` whose components outside
+/// `MASK` are zero; those products are not formed.
+#[inline(always)]
+fn skew_times_sparse<const MASK: u8>(r: &[f64; 3], x: &Block) -> Block {
+    let on = [MASK & 1 != 0, MASK & 2 != 0, MASK & 4 != 0];
+    let mut o = [[0.0; 3]; 3];
+    for k in 0..3 {
+        let (x0, x1, x2) = (x[0][k], x[1][k], x[2][k]);
+        o[0][k] = diff_known(on[1], on[2], || r[1] * x2, || r[2] * x1);
+        o[1][k] = diff_known(on[2], on[0], || r[2] * x0, || r[0] * x2);
+        o[2][k] = diff_known(on[0], on[1], || r[0] * x1, || r[1] * x0);
+    }
+    o
+}
+
+/// [`rotate_block`] for a symmetric block: row and column `K` (the axis) only turn as a vector,
+/// and the 2x2 block `(I, J)` is turned from one triangle; the result is symmetric.
+#[inline(always)]
+fn rotate_sym<const I: usize, const J: usize>(x: &mut Block, c: f64, s: f64) {
+    let k = 3 - I - J;
+    let (xki, xkj) = (x[k][I], x[k][J]);
+    let yki = c * xki - s * xkj;
+    let ykj = s * xki + c * xkj;
+    let (xii, xij, xjj) = (x[I][I], x[I][J], x[J][J]);
+    let (zii, zij) = (c * xii - s * xij, s * xii + c * xij);
+    let (zji, zjj) = (c * xij - s * xjj, s * xij + c * xjj);
+    let yii = c * zii - s * zji;
+    let yij = c * zij - s * zjj;
+    let yjj = s * zij + c * zjj;
+    x[k][I] = yki;
+    x[I][k] = yki;
+    x[k][J] = ykj;
+    x[J][k] = ykj;
+    x[I][I] = yii;
+    x[I][J] = yij;
+    x[J][I] = yij;
+    x[J][J] = yjj;
+}
+
 /// The 3x3 blocks `[TL B2; B2^T C]` of the revolute congruence `X^T M X` of
 /// [`inertia_to_parent_revolute`], for the rotation mixing coordinates `I` and `J`: each block of
 /// `M = [A B; B^T C]` turned by the joint rotation (it mixes two rows and two columns), signs
 /// flipped by the signed-diagonal tree rotation, then the tree translation:
-/// `TL = A + r^ B^T - B2 r^` with `B2 = B + r^ C`.
+/// `TL = A + r^ B^T - B2 r^` with `B2 = B + r^ C`. With `SYM` the symmetric blocks `A` and `C`
+/// are turned by [`rotate_sym`] from one triangle; the translation's components outside `MASK`
+/// are known to be zero and their products are not formed. Without `SYM` and with all of
+/// `MASK`, this is the fixed steps' computation, bitwise as it was.
 #[inline(always)]
-fn congruence_blocks<const I: usize, const J: usize>(
+fn congruence_blocks<const I: usize, const J: usize, const MASK: u8, const SYM: bool>(
     m: &Matrix6<f64>,
     c: f64,
     s: f64,
     t: &Vector3<f64>,
     r: &Vector3<f64>,
 ) -> (Block, Block, Block) {
-    // Column-major input: m.data.0[col][row].
     let d = &m.data.0;
     let mut a: Block = [[0.0; 3]; 3];
     let mut b: Block = [[0.0; 3]; 3];
@@ -310,9 +357,14 @@ fn congruence_blocks<const I: usize, const J: usize>(
             cc[row][col] = d[3 + col][3 + row];
         }
     }
-    rotate_block::<I, J>(&mut a, c, s);
+    if SYM {
+        rotate_sym::<I, J>(&mut a, c, s);
+        rotate_sym::<I, J>(&mut cc, c, s);
+    } else {
+        rotate_block::<I, J>(&mut a, c, s);
+        rotate_block::<I, J>(&mut cc, c, s);
+    }
     rotate_block::<I, J>(&mut b, c, s);
-    rotate_block::<I, J>(&mut cc, c, s);
     if t.x != 1.0 || t.y != 1.0 || t.z != 1.0 {
         let t = [t.x, t.y, t.z];
         for row in 0..3 {
@@ -325,26 +377,17 @@ fn congruence_blocks<const I: usize, const J: usize>(
         }
     }
     let r = [r.x, r.y, r.z];
-    let rc = skew_times(&r, &cc);
+    let rc = skew_times_sparse::<MASK>(&r, &cc);
     let mut b2 = b;
     for row in 0..3 {
         for col in 0..3 {
             b2[row][col] += rc[row][col];
         }
     }
-    let bt = [
-        [b[0][0], b[1][0], b[2][0]],
-        [b[0][1], b[1][1], b[2][1]],
-        [b[0][2], b[1][2], b[2][2]],
-    ];
-    let b2t = [
-        [b2[0][0], b2[1][0], b2[2][0]],
-        [b2[0][1], b2[1][1], b2[2][1]],
-        [b2[0][2], b2[1][2], b2[2][2]],
-    ];
-    // - B2 r^ = (r^ B2^T)^T.
-    let rbt = skew_times(&r, &bt);
-    let rb2t = skew_times(&r, &b2t);
+    let bt = transpose3(&b);
+    let b2t = transpose3(&b2);
+    let rbt = skew_times_sparse::<MASK>(&r, &bt);
+    let rb2t = skew_times_sparse::<MASK>(&r, &b2t);
     let mut tl: Block = [[0.0; 3]; 3];
     for row in 0..3 {
         for col in 0..3 {
@@ -354,14 +397,24 @@ fn congruence_blocks<const I: usize, const J: usize>(
     (tl, b2, cc)
 }
 
+#[inline(always)]
+fn transpose3(x: &Block) -> Block {
+    [
+        [x[0][0], x[1][0], x[2][0]],
+        [x[0][1], x[1][1], x[2][1]],
+        [x[0][2], x[1][2], x[2][2]],
+    ]
+}
+
 /// The articulated-body fold of a revolute child into its parent, fused with the congruence:
 /// `dst = base + X^T m X - u u^T inv_d`, or `dst += X^T m X - u u^T inv_d` without `base`, for
 /// the transform of [`inertia_to_parent_revolute`]. `m` and the result are symmetric, so only
 /// the lower triangle is formed and mirrored (the result is symmetric to the last bit), and the
-/// child's parent-coordinates inertia is never stored.
+/// child's parent-coordinates inertia is never stored. `tree_r` must be zero outside `MASK`
+/// (see [`TRANSLATION_XYZ`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn fold_revolute_child(
+pub fn fold_revolute_child<const MASK: u8>(
     dst: &mut Matrix6<f64>,
     base: Option<&Matrix6<f64>>,
     m: &Matrix6<f64>,
@@ -374,9 +427,9 @@ pub fn fold_revolute_child(
     inv_d: f64,
 ) {
     let (tl, b2, cc) = match axis {
-        0 => congruence_blocks::<1, 2>(m, cos_q, sin_q, tree_diag, tree_r),
-        1 => congruence_blocks::<2, 0>(m, cos_q, sin_q, tree_diag, tree_r),
-        _ => congruence_blocks::<0, 1>(m, cos_q, sin_q, tree_diag, tree_r),
+        0 => congruence_blocks::<1, 2, MASK, true>(m, cos_q, sin_q, tree_diag, tree_r),
+        1 => congruence_blocks::<2, 0, MASK, true>(m, cos_q, sin_q, tree_diag, tree_r),
+        _ => congruence_blocks::<0, 1, MASK, true>(m, cos_q, sin_q, tree_diag, tree_r),
     };
     let w = u * inv_d;
     let mut put = |col: usize, row: usize, v: f64| {
@@ -496,12 +549,43 @@ mod tests {
                 let want = base + want - w * w.transpose() * 1.7;
                 let (c, s) = (q.cos(), q.sin());
                 let mut got = Matrix6::zeros();
-                fold_revolute_child(&mut got, Some(&base), &m, axis, c, s, &diag, &r, &w, 1.7);
+                fold_revolute_child::<TRANSLATION_XYZ>(
+                    &mut got,
+                    Some(&base),
+                    &m,
+                    axis,
+                    c,
+                    s,
+                    &diag,
+                    &r,
+                    &w,
+                    1.7,
+                );
                 assert!((got - want).norm() < 1e-14, "axis {axis}");
                 assert_eq!(got, got.transpose());
                 let mut acc = base;
-                fold_revolute_child(&mut acc, None, &m, axis, c, s, &diag, &r, &w, 1.7);
+                fold_revolute_child::<TRANSLATION_XYZ>(
+                    &mut acc, None, &m, axis, c, s, &diag, &r, &w, 1.7,
+                );
                 assert!((acc - want).norm() < 1e-14, "axis {axis}");
+                // Translations along y only and z only, as the thighs' and shanks'.
+                let (ry, rz) = (
+                    Vector3::new(0.0, -0.062, 0.0),
+                    Vector3::new(0.0, 0.0, -0.209),
+                );
+                let e = rot(q) * Matrix3::from_diagonal(&diag);
+                let mut got = Matrix6::zeros();
+                fold_revolute_child::<TRANSLATION_Y>(
+                    &mut got, None, &m, axis, c, s, &diag, &ry, &w, 1.7,
+                );
+                let want = Xform::new(e, ry).inertia_to_parent(&m) - w * w.transpose() * 1.7;
+                assert!((got - want).norm() < 1e-14, "axis {axis}, y");
+                let mut got = Matrix6::zeros();
+                fold_revolute_child::<TRANSLATION_Z>(
+                    &mut got, None, &m, axis, c, s, &diag, &rz, &w, 1.7,
+                );
+                let want = Xform::new(e, rz).inertia_to_parent(&m) - w * w.transpose() * 1.7;
+                assert!((got - want).norm() < 1e-14, "axis {axis}, z");
             }
         }
     }

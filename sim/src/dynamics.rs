@@ -8,7 +8,8 @@ use crate::model::{Model, NUM_BODIES, NUM_DOF, NUM_LINKS};
 use crate::spatial::{
     ang, cross_force, diag_apply_force_transpose, diag_apply_motion, fold_revolute_child,
     inertia_to_parent_revolute, join, lin, rev_apply_force_transpose, rev_apply_motion, Xform,
-    TRANSLATION_XYZ, TRANSLATION_Y, TRANSLATION_Z,
+    TRANSLATION_XYZ, TRANSLATION_Y, TRANSLATION_Z, TREE_ROTATION_HALF_TURN_Z,
+    TREE_ROTATION_IDENTITY,
 };
 use cheetah_jump::robot::{JOINTS_PER_LEG, NUM_LEGS};
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, UnitQuaternion, Vector3, Vector6};
@@ -409,19 +410,21 @@ impl Workspace {
         }
         for leg in (0..NUM_LEGS).rev() {
             let o = leg * JOINTS_PER_LEG;
-            self.backward_link::<1, TRANSLATION_Z, IMPULSE>(
+            self.backward_link::<1, TRANSLATION_Z, TREE_ROTATION_IDENTITY, IMPULSE>(
                 model,
                 o + 2,
                 tau[o + 2],
                 extra_d[o + 2],
             );
-            self.backward_link::<1, TRANSLATION_Y, IMPULSE>(
+            self.backward_link::<1, TRANSLATION_Y, TREE_ROTATION_HALF_TURN_Z, IMPULSE>(
                 model,
                 o + 1,
                 tau[o + 1],
                 extra_d[o + 1],
             );
-            self.backward_link::<0, TRANSLATION_XYZ, IMPULSE>(model, o, tau[o], extra_d[o]);
+            self.backward_link::<0, TRANSLATION_XYZ, TREE_ROTATION_IDENTITY, IMPULSE>(
+                model, o, tau[o], extra_d[o],
+            );
         }
         let a0 = -spd_solve6(&self.ia[0], &self.pa[0]);
         self.a[0] = a0;
@@ -436,9 +439,9 @@ impl Workspace {
     }
 
     /// One link of the backward pass of [`Self::articulated_pass`], joint axis `AX`, tree
-    /// translation zero outside `TR` (see [`TRANSLATION_XYZ`]).
+    /// translation zero outside `TR` (see [`TRANSLATION_XYZ`]), tree rotation `ROT`.
     #[inline(always)]
-    fn backward_link<const AX: usize, const TR: u8, const IMPULSE: bool>(
+    fn backward_link<const AX: usize, const TR: u8, const ROT: u8, const IMPULSE: bool>(
         &mut self,
         model: &Model,
         k: usize,
@@ -487,11 +490,11 @@ impl Workspace {
         self.u[i] = u;
         if p == 0 {
             // The trunk's articulated inertia gathers the four legs.
-            fold_revolute_child::<TR>(&mut ia_lo[0], None, ia, AX, c, s, t, r, &u_tot, inv_d);
+            fold_revolute_child::<TR, ROT>(&mut ia_lo[0], None, ia, AX, c, s, t, r, &u_tot, inv_d);
             self.pa[0] += pa_child;
         } else {
             let base = Some(&model.body_inertia_with_rotors[p]);
-            fold_revolute_child::<TR>(&mut ia_lo[p], base, ia, AX, c, s, t, r, &u_tot, inv_d);
+            fold_revolute_child::<TR, ROT>(&mut ia_lo[p], base, ia, AX, c, s, t, r, &u_tot, inv_d);
             if IMPULSE {
                 self.pa[p] = pa_child;
             } else {

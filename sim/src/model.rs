@@ -3,6 +3,7 @@
 //! ab/ad link (joint about x), a thigh (frame turned by pi about z, joint about its y) and a shank
 //! (joint about y), each joint with a geared rotor that is a body of the parent link. This is
 //! deliberately independent of the planner's kinematics in the root crate.
+use crate::motor::DriveModel;
 use crate::spatial::{spatial_inertia, Xform};
 use cheetah_jump::robot::{
     front_sign, side_sign, LinkInertia, RobotDescription, JOINTS_PER_LEG, NUM_LEGS,
@@ -135,6 +136,8 @@ pub struct Model {
     /// Foot in the shank frame of each leg.
     pub foot_shank_m: [Vector3<f64>; NUM_LEGS],
     pub total_mass_kg: f64,
+    /// The drive of each joint (0 ab/ad, 1 hip, 2 knee) for the long steps' motor law.
+    pub drives: [DriveModel; JOINTS_PER_LEG],
     /// Bound on the distance of any contact point's surface (radius included) from the trunk
     /// origin, whatever the joint angles, m: the broad phase of the box contacts.
     pub reach_m: f64,
@@ -274,6 +277,16 @@ impl Model {
             let r = l.tree.r;
             assert!(j != 1 || (r.x == 0.0 && r.z == 0.0), "thigh offset along y");
             assert!(j != 2 || (r.x == 0.0 && r.y == 0.0), "knee offset along z");
+            let half_turn = Vector3::new(-1.0, -1.0, 1.0);
+            let rot = if j == 1 {
+                half_turn
+            } else {
+                Vector3::new(1.0, 1.0, 1.0)
+            };
+            assert!(
+                l.tree_diag == rot,
+                "tree rotations: a half turn about z at the hip only"
+            );
         }
         let mut points = [PointDef {
             body: 0,
@@ -329,6 +342,7 @@ impl Model {
             abad_pivot_body_m: abad_pivot,
             foot_shank_m: foot,
             total_mass_kg: r.multibody_mass_kg(),
+            drives: [0, 1, 2].map(|j| DriveModel::new(r, j)),
             reach_m,
         }
     }

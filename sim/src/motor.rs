@@ -99,6 +99,59 @@ pub fn actuator_torque(robot: &RobotDescription, joint: usize, tau_des: f64, qd:
     tau.clamp(-lim, lim)
 }
 
+/// [`actuator_torque`] with one joint's constants worked out once, for the adaptive mode's long
+/// steps: no division per call, and below the voltage limit the motor torque is the desired one
+/// itself (the curve gives it back up to rounding there). The same torque to rounding (test
+/// `drive_model_matches_the_actuator_torque`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DriveModel {
+    gear: f64,
+    inv_gear: f64,
+    /// Winding voltage per motor-side torque, `R / (1.5 kt)`, V/(N m).
+    volt_per_motor_n_m: f64,
+    /// Back EMF per joint speed, `2 kt gear`, V s/rad.
+    bemf_per_rad_s: f64,
+    /// Motor-side torque per winding voltage, `1.5 kt / R`, N m/V.
+    motor_n_m_per_volt: f64,
+    battery_v: f64,
+    motor_tau_max_n_m: f64,
+    tau_max_n_m: f64,
+}
+
+impl DriveModel {
+    /// The drive of joint `joint` (0 ab/ad, 1 hip, 2 knee).
+    pub fn new(robot: &RobotDescription, joint: usize) -> Self {
+        let m = &robot.motor;
+        let gear = robot.rotors.gear_ratio[joint];
+        Self {
+            gear,
+            inv_gear: 1.0 / gear,
+            volt_per_motor_n_m: m.resistance_ohm / (1.5 * m.kt_n_m_per_a),
+            bemf_per_rad_s: 2.0 * m.kt_n_m_per_a * gear,
+            motor_n_m_per_volt: 1.5 * m.kt_n_m_per_a / m.resistance_ohm,
+            battery_v: m.battery_voltage_v,
+            motor_tau_max_n_m: m.motor_tau_max_n_m,
+            tau_max_n_m: robot.joints.tau_max_n_m[joint],
+        }
+    }
+
+    /// The joint torque for the desired torque `tau_des` (N m) at joint speed `qd` (rad/s).
+    #[inline(always)]
+    pub fn torque(&self, tau_des: f64, qd: f64) -> f64 {
+        let tau_motor = tau_des * self.inv_gear;
+        let bemf = qd * self.bemf_per_rad_s;
+        let v_des = tau_motor * self.volt_per_motor_n_m + bemf;
+        let tau_act_motor = if v_des.abs() <= self.battery_v {
+            tau_motor
+        } else {
+            (v_des.clamp(-self.battery_v, self.battery_v) - bemf) * self.motor_n_m_per_volt
+        };
+        let lim = self.motor_tau_max_n_m;
+        let tau = self.gear * tau_act_motor.clamp(-lim, lim);
+        tau.clamp(-self.tau_max_n_m, self.tau_max_n_m)
+    }
+}
+
 /// Joint speed below which dry friction is scaled down smoothly, rad/s: a hard sign would chatter
 /// at rest with an explicit integrator.
 pub const DRY_FRICTION_SMOOTHING_RAD_S: f64 = 0.02;
@@ -146,6 +199,31 @@ mod tests {
         // Braking above the no-load speed: the curve allows more than the desired direction.
         let t = actuator_torque(&r, 1, 0.0, 2.0 * w0);
         assert!(t.abs() < 1e-9 || t < 0.0);
+    }
+
+    #[test]
+    fn drive_model_matches_the_actuator_torque() {
+        let r = RobotDescription::builtin("mini-cheetah").unwrap();
+        let mut saturated = 0;
+        for joint in 0..3 {
+            let d = DriveModel::new(&r, joint);
+            for i in -40..=40 {
+                for k in -30..=30 {
+                    let (tau_des, qd) = (i as f64 * 0.9, k as f64 * 1.7);
+                    let want = actuator_torque(&r, joint, tau_des, qd);
+                    let got = d.torque(tau_des, qd);
+                    assert!(
+                        (got - want).abs() <= 1e-12 * want.abs().max(1.0),
+                        "{got} {want}"
+                    );
+                    if (want - tau_des).abs() > 1e-9 {
+                        saturated += 1;
+                    }
+                }
+            }
+        }
+        // The grid reaches the voltage limit and the clamps, not only the pass-through.
+        assert!(saturated > 1000, "{saturated}");
     }
 
     #[test]

@@ -484,7 +484,12 @@ impl Simulator {
                 }
             };
             for j in 0..3 {
-                let m = actuator_torque(robot, j, des[j], qd[j]);
+                // The fixed steps keep the drive law bitwise as it was.
+                let m = if LOSSES {
+                    actuator_torque(robot, j, des[j], qd[j])
+                } else {
+                    self.model.drives[j].torque(des[j], qd[j])
+                };
                 if commit {
                     self.tau_motor_n_m[o + j] = m;
                 }

@@ -259,7 +259,8 @@ fn revolute_congruence<const I: usize, const J: usize>(
     t: &Vector3<f64>,
     r: &Vector3<f64>,
 ) -> Matrix6<f64> {
-    let (tl, b2, cc) = congruence_blocks::<I, J, TRANSLATION_XYZ, false>(m, c, s, t, r);
+    let (tl, b2, cc) =
+        congruence_blocks::<I, J, TRANSLATION_XYZ, TREE_ROTATION_ANY, false>(m, c, s, t, r);
     let mut out = [[0.0; 6]; 6];
     for row in 0..3 {
         for col in 0..3 {
@@ -278,6 +279,13 @@ fn revolute_congruence<const I: usize, const J: usize>(
 pub const TRANSLATION_XYZ: u8 = 0b111;
 pub const TRANSLATION_Y: u8 = 0b010;
 pub const TRANSLATION_Z: u8 = 0b100;
+
+/// What a tree rotation (a signed diagonal) is known to be: anything (its diagonal is read),
+/// the identity (the ab/ad and knee joints) or the turn by pi about z (the hip joints), both by
+/// construction (`Model::new` checks it).
+pub const TREE_ROTATION_ANY: u8 = 0;
+pub const TREE_ROTATION_IDENTITY: u8 = 1;
+pub const TREE_ROTATION_HALF_TURN_Z: u8 = 2;
 
 /// `p - q` where `p` or `q` may be known to be zero (`P`, `Q` false): the zero term is not
 /// formed.
@@ -336,10 +344,17 @@ fn rotate_sym<const I: usize, const J: usize>(x: &mut Block, c: f64, s: f64) {
 /// flipped by the signed-diagonal tree rotation, then the tree translation:
 /// `TL = A + r^ B^T - B2 r^` with `B2 = B + r^ C`. With `SYM` the symmetric blocks `A` and `C`
 /// are turned by [`rotate_sym`] from one triangle; the translation's components outside `MASK`
-/// are known to be zero and their products are not formed. Without `SYM` and with all of
-/// `MASK`, this is the fixed steps' computation, bitwise as it was.
+/// are known to be zero and their products are not formed, and `ROT` says what the tree
+/// rotation is known to be. Without `SYM`, with all of `MASK` and any rotation, this is the
+/// fixed steps' computation, bitwise as it was.
 #[inline(always)]
-fn congruence_blocks<const I: usize, const J: usize, const MASK: u8, const SYM: bool>(
+fn congruence_blocks<
+    const I: usize,
+    const J: usize,
+    const MASK: u8,
+    const ROT: u8,
+    const SYM: bool,
+>(
     m: &Matrix6<f64>,
     c: f64,
     s: f64,
@@ -365,14 +380,29 @@ fn congruence_blocks<const I: usize, const J: usize, const MASK: u8, const SYM: 
         rotate_block::<I, J>(&mut cc, c, s);
     }
     rotate_block::<I, J>(&mut b, c, s);
-    if t.x != 1.0 || t.y != 1.0 || t.z != 1.0 {
-        let t = [t.x, t.y, t.z];
-        for row in 0..3 {
-            for col in 0..3 {
-                let f = t[row] * t[col];
-                a[row][col] *= f;
-                b[row][col] *= f;
-                cc[row][col] *= f;
+    match ROT {
+        TREE_ROTATION_IDENTITY => {}
+        TREE_ROTATION_HALF_TURN_Z => {
+            // diag(-1, -1, 1) on both sides: the entries with exactly one index 2 change sign.
+            for x in [&mut a, &mut b, &mut cc] {
+                let (top, bottom) = x.split_at_mut(2);
+                for (k, row) in top.iter_mut().enumerate() {
+                    row[2] = -row[2];
+                    bottom[0][k] = -bottom[0][k];
+                }
+            }
+        }
+        _ => {
+            if t.x != 1.0 || t.y != 1.0 || t.z != 1.0 {
+                let t = [t.x, t.y, t.z];
+                for row in 0..3 {
+                    for col in 0..3 {
+                        let f = t[row] * t[col];
+                        a[row][col] *= f;
+                        b[row][col] *= f;
+                        cc[row][col] *= f;
+                    }
+                }
             }
         }
     }
@@ -411,10 +441,11 @@ fn transpose3(x: &Block) -> Block {
 /// the transform of [`inertia_to_parent_revolute`]. `m` and the result are symmetric, so only
 /// the lower triangle is formed and mirrored (the result is symmetric to the last bit), and the
 /// child's parent-coordinates inertia is never stored. `tree_r` must be zero outside `MASK`
-/// (see [`TRANSLATION_XYZ`]).
+/// (see [`TRANSLATION_XYZ`]) and the tree rotation `diag(tree_diag)` what `ROT` says (see
+/// [`TREE_ROTATION_ANY`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn fold_revolute_child<const MASK: u8>(
+pub fn fold_revolute_child<const MASK: u8, const ROT: u8>(
     dst: &mut Matrix6<f64>,
     base: Option<&Matrix6<f64>>,
     m: &Matrix6<f64>,
@@ -427,9 +458,9 @@ pub fn fold_revolute_child<const MASK: u8>(
     inv_d: f64,
 ) {
     let (tl, b2, cc) = match axis {
-        0 => congruence_blocks::<1, 2, MASK, true>(m, cos_q, sin_q, tree_diag, tree_r),
-        1 => congruence_blocks::<2, 0, MASK, true>(m, cos_q, sin_q, tree_diag, tree_r),
-        _ => congruence_blocks::<0, 1, MASK, true>(m, cos_q, sin_q, tree_diag, tree_r),
+        0 => congruence_blocks::<1, 2, MASK, ROT, true>(m, cos_q, sin_q, tree_diag, tree_r),
+        1 => congruence_blocks::<2, 0, MASK, ROT, true>(m, cos_q, sin_q, tree_diag, tree_r),
+        _ => congruence_blocks::<0, 1, MASK, ROT, true>(m, cos_q, sin_q, tree_diag, tree_r),
     };
     let w = u * inv_d;
     let mut put = |col: usize, row: usize, v: f64| {
@@ -549,7 +580,7 @@ mod tests {
                 let want = base + want - w * w.transpose() * 1.7;
                 let (c, s) = (q.cos(), q.sin());
                 let mut got = Matrix6::zeros();
-                fold_revolute_child::<TRANSLATION_XYZ>(
+                fold_revolute_child::<TRANSLATION_XYZ, TREE_ROTATION_ANY>(
                     &mut got,
                     Some(&base),
                     &m,
@@ -564,10 +595,22 @@ mod tests {
                 assert!((got - want).norm() < 1e-14, "axis {axis}");
                 assert_eq!(got, got.transpose());
                 let mut acc = base;
-                fold_revolute_child::<TRANSLATION_XYZ>(
+                fold_revolute_child::<TRANSLATION_XYZ, TREE_ROTATION_ANY>(
                     &mut acc, None, &m, axis, c, s, &diag, &r, &w, 1.7,
                 );
                 assert!((acc - want).norm() < 1e-14, "axis {axis}");
+                // The tree rotation known at compile time.
+                let mut known = base;
+                if diag.x == 1.0 {
+                    fold_revolute_child::<TRANSLATION_XYZ, TREE_ROTATION_IDENTITY>(
+                        &mut known, None, &m, axis, c, s, &diag, &r, &w, 1.7,
+                    );
+                } else {
+                    fold_revolute_child::<TRANSLATION_XYZ, TREE_ROTATION_HALF_TURN_Z>(
+                        &mut known, None, &m, axis, c, s, &diag, &r, &w, 1.7,
+                    );
+                }
+                assert!((known - want).norm() < 1e-14, "axis {axis}, known rotation");
                 // Translations along y only and z only, as the thighs' and shanks'.
                 let (ry, rz) = (
                     Vector3::new(0.0, -0.062, 0.0),
@@ -575,13 +618,13 @@ mod tests {
                 );
                 let e = rot(q) * Matrix3::from_diagonal(&diag);
                 let mut got = Matrix6::zeros();
-                fold_revolute_child::<TRANSLATION_Y>(
+                fold_revolute_child::<TRANSLATION_Y, TREE_ROTATION_ANY>(
                     &mut got, None, &m, axis, c, s, &diag, &ry, &w, 1.7,
                 );
                 let want = Xform::new(e, ry).inertia_to_parent(&m) - w * w.transpose() * 1.7;
                 assert!((got - want).norm() < 1e-14, "axis {axis}, y");
                 let mut got = Matrix6::zeros();
-                fold_revolute_child::<TRANSLATION_Z>(
+                fold_revolute_child::<TRANSLATION_Z, TREE_ROTATION_ANY>(
                     &mut got, None, &m, axis, c, s, &diag, &rz, &w, 1.7,
                 );
                 let want = Xform::new(e, rz).inertia_to_parent(&m) - w * w.transpose() * 1.7;

@@ -241,18 +241,48 @@ impl Simulator {
             // SAFETY: the CPU has AVX2, checked just above.
             return unsafe { self.try_long_step_avx2() };
         }
-        self.try_long_step_impl()
+        self.try_long_step_impl::<false>()
     }
 
     /// [`Self::try_long_step`] compiled for AVX2, as [`Self::step_avx2`].
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn try_long_step_avx2(&mut self) -> bool {
-        self.try_long_step_impl()
+        self.try_long_step_impl::<true>()
+    }
+
+    /// The stage derivative of a long step: with `AVX2`, one copy out of line in its AVX2 build
+    /// instead of four inlined ones, so that the step's code fits the instruction cache better.
+    #[inline(always)]
+    fn long_step_derivative<const AVX2: bool>(
+        &mut self,
+        s: &State,
+        commit: bool,
+        near: Option<(&JointCosSin, &JointVec)>,
+    ) -> Deriv {
+        #[cfg(target_arch = "x86_64")]
+        if AVX2 {
+            // SAFETY: `AVX2` is only true on the path `try_long_step` takes after checking that
+            // the CPU has AVX2.
+            return unsafe { self.long_step_derivative_avx2(s, commit, near) };
+        }
+        self.derivative::<false>(s, commit, near)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline(never)]
+    unsafe fn long_step_derivative_avx2(
+        &mut self,
+        s: &State,
+        commit: bool,
+        near: Option<(&JointCosSin, &JointVec)>,
+    ) -> Deriv {
+        self.derivative::<false>(s, commit, near)
     }
 
     #[inline(always)]
-    fn try_long_step_impl(&mut self) -> bool {
+    fn try_long_step_impl<const AVX2: bool>(&mut self) -> bool {
         let h = 2.0 * self.world.physics_dt_s;
         let saved_contact_state = self.contact_state;
         let saved_events = self.events;
@@ -260,15 +290,18 @@ impl Simulator {
         let saved_count = self.collision_count;
         let saved_tau = self.tau_motor_n_m;
         let s0 = self.state.clone();
-        let k1 = self.derivative::<false>(&s0, true, None);
+        let k1 = self.long_step_derivative::<AVX2>(&s0, true, None);
         // The stages' joint angles are s0's plus h qd: their cosines and sines by the angle sum.
         let base = *self.ws.joint_cos_sin();
         let s1 = add_scaled(&s0, &k1, 0.5 * h);
-        let k2 = self.derivative::<false>(&s1, false, Some((&base, &(k1.qd * (0.5 * h)))));
+        let dq = k1.qd * (0.5 * h);
+        let k2 = self.long_step_derivative::<AVX2>(&s1, false, Some((&base, &dq)));
         let s2 = add_scaled(&s0, &k2, 0.5 * h);
-        let k3 = self.derivative::<false>(&s2, false, Some((&base, &(k2.qd * (0.5 * h)))));
+        let dq = k2.qd * (0.5 * h);
+        let k3 = self.long_step_derivative::<AVX2>(&s2, false, Some((&base, &dq)));
         let s3 = add_scaled(&s0, &k3, h);
-        let k4 = self.derivative::<false>(&s3, false, Some((&base, &(k3.qd * h))));
+        let dq = k3.qd * h;
+        let k4 = self.long_step_derivative::<AVX2>(&s3, false, Some((&base, &dq)));
         let rho = detected_stiffness(h, &k1, &k2, &k3, &k4);
         self.last_detected_stiffness_per_s = rho;
         // A NaN stiffness compares false and rejects the step.

@@ -2,12 +2,14 @@
 //! (`cheetah_jump::controller`): it subscribes to `leg_control_data`, `state_estimator` and
 //! `jump_request`, ticks the controller on every `leg_control_data` (lock-step with the
 //! simulator) or on a wall-clock fallback when data stop, and publishes `leg_control_command` and
-//! `jump_status`. All mapping between the f32 wire types and the f64 controller types is here.
+//! `jump_status`. The mapping between the f32 wire types and the f64 controller types is
+//! `cheetah_jump::controller::wire` (the in-process closed loop of `jump-library verify` uses it too).
 use anyhow::{bail, Context, Result};
 use cheetah_jump::controller::compensation::{compensate_leg_weight, compensate_unmodelled_torque};
+use cheetah_jump::controller::wire::{command_to_lcm, est_from_lcm, leg_from_lcm};
 use cheetah_jump::controller::{
-    Controller, ControllerConfig, DatPlayback, JumpRequest, LegData, Playable, RequestMotion,
-    StateEstimate, StateId, TickInput, TickOutput,
+    Controller, ControllerConfig, DatPlayback, JumpRequest, Playable, RequestMotion, StateId,
+    TickInput, TickOutput,
 };
 use cheetah_jump::dat::DatPlan;
 use cheetah_jump::robot::RobotDescription;
@@ -93,29 +95,6 @@ fn now_us() -> i64 {
         .map_or(0, |d| d.as_micros() as i64)
 }
 
-fn f64s<const N: usize>(a: &[f32; N]) -> [f64; N] {
-    a.map(|v| v as f64)
-}
-
-fn leg_from_lcm(m: &LegControlDataLcmt) -> LegData {
-    LegData {
-        q_rad: f64s(&m.q),
-        qd_rad_s: f64s(&m.qd),
-        foot_pos_hip_m: f64s(&m.p),
-        foot_vel_hip_m_s: f64s(&m.v),
-    }
-}
-
-fn est_from_lcm(m: &StateEstimatorLcmt) -> StateEstimate {
-    StateEstimate {
-        pos_world_m: f64s(&m.p),
-        vel_world_m_s: f64s(&m.v_world),
-        rpy_rad: f64s(&m.rpy),
-        omega_body_rad_s: f64s(&m.omega_body),
-        quat_wxyz: f64s(&m.quat),
-    }
-}
-
 fn request_from_lcm(m: &JumpRequestLcmt) -> JumpRequest {
     let n = m.num_obstacles;
     let arrays = [
@@ -139,21 +118,6 @@ fn request_from_lcm(m: &JumpRequestLcmt) -> JumpRequest {
         target_pitch_rad: m.target_pitch_rad as f64,
         obstacles_valid,
     }
-}
-
-fn command_to_lcm(out: &TickOutput, msg: &mut LegControlCommandLcmt) {
-    let c = &out.command;
-    let f = |a: &[f64; 12]| a.map(|v| v as f32);
-    msg.tau_ff = f(&c.tau_ff_n_m);
-    msg.f_ff = f(&c.f_ff_n);
-    msg.q_des = f(&c.q_des_rad);
-    msg.qd_des = f(&c.qd_des_rad_s);
-    msg.p_des = f(&c.p_des_m);
-    msg.v_des = f(&c.v_des_m_s);
-    msg.kp_cartesian = f(&c.kp_cartesian_n_m);
-    msg.kd_cartesian = f(&c.kd_cartesian_n_s_m);
-    msg.kp_joint = f(&c.kp_joint_n_m_rad);
-    msg.kd_joint = f(&c.kd_joint_n_m_s_rad);
 }
 
 /// Text or JSON lines on stdout.

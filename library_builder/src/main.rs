@@ -2,6 +2,8 @@
 //! evolution, writes the trajectory file and the convergence history, and re-checks the result
 //! with the independent checker; `build` plans a whole pre-motion library from a spec; `select`
 //! picks the library entry for a request (docs/library-format.md).
+mod verify;
+
 use anyhow::{bail, Context};
 use cheetah_jump::library::{Library, LoadedSpec, Outcome, Progress, Query};
 use cheetah_jump::planner::checker;
@@ -34,6 +36,81 @@ enum Command {
     Build(BuildArgs),
     /// Pick the library entry nearest to a request.
     Select(SelectArgs),
+    /// Prove a trajectory in the closed loop, in process: the jump controller and the simulator in
+    /// lock-step, exchanging the LCM messages as structs; reports the touchdown against the plan.
+    Verify(VerifyArgs),
+}
+
+#[derive(Args)]
+struct VerifyArgs {
+    /// Trajectory file (JSON, from `plan --out` or a library's trajectories/).
+    #[arg(long, value_name = "FILE")]
+    trajectory: PathBuf,
+    /// Robot description: a built-in name or a YAML file [default: the trajectory's robot].
+    #[arg(long, value_name = "NAME|FILE")]
+    robot: Option<String>,
+    /// Simulator world (YAML, sim/worlds/); needed for a jump onto a platform [default: flat
+    /// ground, friction 0.5].
+    #[arg(long, value_name = "FILE")]
+    world: Option<PathBuf>,
+    /// Controller configuration (YAML, `cheetah-jump --print-config`) [default: the node's].
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Play the planned torques without the node's feed-forward compensation.
+    #[arg(long)]
+    no_ff_compensation: bool,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
+    let traj = cheetah_jump::trajectory::Trajectory::load(&a.trajectory)
+        .with_context(|| format!("--trajectory {}", a.trajectory.display()))?;
+    let robot_name = a.robot.clone().unwrap_or_else(|| traj.robot.clone());
+    let robot =
+        RobotDescription::resolve(&robot_name).with_context(|| format!("--robot {robot_name}"))?;
+    let world = match &a.world {
+        Some(p) => {
+            cheetah_sim::World::load(p).with_context(|| format!("--world {}", p.display()))?
+        }
+        None => cheetah_sim::World::flat(),
+    };
+    let config = match &a.config {
+        Some(p) => {
+            cheetah_jump::yaml::load(p).with_context(|| format!("--config {}", p.display()))?
+        }
+        None => cheetah_jump::controller::ControllerConfig::default(),
+    };
+    let r = verify::verify(&traj, &robot, &world, config, !a.no_ff_compensation)?;
+    if a.json {
+        writeln!(std::io::stdout().lock(), "{}", serde_json::to_string(&r)?)?;
+    } else {
+        let f2 =
+            |v: Option<[f64; 2]>| v.map_or("-".into(), |v| format!("({:+.3}, {:+.3})", v[0], v[1]));
+        let f1 = |v: Option<f64>, u: &str| v.map_or("-".into(), |v| format!("{v:.3} {u}"));
+        println!(
+            "{}: touchdown {} m against the planned ({:+.3}, {:+.3}) m: error {}, rotation error {}; \
+             flight {} (planned {:.3} s); ended in {}, {} fault(s), upright {:.3}; {}",
+            a.trajectory.display(),
+            f2(r.touchdown_displacement_m),
+            r.planned_displacement_m[0],
+            r.planned_displacement_m[1],
+            f1(r.touchdown_error_m, "m"),
+            f1(r.rotation_error_rad, "rad"),
+            f1(r.flight_s, "s"),
+            r.planned_flight_s,
+            r.final_state,
+            r.faults,
+            r.upright_at_end,
+            if r.landed {
+                "LANDED".to_string()
+            } else {
+                format!("NOT LANDED: {}", r.problems.join("; "))
+            }
+        );
+    }
+    Ok(if r.landed { 0 } else { 5 })
 }
 
 #[derive(Args)]
@@ -353,6 +430,17 @@ struct PlanArgs {
     /// Random seed of DE.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Seeds to try, from --seed on, until a plan is feasible, passes the checker and (with
+    /// --verify) lands in the closed loop.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    seeds: u64,
+    /// Prove the plan in the closed loop before accepting it (`jump-library verify`, in process:
+    /// controller and simulator in lock-step); a plan that does not land exits with status 5.
+    #[arg(long)]
+    verify: bool,
+    /// Simulator world for --verify (YAML, sim/worlds/) [default: flat ground].
+    #[arg(long, value_name = "FILE", requires = "verify")]
+    world: Option<PathBuf>,
     /// Fitness: priority-first, priority-sum, flat, deb.
     #[arg(long, default_value = "priority-sum")]
     fitness: FitnessKind,
@@ -430,30 +518,70 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
     };
     let robot =
         RobotDescription::resolve(&a.robot).with_context(|| format!("--robot {}", a.robot))?;
-    let settings = DeSettings {
-        strategy: a.strategy,
-        seed: a.seed,
-        fitness: a.fitness,
-        population: a.population,
-        max_generations: a.generations,
-        time_budget: a.time_budget.map(Duration::from_secs_f64),
-        ..planner_de_settings(a.seed)
-    };
-    let planned = match plan::plan(&robot, &task, &settings) {
-        Ok(p) => p,
-        Err(SetupError::Task(e)) => {
-            let origin = if from_file {
-                a.task
-                    .as_ref()
-                    .map(|p| p.display().to_string())
-                    .unwrap_or_default()
-            } else {
-                field_flag(&e.field).to_string()
-            };
-            bail!("invalid task ({origin}): {e}");
+    let world = match &a.world {
+        Some(p) => {
+            cheetah_sim::World::load(p).with_context(|| format!("--world {}", p.display()))?
         }
-        Err(e) => bail!("{e}"),
+        None => cheetah_sim::World::flat(),
     };
+    if a.seeds == 0 {
+        bail!("--seeds 0: give at least 1");
+    }
+    // Seeds a.seed, a.seed + 1, ...: the first plan that is feasible, confirmed by the checker and
+    // (with --verify) lands in the closed loop is kept; if none is, the last one tried.
+    let mut tried = Vec::new();
+    let mut chosen = None;
+    for seed in (0..a.seeds).map(|k| a.seed.wrapping_add(k)) {
+        let settings = DeSettings {
+            strategy: a.strategy,
+            seed,
+            fitness: a.fitness,
+            population: a.population,
+            max_generations: a.generations,
+            time_budget: a.time_budget.map(Duration::from_secs_f64),
+            ..planner_de_settings(seed)
+        };
+        let planned = match plan::plan(&robot, &task, &settings) {
+            Ok(p) => p,
+            Err(SetupError::Task(e)) => {
+                let origin = if from_file {
+                    a.task
+                        .as_ref()
+                        .map(|p| p.display().to_string())
+                        .unwrap_or_default()
+                } else {
+                    field_flag(&e.field).to_string()
+                };
+                bail!("invalid task ({origin}): {e}");
+            }
+            Err(e) => bail!("{e}"),
+        };
+        let mut proof = None;
+        let mut good = false;
+        if planned.result.feasible() {
+            if let Some(traj) = planned
+                .problem
+                .trajectory(&planned.result.best_x, planned.result.best_eval.energy_j)
+            {
+                good = checker::check(&traj, &robot).passed();
+                if good && a.verify {
+                    let config = cheetah_jump::controller::ControllerConfig::default();
+                    let r = verify::verify(&traj, &robot, &world, config, true)?;
+                    good = r.landed;
+                    proof = Some(r);
+                }
+            }
+        }
+        tried.push(
+            serde_json::json!({"seed": seed, "feasible": planned.result.feasible(),
+            "landed": proof.as_ref().map(|r| r.landed)}),
+        );
+        chosen = Some((seed, planned, proof));
+        if good {
+            break;
+        }
+    }
+    let (seed, planned, proof) = chosen.context("no seed was tried")?;
     let (problem, result, attempts) = (planned.problem, planned.result, planned.attempts);
     let motion = problem.task.motion;
     let out = a
@@ -514,7 +642,9 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
             "feasible": feasible,
             "motion": motion.name(),
             "robot": robot.name,
-            "seed": a.seed,
+            "seed": seed,
+            "seeds_tried": tried,
+            "verify": proof,
             "fitness": a.fitness.name(),
             "highest_level_reached": first_bad.unwrap_or(N_LEVELS),
             "highest_level_name": first_bad.map(level_name).unwrap_or("all met"),
@@ -556,6 +686,16 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
             );
         }
     }
+    if !a.json {
+        for t in tried.iter().filter(|t| t["seed"] != seed) {
+            let why = match (t["feasible"].as_bool(), t["landed"].as_bool()) {
+                (Some(false), _) => "no feasible design",
+                (_, Some(false)) => "does not land in the closed loop",
+                _ => "refused by the checker",
+            };
+            println!("{motion}: seed {}: {why}", t["seed"]);
+        }
+    }
     if !a.json && feasible {
         println!(
             "{motion}: feasible ({} takeoff), energy {:.2} J; first feasible after {} evaluations (generation {}), {} evaluations in {} generations, {:.2} s; checker {}; wrote {} and {}",
@@ -583,6 +723,21 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
         eprintln!("{motion}: the independent checker disagrees with the planner: {check_json}");
         return Ok(4);
     }
+    if let Some(r) = &proof {
+        let err = r
+            .touchdown_error_m
+            .map_or("-".into(), |e| format!("{e:.3} m"));
+        if !r.landed {
+            eprintln!(
+                "{motion}: seed {seed} does not land in the closed loop (touchdown error {err}): {}",
+                r.problems.join("; ")
+            );
+            return Ok(5);
+        }
+        if !a.json {
+            println!("{motion}: seed {seed} lands in the closed loop, touchdown error {err}");
+        }
+    }
     Ok(0)
 }
 
@@ -592,6 +747,7 @@ fn main() -> anyhow::Result<()> {
         Command::Plan(a) => plan(a)?,
         Command::Build(a) => build(a)?,
         Command::Select(a) => select(a)?,
+        Command::Verify(a) => verify_cmd(a)?,
     };
     if code != 0 {
         std::process::exit(code);

@@ -14,6 +14,7 @@ pub mod playable;
 pub mod safety;
 pub mod stand;
 pub mod stand_up;
+pub mod wire;
 
 pub use fsm::{Controller, ControllerConfig, ControllerError, Gains};
 pub use playable::{DatPlayback, Playable, PlaybackSample};

@@ -1,0 +1,138 @@
+//! `jump-library verify`: the in-process closed loop lands the plan that `scripts/demo` and
+//! `tests/closed_loop_planned.rs` land over LCM (seed 2 of the `mini-cheetah` front jump), refuses
+//! a plan whose push has been taken away, and names a trajectory planned for another robot.
+use cheetah_jump::planner::constraints::planner_de_settings;
+use cheetah_jump::planner::plan;
+use cheetah_jump::planner::task::{MotionKind, Task};
+use cheetah_jump::robot::RobotDescription;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_jump-library"))
+}
+
+fn verify_json(path: &Path, extra: &[&str]) -> (i32, serde_json::Value) {
+    let o = bin()
+        .args(["verify", "--json", "--trajectory"])
+        .arg(path)
+        .args(extra)
+        .output()
+        .unwrap();
+    let v = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {
+        panic!(
+            "no JSON ({e}): {}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        )
+    });
+    (o.status.code().unwrap(), v)
+}
+
+fn planned_front_jump(dir: &Path) -> PathBuf {
+    let robot = RobotDescription::builtin("mini-cheetah").unwrap();
+    let mut task = Task::new(MotionKind::FrontJump);
+    task.dx_m = Some(0.3);
+    let p = plan::plan(&robot, &task, &planner_de_settings(2)).unwrap();
+    assert!(p.result.feasible());
+    let traj = p
+        .problem
+        .trajectory(&p.result.best_x, p.result.best_eval.energy_j)
+        .unwrap();
+    let path = dir.join("front-jump.traj.json");
+    traj.save(&path).unwrap();
+    path
+}
+
+#[test]
+fn verify_lands_the_plan_the_lcm_closed_loop_lands_and_refuses_a_push_taken_away() {
+    let dir = std::env::temp_dir().join(format!("jump-verify-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = planned_front_jump(&dir);
+    let (code, v) = verify_json(&path, &[]);
+    assert_eq!(code, 0, "{v}");
+    assert_eq!(v["landed"], true);
+    let err = v["touchdown_error_m"].as_f64().unwrap();
+    // tests/closed_loop_planned.rs gets 0.025 m short over udpm for this plan, with a 0.040 m
+    // tolerance from the push the model leaves out.
+    assert!(err < 0.04, "touchdown error {err} m");
+    let dx = v["touchdown_displacement_m"][0].as_f64().unwrap();
+    assert!((dx - 0.3).abs() < 0.04, "{dx}");
+    assert_eq!(v["final_state"], "stand");
+    assert_eq!(v["faults"], 0);
+    assert_eq!(v["rejected_commands"], 0);
+    let flight = v["flight_s"].as_f64().unwrap();
+    let planned = v["planned_flight_s"].as_f64().unwrap();
+    assert!(
+        (flight - planned).abs() < 0.03,
+        "flight {flight} s, planned {planned} s"
+    );
+
+    // Without its stance torques the robot cannot jump: not landed, exit 5, and said why.
+    let mut t = cheetah_jump::trajectory::Trajectory::load(&path).unwrap();
+    let takeoff = t.phase_times.takeoff_s;
+    for f in t.frames.iter_mut().filter(|f| f.t_s <= takeoff) {
+        f.tau_n_m = [0.0; 12];
+    }
+    let weak = dir.join("no-push.traj.json");
+    t.save(&weak).unwrap();
+    let (code, v) = verify_json(&weak, &[]);
+    assert_eq!(code, 5, "{v}");
+    assert_eq!(v["landed"], false);
+    assert!(!v["problems"].as_array().unwrap().is_empty(), "{v}");
+
+    // A trajectory of one robot is not played on another.
+    let o = bin()
+        .args(["verify", "--robot", "mini-cheetah-paper", "--trajectory"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        msg.contains("mini-cheetah-paper") && msg.contains("planned for"),
+        "{msg}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `plan --seeds N --verify` keeps the first seed whose plan lands in the closed loop: the seeds it
+/// passed over are reported as infeasible or not landing, the one it kept as landing.
+#[test]
+fn plan_with_verify_keeps_the_first_seed_that_lands() {
+    let dir = std::env::temp_dir().join(format!("jump-plan-verify-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("fj.traj.json");
+    let o = bin()
+        .args([
+            "plan",
+            "--robot",
+            "mini-cheetah",
+            "--motion",
+            "front-jump",
+            "--dx",
+            "0.3",
+            "--seeds",
+            "4",
+            "--verify",
+            "--json",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["verify"]["landed"], true, "{v}");
+    let seed = v["seed"].as_u64().unwrap();
+    let tried = v["seeds_tried"].as_array().unwrap();
+    assert_eq!(tried.last().unwrap()["seed"].as_u64(), Some(seed));
+    for t in &tried[..tried.len() - 1] {
+        assert!(t["feasible"] == false || t["landed"] == false, "{t}");
+    }
+    // The file written is the plan that was proved.
+    let (code, again) = verify_json(&out, &[]);
+    assert_eq!(code, 0);
+    assert_eq!(again["touchdown_error_m"], v["verify"]["touchdown_error_m"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

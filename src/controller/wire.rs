@@ -1,0 +1,46 @@
+//! The mapping between the Mini Cheetah's f32 LCM messages and the controller's f64 types, in one
+//! place: the `cheetah-jump` node uses it on the network, and the in-process closed loop
+//! (`jump-library verify`) uses it so that the controller sees exactly what the wire would carry.
+use super::{LegData, StateEstimate, TickOutput};
+use cheetah_lcm::{LegControlCommandLcmt, LegControlDataLcmt, StateEstimatorLcmt};
+
+fn f64s<const N: usize>(a: &[f32; N]) -> [f64; N] {
+    a.map(|v| v as f64)
+}
+
+/// `leg_control_data` as the controller's leg data.
+pub fn leg_from_lcm(m: &LegControlDataLcmt) -> LegData {
+    LegData {
+        q_rad: f64s(&m.q),
+        qd_rad_s: f64s(&m.qd),
+        foot_pos_hip_m: f64s(&m.p),
+        foot_vel_hip_m_s: f64s(&m.v),
+    }
+}
+
+/// `state_estimator` as the controller's state estimate.
+pub fn est_from_lcm(m: &StateEstimatorLcmt) -> StateEstimate {
+    StateEstimate {
+        pos_world_m: f64s(&m.p),
+        vel_world_m_s: f64s(&m.v_world),
+        rpy_rad: f64s(&m.rpy),
+        omega_body_rad_s: f64s(&m.omega_body),
+        quat_wxyz: f64s(&m.quat),
+    }
+}
+
+/// The tick's command into a `leg_control_command` message.
+pub fn command_to_lcm(out: &TickOutput, msg: &mut LegControlCommandLcmt) {
+    let c = &out.command;
+    let f = |a: &[f64; 12]| a.map(|v| v as f32);
+    msg.tau_ff = f(&c.tau_ff_n_m);
+    msg.f_ff = f(&c.f_ff_n);
+    msg.q_des = f(&c.q_des_rad);
+    msg.qd_des = f(&c.qd_des_rad_s);
+    msg.p_des = f(&c.p_des_m);
+    msg.v_des = f(&c.v_des_m_s);
+    msg.kp_cartesian = f(&c.kp_cartesian_n_m);
+    msg.kd_cartesian = f(&c.kd_cartesian_n_s_m);
+    msg.kp_joint = f(&c.kp_joint_n_m_rad);
+    msg.kd_joint = f(&c.kd_joint_n_m_s_rad);
+}

@@ -6,6 +6,22 @@ use cheetah_jump::robot::RobotDescription;
 use cheetah_sim::world::BoxObstacle;
 use cheetah_sim::{LegCommand, Simulator, World};
 
+/// Waits until the process's allocation count has stood still for 50 ms (at most 2 s). The
+/// counter counts every thread, and the test harness's main thread is still allocating for
+/// this test after it has started it (4 allocations, 48 to 608 bytes, seen from a thread-aware
+/// counter): without the wait they fell into the window in about half of the runs.
+fn settle() {
+    let mut last = alloc_counter::allocations();
+    for _ in 0..40 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        let now = alloc_counter::allocations();
+        if now == last {
+            return;
+        }
+        last = now;
+    }
+}
+
 #[test]
 fn physics_steps_do_not_allocate() {
     let r = RobotDescription::resolve("mini-cheetah").unwrap();
@@ -23,6 +39,7 @@ fn physics_steps_do_not_allocate() {
     cmd.p_des = [0.0, 0.0, -0.28].repeat(4).try_into().unwrap();
     sim.set_command(&cmd).unwrap();
     sim.advance(0.05, |_| {});
+    settle();
     let before = alloc_counter::allocations();
     let mut events = 0;
     for _ in 0..500 {

@@ -193,11 +193,14 @@ fn upstream_mini_cheetah_back_flip() {
     plan_and_check("mini-cheetah", Task::new(MotionKind::BackFlip), 3);
 }
 
+/// A 27 cm box, 10 cm deep, half way along a 0.7 m left flip. (With 0.5 m of travel and the box at
+/// 0.2-0.3 m no seed of 1-10 is feasible once the feet may not cross under the body; the one feasible
+/// design of before stood on crossed legs. docs/formulation.md section 9.)
 #[test]
 fn left_flip_over_a_27_cm_box() {
-    let mut t = travel(MotionKind::LeftFlip, 0.0, 0.5);
-    t.ground_obstacles.push(obstacle(0.2, 0.3, 0.27));
-    plan_and_check("mini-cheetah-paper", t, 3);
+    let mut t = travel(MotionKind::LeftFlip, 0.0, 0.7);
+    t.ground_obstacles.push(obstacle(0.3, 0.4, 0.27));
+    plan_and_check("mini-cheetah-paper", t, 1);
 }
 
 /// The desk of the paper's figure: 27 cm high, its edge 0.3 m ahead, the CoM landing 0.5 m ahead,

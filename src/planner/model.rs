@@ -607,6 +607,16 @@ impl JumpProblem {
         // ahead of its hip lowers the knee toward the floor), as far as the leg reaches at 80 %
         // of its length from the deepest crouch.
         let foot_reach = ((0.8 * l).powi(2) - h_lo * h_lo).max(0.0).sqrt();
+        // Lateral motions move the feet across the travel axis, where "behind the hip" has no
+        // meaning: outward (widening the stance) as far as the leg reaches, inward by at most half
+        // the nominal half-width, so that the feet never cross under the body (the legs would
+        // collide, which no level checks, and the crouch into such a stance rolls the robot over).
+        let (off_lo, off_hi) = if self.plane == MotionPlane::Lateral {
+            let half_width = self.foot_stance_world[1][1];
+            (-0.5 * half_width, foot_reach)
+        } else {
+            (-foot_reach, 0.0)
+        };
         if self.task.takeoff == Takeoff::AllFeet {
             // The two phases' variables collapse into one push: its duration spans both phases'
             // ranges; the takeoff state is bounded like the four-feet state at t1 (all feet down:
@@ -627,8 +637,8 @@ impl JumpProblem {
                 0.0,
                 0.0,
                 h_lo,
-                -foot_reach,
-                -foot_reach,
+                off_lo,
+                off_lo,
             ];
             self.upper = vec![
                 dur.1 + dur.1,
@@ -641,8 +651,8 @@ impl JumpProblem {
                 1.0,
                 1.0,
                 h_hi,
-                0.0,
-                0.0,
+                off_hi,
+                off_hi,
             ];
             return;
         }
@@ -668,8 +678,8 @@ impl JumpProblem {
             -MU,
             0.0,
             h_lo,
-            -foot_reach,
-            -foot_reach,
+            off_lo,
+            off_lo,
         ];
         self.upper = vec![
             dur.1,
@@ -687,8 +697,8 @@ impl JumpProblem {
             MU,
             1.0,
             h_hi,
-            0.0,
-            0.0,
+            off_hi,
+            off_hi,
         ];
     }
 

@@ -1,7 +1,7 @@
 //! The planner's own trajectory in the closed loop: a 0.3 m front jump for `mini-cheetah` is
 //! planned in-process (seed 2, the planner's default DE settings), written to a file, and
 //! played by `cheetah-jump --trajectory FILE --auto-jump` against `cheetah-sim --lockstep`, as
-//! separate processes over udpm. The test listens to the simulator's ground truth and checks that
+//! separate processes over udpm. The test reads the simulator's ground truth from its `--log` and checks that
 //! the robot lands upright near the planned target and ends standing with no fault. Needs a
 //! multicast route (run inside the namespace of scripts/test or ../shared/tools/lcm-sandbox);
 //! without one it fails when CHEETAH_REQUIRE_LCM=1 and is skipped (with the reason) otherwise.
@@ -12,10 +12,11 @@ use cheetah_jump::planner::model::{JumpProblem, Phase};
 use cheetah_jump::planner::task::{MotionKind, Task};
 use cheetah_jump::robot::{rot_world_body_from_quat_wxyz, LegKinematics, RobotDescription};
 use cheetah_jump::trajectory::Trajectory;
-use cheetah_lcm::{JumpStatusLcmt, Lcm, SimulatorLcmt};
+use cheetah_lcm::log::LogReader;
+use cheetah_lcm::{JumpStatusLcmt, Lcm, LegControlCommandLcmt, SimulatorLcmt};
 use controller_common::{sim_binary, unavailable};
 use nalgebra::Vector3;
-use std::cell::RefCell;
+use std::cell::Cell;
 use std::process::{Command, Stdio};
 use std::rc::Rc;
 use std::time::{Duration, Instant};
@@ -127,38 +128,33 @@ fn planned_front_jump_lands_near_its_target_in_the_simulator() {
 
     let url = url();
     let lcm = Lcm::new(Some(&url)).unwrap();
-    let truth: Rc<RefCell<Vec<Truth>>> = Rc::default();
-    let tr = Rc::clone(&truth);
+    // The ground truth is read afterwards from the simulator's own log (`--log`), which has every
+    // sample: a live subscriber on a loaded machine can miss UDP datagrams, and a gap here is the
+    // observer's, not the robot's. Live, the test only notes the simulated time of the last sample
+    // it had seen when the controller reported the jump's start.
+    let last_time: Rc<Cell<f64>> = Rc::new(Cell::new(f64::NAN));
+    let lt = Rc::clone(&last_time);
     lcm.subscribe("simulator_state", move |_, m: SimulatorLcmt, _| {
-        let Ok(rot) = rot_world_body_from_quat_wxyz(&m.quat) else {
-            return;
-        };
-        tr.borrow_mut().push(Truth {
-            time_s: m.time,
-            pos_world_m: Vector3::from(m.p),
-            up: (rot * Vector3::z()).z,
-            omega_world: Vector3::from(m.omega),
-            foot_load_n: m.f_foot.iter().map(|f| f[2].max(0.0)).sum(),
-            foot_world_m: m.p_foot,
-            vel_world_m_s: Vector3::from(m.v),
-        });
+        lt.set(m.time);
     })
     .unwrap();
-    // The ground-truth sample count when the controller reported the jump's start.
-    let jump_at: Rc<RefCell<Option<usize>>> = Rc::default();
-    let (ja, tr2) = (Rc::clone(&jump_at), Rc::clone(&truth));
+    let jump_time: Rc<Cell<Option<f64>>> = Rc::default();
+    let (ja, lt2) = (Rc::clone(&jump_time), Rc::clone(&last_time));
     lcm.subscribe("jump_status", move |_, m: JumpStatusLcmt, _| {
-        if m.state == JumpStatusLcmt::STATE_TAKEOFF && ja.borrow().is_none() {
-            *ja.borrow_mut() = Some(tr2.borrow().len());
+        if m.state == JumpStatusLcmt::STATE_TAKEOFF && ja.get().is_none() {
+            ja.set(Some(lt2.get()));
         }
     })
     .unwrap();
+    let sim_log = dir.join("sim.lcmlog");
     // Controller time: passive and stand-up ~2.1 s, auto-jump delay 1 s, crouch 1.3 s, the
     // trajectory, landing 1 s, 1.5 s standing.
     let node_s = 4.5 + traj.phase_times.end_s + 2.5;
     let mut sim = Command::new(sim_binary().unwrap())
         .args(["--lockstep", "--robot", ROBOT, "--lcm-url", &url])
-        .args(["--duration", &(node_s + 5.0).to_string()])
+        .args(["--duration", &(node_s + 0.5).to_string()])
+        .arg("--log")
+        .arg(&sim_log)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -183,10 +179,41 @@ fn planned_front_jump_lands_near_its_target_in_the_simulator() {
             panic!("cheetah-jump did not finish within 240 s");
         }
     }
-    // A lock-step simulator waits for commands forever.
-    let _ = sim.kill();
-    let _ = sim.wait();
+    // A lock-step simulator waits for commands: feed it zero commands until it reaches its
+    // duration and exits by itself, closing its log.
+    let idle = LegControlCommandLcmt::default();
+    let feed_start = Instant::now();
+    while sim.try_wait().unwrap().is_none() {
+        lcm.publish("leg_control_command", &idle).unwrap();
+        lcm.handle_timeout(Duration::from_millis(2)).unwrap();
+        if feed_start.elapsed() > Duration::from_secs(60) {
+            let _ = sim.kill();
+            panic!("cheetah-sim did not reach its --duration within 60 s");
+        }
+    }
     let out = node.wait_with_output().unwrap();
+    let mut truth = Vec::new();
+    let mut reader = LogReader::open(&sim_log).unwrap();
+    while let Some(ev) = reader.next_event().unwrap() {
+        if ev.channel != "simulator_state" {
+            continue;
+        }
+        let m: SimulatorLcmt = ev.decode().unwrap();
+        // What follows the controller's run is the zero-command feed above.
+        if m.time > node_s {
+            break;
+        }
+        let rot = rot_world_body_from_quat_wxyz(&m.quat).unwrap();
+        truth.push(Truth {
+            time_s: m.time,
+            pos_world_m: Vector3::from(m.p),
+            up: (rot * Vector3::z()).z,
+            omega_world: Vector3::from(m.omega),
+            foot_load_n: m.f_foot.iter().map(|f| f[2].max(0.0)).sum(),
+            foot_world_m: m.p_foot,
+            vel_world_m_s: Vector3::from(m.v),
+        });
+    }
     let _ = std::fs::remove_dir_all(&dir);
     assert!(out.status.success(), "cheetah-jump: {:?}", out.status);
     let events: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
@@ -200,10 +227,15 @@ fn planned_front_jump_lands_near_its_target_in_the_simulator() {
         .collect();
     let end = events.iter().find(|e| e["event"] == "end").unwrap();
 
-    let truth = truth.borrow();
-    let k0 = jump_at
-        .borrow()
+    let t_jump = jump_time
+        .get()
         .expect("the controller never started the jump");
+    // One past the sample the controller saw when it started the jump.
+    let k0 = truth
+        .iter()
+        .position(|s| s.time_s == t_jump)
+        .expect("the jump's sample is in the simulator's log")
+        + 1;
     assert!(k0 > 0 && k0 < truth.len());
     // The state the controller saw when it started the jump.
     let j = &truth[k0 - 1..];

@@ -607,12 +607,14 @@ impl Task {
                 "yaw-spin pushes with all four feet until takeoff: use all-feet or leave it out",
             )),
             (MotionKind::YawSpin, _) => Takeoff::AllFeet,
-            (m, Some(Takeoff::AllFeet)) if m.is_flip() => return Err(task_err(
-                "takeoff",
-                format!(
+            (m, Some(Takeoff::AllFeet)) if m.is_flip() => {
+                return Err(task_err(
+                    "takeoff",
+                    format!(
                     "{m} takes off from the pair it rotates over: use last-pair or leave it out"
                 ),
-            )),
+                ))
+            }
             (_, t) => t.unwrap_or_default(),
         };
         Ok(ResolvedTask {

@@ -31,9 +31,9 @@ fn the_tick_does_not_allocate() {
         if k == 5000 {
             inp.leg.q_rad[3] = f64::NAN;
         }
-        let before = alloc_counter::allocations();
+        let before = alloc_counter::thread_allocations();
         rig.ctrl.tick(&inp, &mut out);
-        counted += alloc_counter::allocations() - before;
+        counted += alloc_counter::thread_allocations() - before;
         ticks += 1;
         states[out.status.state as usize] = true;
     }

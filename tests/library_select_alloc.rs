@@ -17,7 +17,7 @@ fn select_allocates_nothing() {
         margin_m: 0.02,
     }];
     let mut found = 0usize;
-    let before = alloc_counter::allocations();
+    let before = alloc_counter::thread_allocations();
     for i in 0..10_000 {
         let mut q = Query::new(MotionKind::ALL[i % 9]);
         q.dx_m = 0.0001 * i as f64;
@@ -28,7 +28,7 @@ fn select_allocates_nothing() {
             found += e.name.len();
         }
     }
-    let after = alloc_counter::allocations();
+    let after = alloc_counter::thread_allocations();
     assert!(found > 0, "the selections must find entries");
     assert_eq!(
         after - before,
@@ -36,4 +36,13 @@ fn select_allocates_nothing() {
         "select allocated {} times",
         after - before
     );
+}
+
+/// The per-thread counter sees this thread's allocations (and the test above would see one).
+#[test]
+fn the_thread_counter_counts_this_threads_allocations() {
+    let before = alloc_counter::thread_allocations();
+    let v = std::hint::black_box(vec![1u8; 64]);
+    assert!(alloc_counter::thread_allocations() > before);
+    drop(v);
 }

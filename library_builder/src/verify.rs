@@ -28,6 +28,8 @@ pub const STAND_BEFORE_JUMP_S: f64 = 1.0;
 pub const SETTLE_S: f64 = 2.0;
 /// Longest stand-up allowed before the run counts as failed, s.
 pub const STAND_UP_LIMIT_S: f64 = 6.0;
+/// Longest crouch into the first frame allowed before the run counts as failed, s.
+pub const CROUCH_LIMIT_S: f64 = 5.0;
 
 /// The outcome of one closed-loop run.
 #[derive(Clone, Debug, Serialize)]
@@ -107,6 +109,8 @@ pub fn verify(
     let mut jump_tick: Option<usize> = None;
     let mut first_fault = None;
     let mut end_s = f64::INFINITY;
+    // From start to the jump at most: stand-up, the stand before the request, a crouch.
+    let max_wait_s = STAND_UP_LIMIT_S + STAND_BEFORE_JUMP_S + CROUCH_LIMIT_S;
     for k in 0.. {
         let data = messages::leg_data(&mut sim, &mut noise);
         let est = messages::state_estimator(&sim, &mut noise);
@@ -142,7 +146,8 @@ pub fn verify(
         truth.push(Truth {
             pos_world_m: Vector3::from(gt.p),
             rot_world_body: rot,
-            foot_load_n: gt.f_foot.iter().map(|f| f[2]).sum(),
+            // Compliant contact can pull briefly (damping); only pushing counts as load.
+            foot_load_n: gt.f_foot.iter().map(|f| f[2].max(0.0)).sum(),
             state,
         });
         command_to_lcm(&output, &mut msg);
@@ -157,8 +162,9 @@ pub fn verify(
         });
         t_s += period_s;
         let gave_up = !requested && t_s > STAND_UP_LIMIT_S + STAND_BEFORE_JUMP_S;
-        if t_s >= end_s || gave_up || (requested && jump_tick.is_none() && state == StateId::Fault)
-        {
+        // A request the controller refuses leaves it standing: stop after what a crouch takes.
+        let refused = requested && jump_tick.is_none() && t_s > max_wait_s;
+        if t_s >= end_s || gave_up || refused || (jump_tick.is_none() && state == StateId::Fault) {
             break;
         }
     }

@@ -44,8 +44,17 @@ enum Command {
 #[derive(Args)]
 struct VerifyArgs {
     /// Trajectory file (JSON, from `plan --out` or a library's trajectories/).
-    #[arg(long, value_name = "FILE")]
-    trajectory: PathBuf,
+    #[arg(
+        long,
+        value_name = "FILE",
+        required_unless_present = "library",
+        conflicts_with = "library"
+    )]
+    trajectory: Option<PathBuf>,
+    /// A built library directory: verify every entry of its index and print one line (or JSON
+    /// object) per entry and a count per motion.
+    #[arg(long, value_name = "DIR")]
+    library: Option<PathBuf>,
     /// Robot description: a built-in name or a YAML file [default: the trajectory's robot].
     #[arg(long, value_name = "NAME|FILE")]
     robot: Option<String>,
@@ -64,24 +73,87 @@ struct VerifyArgs {
     json: bool,
 }
 
-fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
-    let traj = cheetah_jump::trajectory::Trajectory::load(&a.trajectory)
-        .with_context(|| format!("--trajectory {}", a.trajectory.display()))?;
-    let robot_name = a.robot.clone().unwrap_or_else(|| traj.robot.clone());
+/// `verify --library DIR`: every entry of the index, in index order. Exit 0 when every entry
+/// lands, 5 otherwise.
+fn verify_library(
+    a: &VerifyArgs,
+    dir: &Path,
+    world: &cheetah_sim::World,
+    config: &cheetah_jump::controller::ControllerConfig,
+) -> anyhow::Result<i32> {
+    let lib = Library::load(dir).with_context(|| format!("--library {}", dir.display()))?;
+    let robot_name = a.robot.clone().unwrap_or_else(|| lib.index.robot.clone());
     let robot =
         RobotDescription::resolve(&robot_name).with_context(|| format!("--robot {robot_name}"))?;
+    let mut per_motion: std::collections::BTreeMap<&str, (usize, usize)> = Default::default();
+    let mut rows = Vec::new();
+    for e in &lib.index.entries {
+        let path = lib.dir.join(&e.file);
+        let traj = cheetah_jump::trajectory::Trajectory::load(&path)
+            .with_context(|| format!("{}: entry `{}`", path.display(), e.name))?;
+        let r = verify::verify(&traj, &robot, world, config.clone(), !a.no_ff_compensation)?;
+        let c = per_motion.entry(e.motion.name()).or_default();
+        c.0 += 1;
+        c.1 += usize::from(r.landed);
+        if !a.json {
+            println!(
+                "{}: {}{}",
+                e.name,
+                if r.landed { "landed" } else { "NOT LANDED" },
+                r.touchdown_error_m
+                    .map_or(String::new(), |v| format!(", touchdown error {v:.3} m"))
+            );
+        }
+        rows.push(serde_json::json!({"name": e.name, "report": r}));
+    }
+    let landed: usize = per_motion.values().map(|c| c.1).sum();
+    if a.json {
+        let counts: serde_json::Map<String, serde_json::Value> = per_motion
+            .iter()
+            .map(|(m, c)| {
+                (
+                    m.to_string(),
+                    serde_json::json!({"entries": c.0, "landed": c.1}),
+                )
+            })
+            .collect();
+        let obj = serde_json::json!({"library": dir.display().to_string(),
+            "entries": rows.len(), "landed": landed, "per_motion": counts, "results": rows});
+        writeln!(std::io::stdout().lock(), "{obj}")?;
+    } else {
+        for (m, c) in &per_motion {
+            println!("{m}: {} of {} landed", c.1, c.0);
+        }
+        println!("{landed} of {} entries landed", rows.len());
+    }
+    Ok(if landed == rows.len() { 0 } else { 5 })
+}
+
+fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
     let world = match &a.world {
         Some(p) => {
             cheetah_sim::World::load(p).with_context(|| format!("--world {}", p.display()))?
         }
         None => cheetah_sim::World::flat(),
     };
-    let config = match &a.config {
+    let config: cheetah_jump::controller::ControllerConfig = match &a.config {
         Some(p) => {
             cheetah_jump::yaml::load(p).with_context(|| format!("--config {}", p.display()))?
         }
         None => cheetah_jump::controller::ControllerConfig::default(),
     };
+    if let Some(dir) = &a.library {
+        return verify_library(&a, dir, &world, &config);
+    }
+    let path = a
+        .trajectory
+        .clone()
+        .context("give --trajectory FILE or --library DIR")?;
+    let traj = cheetah_jump::trajectory::Trajectory::load(&path)
+        .with_context(|| format!("--trajectory {}", path.display()))?;
+    let robot_name = a.robot.clone().unwrap_or_else(|| traj.robot.clone());
+    let robot =
+        RobotDescription::resolve(&robot_name).with_context(|| format!("--robot {robot_name}"))?;
     let r = verify::verify(&traj, &robot, &world, config, !a.no_ff_compensation)?;
     if a.json {
         writeln!(std::io::stdout().lock(), "{}", serde_json::to_string(&r)?)?;
@@ -92,7 +164,7 @@ fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
         println!(
             "{}: touchdown {} m against the planned ({:+.3}, {:+.3}) m: error {}, rotation error {}; \
              flight {} (planned {:.3} s); ended in {}, {} fault(s), upright {:.3}; {}",
-            a.trajectory.display(),
+            path.display(),
             f2(r.touchdown_displacement_m),
             r.planned_displacement_m[0],
             r.planned_displacement_m[1],

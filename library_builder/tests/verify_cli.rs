@@ -136,3 +136,54 @@ fn plan_with_verify_keeps_the_first_seed_that_lands() {
     assert_eq!(again["touchdown_error_m"], v["verify"]["touchdown_error_m"]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `verify --library DIR` verifies every entry of a built library and counts them per motion; the
+/// exit status says whether every entry landed.
+#[test]
+fn verify_library_reports_every_entry() {
+    let dir = std::env::temp_dir().join(format!("jump-verify-lib-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = dir.join("spec.yaml");
+    std::fs::write(
+        &spec,
+        "robot: mini-cheetah\nbase_seed: 2\nseeds_per_task: 1\nfamilies:\n  - motion: front-jump\n    dx_m: 0.3\n  - motion: yaw-spin\n",
+    )
+    .unwrap();
+    let lib = dir.join("lib");
+    let o = bin()
+        .args(["build", "--quiet", "--spec"])
+        .arg(&spec)
+        .arg("--out")
+        .arg(&lib)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = bin()
+        .args(["verify", "--json", "--library"])
+        .arg(&lib)
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let entries = v["entries"].as_u64().unwrap();
+    let landed = v["landed"].as_u64().unwrap();
+    assert_eq!(entries, 2, "{v}");
+    assert_eq!(v["results"].as_array().unwrap().len() as u64, entries);
+    let per: u64 = v["per_motion"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|c| c["landed"].as_u64().unwrap())
+        .sum();
+    assert_eq!(per, landed);
+    // The seed-2 front jump lands (as in the test above); each result is a full report.
+    let fj = v["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["name"].as_str().unwrap().starts_with("front-jump"))
+        .unwrap();
+    assert_eq!(fj["report"]["landed"], true, "{fj}");
+    assert_eq!(o.status.code(), Some(if landed == entries { 0 } else { 5 }));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

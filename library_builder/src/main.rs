@@ -129,13 +129,16 @@ fn verify_library(
     Ok(if landed == rows.len() { 0 } else { 5 })
 }
 
+/// The simulator world of `--world FILE`, or flat ground.
+fn load_world(path: Option<&Path>) -> anyhow::Result<cheetah_sim::World> {
+    match path {
+        Some(p) => cheetah_sim::World::load(p).with_context(|| format!("--world {}", p.display())),
+        None => Ok(cheetah_sim::World::flat()),
+    }
+}
+
 fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
-    let world = match &a.world {
-        Some(p) => {
-            cheetah_sim::World::load(p).with_context(|| format!("--world {}", p.display()))?
-        }
-        None => cheetah_sim::World::flat(),
-    };
+    let world = load_world(a.world.as_deref())?;
     let config: cheetah_jump::controller::ControllerConfig = match &a.config {
         Some(p) => {
             cheetah_jump::yaml::load(p).with_context(|| format!("--config {}", p.display()))?
@@ -590,12 +593,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
     };
     let robot =
         RobotDescription::resolve(&a.robot).with_context(|| format!("--robot {}", a.robot))?;
-    let world = match &a.world {
-        Some(p) => {
-            cheetah_sim::World::load(p).with_context(|| format!("--world {}", p.display()))?
-        }
-        None => cheetah_sim::World::flat(),
-    };
+    let world = load_world(a.world.as_deref())?;
     if a.seeds == 0 {
         bail!("--seeds 0: give at least 1");
     }
@@ -630,30 +628,33 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
         };
         let mut proof = None;
         let mut good = false;
+        // The trajectory and the checker's report of a feasible plan, kept for the output.
+        let mut checked = None;
         if planned.result.feasible() {
-            if let Some(traj) = planned
+            let traj = planned
                 .problem
                 .trajectory(&planned.result.best_x, planned.result.best_eval.energy_j)
-            {
-                good = checker::check(&traj, &robot).passed();
-                if good && a.verify {
-                    let config = cheetah_jump::controller::ControllerConfig::default();
-                    let r = verify::verify(&traj, &robot, &world, config, true)?;
-                    good = r.landed;
-                    proof = Some(r);
-                }
+                .context("a feasible design did not decode to a trajectory")?;
+            let report = checker::check(&traj, &robot);
+            good = report.passed();
+            if good && a.verify {
+                let config = cheetah_jump::controller::ControllerConfig::default();
+                let r = verify::verify(&traj, &robot, &world, config, true)?;
+                good = r.landed;
+                proof = Some(r);
             }
+            checked = Some((traj, report));
         }
         tried.push(
             serde_json::json!({"seed": seed, "feasible": planned.result.feasible(),
             "landed": proof.as_ref().map(|r| r.landed)}),
         );
-        chosen = Some((seed, planned, proof));
+        chosen = Some((seed, planned, proof, checked));
         if good {
             break;
         }
     }
-    let (seed, planned, proof) = chosen.context("no seed was tried")?;
+    let (seed, planned, proof, checked) = chosen.context("no seed was tried")?;
     let (problem, result, attempts) = (planned.problem, planned.result, planned.attempts);
     let motion = problem.task.motion;
     let out = a
@@ -683,15 +684,11 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
     let first_bad = (0..N_LEVELS).find(|&i| eval.violation[i] > 0.0 || i >= eval.evaluated_levels);
     let mut check_json = serde_json::Value::Null;
     let mut check_passed = None;
-    if feasible {
-        let traj = problem
-            .trajectory(&result.best_x, eval.energy_j)
-            .context("a feasible design did not decode to a trajectory")?;
+    if let Some((traj, report)) = &checked {
         traj.save(&out)
             .with_context(|| format!("--out {}", out.display()))?;
-        let report = checker::check(&traj, &robot);
         check_passed = Some(report.passed());
-        check_json = serde_json::to_value(&report)?;
+        check_json = serde_json::to_value(report)?;
     }
     let wall = result.wall_time.as_secs_f64();
     let level_name = |i: usize| LEVELS[i].0;

@@ -100,7 +100,13 @@ pub fn verify(
     let mut noise = Noise::new(&world.sensor_noise);
     let mut output = TickOutput::default();
     let mut msg = LegControlCommandLcmt::default();
-    let mut truth = Vec::new();
+    // One sample a tick, for at most the whole run: no reallocation inside the loop.
+    let max_ticks =
+        ((STAND_UP_LIMIT_S + STAND_BEFORE_JUMP_S + CROUCH_LIMIT_S + duration_s + SETTLE_S)
+            / period_s)
+            .ceil() as usize
+            + 1;
+    let mut truth = Vec::with_capacity(max_ticks);
     let mut collisions = Vec::new();
     let mut rejected = 0;
     let mut t_s = 0.0;

@@ -773,7 +773,6 @@ impl JumpProblem {
         let g = GRAVITY_M_S2;
         let m = self.mass_kg;
         let ia = self.inertia_axis_kg_m2;
-        let z_land = self.land_height_m + self.task.dz_m;
         if self.plane == MotionPlane::Yaw {
             let (d1, z1, vz1, psi1, tuck, h0) = (x[0], x[1], x[2], x[3], x[4], x[5]);
             plan.h0 = h0;
@@ -798,16 +797,8 @@ impl JumpProblem {
             plan.c1_z = position_from_force(&plan.f1_z, m, -g, h0, 0.0);
             plan.f1_s = Poly::ZERO;
             plan.c1_s = Poly::ZERO;
-            let tf = match flight_time(z1, vz1, z_land) {
-                Ok(tf) => {
-                    plan.landing_height_short_m = 0.0;
-                    tf
-                }
-                Err(short) => {
-                    plan.landing_height_short_m = short;
-                    plan.landing_angle_err_rad = 0.0;
-                    return true;
-                }
+            let Some(tf) = self.flight_to_landing(plan, z1, vz1) else {
+                return true;
             };
             let om1 = (self.theta_target_rad - psi1) / tf;
             let (ta, tb) = linear_force(
@@ -897,15 +888,9 @@ impl JumpProblem {
         self.four_feet_motion(plan, h0);
         // Flight time from the takeoff height and vertical speed to the landing height; the
         // takeoff speed along the travel axis then lands the CoM exactly on the target.
-        let tf = match flight_time(z2, vz2, z_land) {
-            Ok(tf) => tf,
-            Err(short) => {
-                plan.landing_height_short_m = short;
-                plan.landing_angle_err_rad = 0.0;
-                return true;
-            }
+        let Some(tf) = self.flight_to_landing(plan, z2, vz2) else {
+            return true;
         };
-        plan.landing_height_short_m = 0.0;
         let vs2 = (self.s_target_m - s2) / tf;
         // Two feet: quadratic pair force with its takeoff value given.
         plan.f2_s = quadratic_force(
@@ -956,6 +941,23 @@ impl JumpProblem {
         true
     }
 
+    /// The ballistic flight from a takeoff at height `z` rising at `vz` to the landing height:
+    /// its duration, or `None` when the apex stays below (the missing height goes into
+    /// `plan.landing_height_short_m`, the landing level).
+    fn flight_to_landing(&self, plan: &mut Plan, z: f64, vz: f64) -> Option<f64> {
+        match flight_time(z, vz, self.land_height_m + self.task.dz_m) {
+            Ok(tf) => {
+                plan.landing_height_short_m = 0.0;
+                Some(tf)
+            }
+            Err(short) => {
+                plan.landing_height_short_m = short;
+                plan.landing_angle_err_rad = 0.0;
+                None
+            }
+        }
+    }
+
     /// Places the stance feet of a planar plan by the foot offsets of the last and first pair.
     fn place_feet(&self, plan: &mut Plan, off_last: f64, off_first: f64) {
         plan.foot_world = self.foot_stance_world;
@@ -996,7 +998,6 @@ impl JumpProblem {
         let g = GRAVITY_M_S2;
         let m = self.mass_kg;
         let ia = self.inertia_axis_kg_m2;
-        let z_land = self.land_height_m + self.task.dz_m;
         let (d1, s2, z2, th2, vz2) = (x[0], x[1], x[2], x[3], x[4]);
         let (fz_end, kappa, share, tuck, h0) = (x[5], x[6], x[7], x[8], x[9]);
         plan.h0 = h0;
@@ -1009,15 +1010,9 @@ impl JumpProblem {
         plan.tuck = tuck;
         plan.f2_s = Poly::ZERO;
         plan.f2_z = Poly::ZERO;
-        let tf = match flight_time(z2, vz2, z_land) {
-            Ok(tf) => tf,
-            Err(short) => {
-                plan.landing_height_short_m = short;
-                plan.landing_angle_err_rad = 0.0;
-                return true;
-            }
+        let Some(tf) = self.flight_to_landing(plan, z2, vz2) else {
+            return true;
         };
-        plan.landing_height_short_m = 0.0;
         let vs2 = (self.s_target_m - s2) / tf;
         let om2 = (self.theta_target_rad - th2) / tf;
         let fs_end = kappa * fz_end;

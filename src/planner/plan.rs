@@ -55,33 +55,30 @@ pub fn plan(
     task: &Task,
     settings: &DeSettings,
 ) -> Result<Planned, SetupError> {
-    let mut best: Option<(JumpProblem, DeResult)> = None;
+    // The run that got furthest down the levels so far, with its depth (feasible: past them all).
+    let mut best: Option<(usize, JumpProblem, DeResult)> = None;
     let mut attempts = Vec::new();
     for &takeoff in takeoffs_to_try(task) {
         let problem = JumpProblem::new(robot, &with_takeoff(task, takeoff))?;
         let result = optimize(&problem, settings);
         let first_violated = result.best_eval.first_violated();
+        let feasible = first_violated.is_none();
         attempts.push(Attempt {
             takeoff,
-            feasible: result.feasible(),
+            feasible,
             first_violated,
             evaluations: result.evaluations,
             wall_time: result.wall_time,
         });
-        let depth = |r: &DeResult| r.best_eval.first_violated().unwrap_or(usize::MAX);
-        let better = match &best {
-            None => true,
-            Some((_, b)) => depth(&result) > depth(b),
-        };
-        let feasible = result.feasible();
-        if better {
-            best = Some((problem, result));
+        let depth = first_violated.unwrap_or(usize::MAX);
+        if best.as_ref().is_none_or(|(d, _, _)| depth > *d) {
+            best = Some((depth, problem, result));
         }
         if feasible {
             break;
         }
     }
-    let (problem, result) = best.expect("every task has at least one takeoff to try");
+    let (_, problem, result) = best.expect("every task has at least one takeoff to try");
     Ok(Planned {
         problem,
         result,

@@ -1,6 +1,7 @@
 //! Import of Cheetah-Software's offline jump plans (`mc_flip.dat`, `front_jump_pitchup_v2.dat`):
 //! raw little-endian float32, 22 columns a frame, no header, 1 ms a frame, planned for a planar
-//! two-pair model (front pair, rear pair). Columns (`../shared/reference/cheetah-interface.md`):
+//! two-pair model (front pair, rear pair). Columns (upstream's
+//! `FSM_State_BackFlip`, mit-biomimetics/Cheetah-Software c71c5a1; copies in `data/cheetah-software/`):
 //! 0-2 body x, z, pitch; 3-6 front hip, front knee, rear hip, rear knee; 7-13 the rates of 0-6;
 //! 14-17 the four pair torques; 18-21 front Fx, Fz, rear Fx, Fz (zero in flight). The per-leg
 //! mapping (`1.2 tau / 2`, ab/ad at zero) is the stock controller's.

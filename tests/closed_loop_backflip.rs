@@ -2,12 +2,12 @@
 //! stands the simulated robot up, holds, plays upstream's stock back flip (`mc_flip.dat`) and
 //! lands; the test listens to the simulator's ground truth. A second run stops the simulator
 //! under a standing robot: the controller's watchdog must fault. Needs a multicast route (run
-//! inside the namespace of scripts/test or ../shared/tools/lcm-sandbox); without one it fails
+//! inside the namespace of scripts/test or scripts/lcm-sandbox); without one it fails
 //! when CHEETAH_REQUIRE_LCM=1 and is skipped (with the reason printed) otherwise.
 mod controller_common;
 use cheetah_jump::robot::rot_world_body_from_quat_wxyz;
 use cheetah_lcm::{JumpRequestLcmt, JumpStatusLcmt, Lcm, SimulatorLcmt};
-use controller_common::{shared_data, sim_binary, unavailable};
+use controller_common::{sim_binary, unavailable, upstream_data};
 use nalgebra::Vector3;
 use std::cell::RefCell;
 use std::process::{Child, Command, Stdio};
@@ -173,7 +173,7 @@ fn stand_up_hold_and_stock_backflip_in_the_simulator() {
     if unavailable().is_some() {
         return;
     }
-    let dat = shared_data().join("cheetah-software/mc_flip.dat");
+    let dat = upstream_data().join("mc_flip.dat");
     let r = run(
         &url(0),
         9.0,
@@ -275,7 +275,7 @@ fn bad_requests_over_lcm_get_fault_replies() {
         // Acted on once: the same number again gets no second reply.
         req(3, JumpRequestLcmt::MOTION_FRONT_JUMP),
     ];
-    let dat = shared_data().join("cheetah-software/mc_flip.dat");
+    let dat = upstream_data().join("mc_flip.dat");
     let r = run_with_requests(
         &url(2),
         5.0,

@@ -3,7 +3,7 @@
 //! played by `cheetah-jump --trajectory FILE --auto-jump` against `cheetah-sim --lockstep`, as
 //! separate processes over udpm. The test reads the simulator's ground truth from its `--log` and checks that
 //! the robot lands upright near the planned target and ends standing with no fault. Needs a
-//! multicast route (run inside the namespace of scripts/test or ../shared/tools/lcm-sandbox);
+//! multicast route (run inside the namespace of scripts/test or scripts/lcm-sandbox);
 //! without one it fails when CHEETAH_REQUIRE_LCM=1 and is skipped (with the reason) otherwise.
 mod controller_common;
 use cheetah_jump::planner::constraints::planner_de_settings;

@@ -97,7 +97,7 @@ fn stock_playback_interpolates_and_ends_at_the_hand_over_frame() {
     pb.sample(5.0, &mut s);
     assert_eq!(s.joints.q_rad[1], plan.frame(600)[COL_FRONT_HIP]);
     let front = DatPlayback::stock(
-        DatPlan::load(&shared_data().join("cheetah-software/front_jump_pitchup_v2.dat")).unwrap(),
+        DatPlan::load(&upstream_data().join("front_jump_pitchup_v2.dat")).unwrap(),
     );
     assert_eq!(front.plan().len(), 950);
     assert_eq!(front.motion(), Some(RequestMotion::FrontJump));
@@ -107,7 +107,7 @@ fn stock_playback_interpolates_and_ends_at_the_hand_over_frame() {
 
 #[test]
 fn broken_files_are_typed_errors() {
-    let bytes = std::fs::read(shared_data().join("cheetah-software/mc_flip.dat")).unwrap();
+    let bytes = std::fs::read(upstream_data().join("mc_flip.dat")).unwrap();
     let e = DatPlan::from_bytes(&bytes[..bytes.len() - 3], "cut.dat").unwrap_err();
     assert!(matches!(e, DatError::Length { .. }), "{e}");
     assert!(e.to_string().contains("cut.dat"));

@@ -2,7 +2,7 @@
 //! it with a standing command, one command per control period, waiting for each reply; prints
 //! simulated seconds per wall second. Run inside a network namespace with a multicast route:
 //!
-//!     ../shared/tools/lcm-sandbox cargo run --release -p cheetah-sim --example lockstep_bench -- \
+//!     scripts/lcm-sandbox cargo run --release -p cheetah-sim --example lockstep_bench -- \
 //!         target/release/cheetah-sim 1000 20
 //!
 //! Arguments: path of the cheetah-sim binary, control rate (Hz), simulated seconds.

@@ -214,10 +214,9 @@ fn the_loss_step_keeps_the_momentum_and_only_dissipates() {
 /// from the trunk's x axis, rad), apex (m), landing time after the playback start (s), trunk
 /// z·z at the end, feet down at the end, trunk-corner events after the start.
 fn flip(step: StepMode) -> (f64, f64, Option<f64>, f64, usize, usize, Simulator) {
-    let dir = std::env::var_os("CHEETAH_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"));
-    let plan = Plan::load(&dir.join("cheetah-software/mc_flip.dat")).unwrap();
+    let dat =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data/cheetah-software/mc_flip.dat");
+    let plan = Plan::load(&dat).unwrap();
     let r = robot();
     let mut sim = Simulator::new(&r, &world(step)).unwrap();
     let mut q_entry = [0.0; 12];

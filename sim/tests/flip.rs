@@ -7,18 +7,9 @@ use cheetah_sim::{Simulator, World};
 use nalgebra::Vector3;
 use std::path::PathBuf;
 
-/// `../shared/data` beside the workspace, or `CHEETAH_SHARED_DATA`. CI has it: a missing copy is
-/// an error, not a skip.
-fn shared_data() -> PathBuf {
-    let dir = std::env::var_os("CHEETAH_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"));
-    assert!(
-        dir.join("cheetah-software/mc_flip.dat").is_file(),
-        "{}: cheetah-software/mc_flip.dat is missing (set CHEETAH_SHARED_DATA)",
-        dir.display()
-    );
-    dir
+/// Upstream's `.dat` plans, kept in the repository (`data/cheetah-software/`).
+fn upstream_data() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data/cheetah-software")
 }
 
 /// What a flip run did.
@@ -42,7 +33,7 @@ pub struct FlipOutcome {
 }
 
 fn run_flip(robot: &RobotDescription, tau_mult: f64) -> FlipOutcome {
-    let plan = Plan::load(&shared_data().join("cheetah-software/mc_flip.dat")).unwrap();
+    let plan = Plan::load(&upstream_data().join("mc_flip.dat")).unwrap();
     assert_eq!(plan.frames.len(), 760);
     let world = World::flat();
     let mut sim = Simulator::new(robot, &world).unwrap();

@@ -2,7 +2,7 @@
 //! test client: the initial state arrives first, every command is answered by exactly one period
 //! of data, a NaN command is rejected and counted while the simulation keeps running, and the
 //! log file holds the run. Needs a multicast route (scripts/test runs the tests inside a network
-//! namespace that has one, or use ../shared/tools/lcm-sandbox).
+//! namespace that has one, or use scripts/lcm-sandbox).
 use cheetah_lcm::log::LogReader;
 use cheetah_lcm::{Lcm, LegControlDataLcmt, StateEstimatorLcmt};
 use cheetah_sim::messages::{command_to_lcm, CH_COMMAND, CH_DATA, CH_ESTIMATOR};
@@ -31,7 +31,7 @@ fn lcm_available() -> bool {
         return true;
     }
     let why = "no multicast route (224.0.0.0/4) in this network namespace; run inside \
-               ../shared/tools/lcm-sandbox";
+               scripts/lcm-sandbox";
     if std::env::var("CHEETAH_REQUIRE_LCM").as_deref() == Ok("1") {
         panic!("CHEETAH_REQUIRE_LCM=1 but {why}");
     }

@@ -11,21 +11,13 @@ use cheetah_jump::robot::{quat_wxyz_from_rot_world_body, LegKinematics, RobotDes
 use nalgebra::{Rotation3, Vector3};
 use std::path::PathBuf;
 
-/// `../shared/data` beside the workspace, or `CHEETAH_SHARED_DATA`. A missing copy is an error.
-pub fn shared_data() -> PathBuf {
-    let dir = std::env::var_os("CHEETAH_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
-    assert!(
-        dir.join("cheetah-software/mc_flip.dat").is_file(),
-        "{}: cheetah-software/mc_flip.dat is missing (set CHEETAH_SHARED_DATA)",
-        dir.display()
-    );
-    dir
+/// Upstream's `.dat` plans and their licence, kept in the repository (`data/cheetah-software/`).
+pub fn upstream_data() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data/cheetah-software")
 }
 
 pub fn mc_flip() -> DatPlan {
-    DatPlan::load(&shared_data().join("cheetah-software/mc_flip.dat")).unwrap()
+    DatPlan::load(&upstream_data().join("mc_flip.dat")).unwrap()
 }
 
 pub fn robot() -> RobotDescription {
@@ -211,7 +203,7 @@ pub fn sim_binary() -> Option<PathBuf> {
 pub fn unavailable() -> Option<String> {
     let why = if !multicast_route() {
         "no multicast route (224.0.0.0/4) in this network namespace; run inside \
-         ../shared/tools/lcm-sandbox or scripts/test"
+         scripts/lcm-sandbox or scripts/test"
             .to_string()
     } else if sim_binary().is_none() {
         format!(

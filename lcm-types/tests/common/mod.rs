@@ -42,7 +42,7 @@ pub fn multicast_sandbox(test: &str) -> bool {
     if !ok {
         let msg = format!(
             "{test}: needs a network namespace with only lo and a 224.0.0.0/4 route on it \
-             (run scripts/test, or /work/shared/tools/lcm-sandbox cargo test)"
+             (run scripts/test, or scripts/lcm-sandbox cargo test)"
         );
         if std::env::var("CHEETAH_REQUIRE_LCM").as_deref() == Ok("1") {
             panic!("{msg} and CHEETAH_REQUIRE_LCM=1");

@@ -3,6 +3,7 @@
 //! the jump state machine. Processes, files and LCM URLs live in the binaries and node modules only.
 pub mod controller;
 pub mod dat;
+pub mod judge;
 pub mod library;
 pub mod planner;
 pub mod robot;

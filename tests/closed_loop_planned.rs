@@ -1,17 +1,18 @@
 //! The planner's own trajectory in the closed loop: a 0.3 m front jump for `mini-cheetah` is
-//! planned in-process (seed 2, the planner's default DE settings), written to a file, and
-//! played by `cheetah-jump --trajectory FILE --auto-jump` against `cheetah-sim --lockstep`, as
-//! separate processes over udpm. The test reads the simulator's ground truth from its `--log` and checks that
-//! the robot lands upright near the planned target and ends standing with no fault. Needs a
+//! planned in-process (seed 1, the planner's default DE settings; no seed is picked to pass),
+//! written to a file, and played by `cheetah-jump --trajectory FILE --auto-jump` against
+//! `cheetah-sim --lockstep`, as separate processes over udpm. The simulator's ground truth is read
+//! from its `--log` and handed with the node's own account (states, faults) to the one judge of
+//! "landed" (`cheetah_jump::judge`), the one `jump-library verify` and the survey use. Needs a
 //! multicast route (run inside the namespace of scripts/test or scripts/lcm-sandbox);
 //! without one it fails when CHEETAH_REQUIRE_LCM=1 and is skipped (with the reason) otherwise.
 mod controller_common;
+use cheetah_jump::judge::{judge, RunFacts, TruthSample};
 use cheetah_jump::planner::constraints::planner_de_settings;
 use cheetah_jump::planner::de::optimize;
-use cheetah_jump::planner::model::{JumpProblem, Phase};
+use cheetah_jump::planner::model::JumpProblem;
 use cheetah_jump::planner::task::{MotionKind, Task};
-use cheetah_jump::robot::{rot_world_body_from_quat_wxyz, LegKinematics, RobotDescription};
-use cheetah_jump::trajectory::Trajectory;
+use cheetah_jump::robot::{rot_world_body_from_quat_wxyz, RobotDescription};
 use cheetah_lcm::log::LogReader;
 use cheetah_lcm::{JumpStatusLcmt, Lcm, LegControlCommandLcmt, SimulatorLcmt};
 use controller_common::{sim_binary, unavailable};
@@ -29,87 +30,16 @@ fn url() -> String {
     )
 }
 
-/// One ground-truth sample of the simulator.
-#[derive(Clone, Copy)]
-struct Truth {
-    time_s: f64,
-    pos_world_m: Vector3<f64>,
-    /// Body z axis . world z.
-    up: f64,
-    /// Angular velocity, world, rad/s.
-    omega_world: Vector3<f64>,
-    /// Sum of the vertical foot forces, N.
-    foot_load_n: f64,
-    /// Trunk velocity, world, m/s.
-    vel_world_m_s: Vector3<f64>,
-    /// Foot positions, world, m.
-    foot_world_m: [[f64; 3]; 4],
-}
-
 const ROBOT: &str = "mini-cheetah";
-/// The DE seed of the plan this test plays (see the test).
-const SEED: u64 = 2;
-
-/// The unmodelled fraction of the push: joint torque the planner's feed-forward does not contain
-/// (the rotors' reflected inertia gear^2 I_spin qdd and the links' own inertia about their joint,
-/// viscous damping and dry friction of the description's joint losses), relative to the
-/// feed-forward itself, RMS over the stance samples of the push. The
-/// controller has no feedback on the body, only joint PD at kp 10 N m/rad, so the push delivers
-/// about (1 - eps) of the planned momentum change and the landing misses by about eps of the
-/// travel.
-fn unmodelled_push_fraction(traj: &Trajectory, robot: &RobotDescription) -> f64 {
-    let push: Vec<_> = traj
-        .frames
-        .iter()
-        .filter(|f| matches!(f.phase, Phase::FourFeet | Phase::TwoFeet))
-        .collect();
-    // The link's own inertia about its joint axis (parallel-axis term from its CoM): the SRB
-    // carries the legs' mass on the trunk but not their rotation. Ab/ad turns about x, the hip
-    // and knee about y.
-    let axis_inertia = |l: &cheetah_jump::robot::LinkInertia, axis: usize| {
-        let c = l.com_link_m;
-        let d2 = c[0] * c[0] + c[1] * c[1] + c[2] * c[2] - c[axis] * c[axis];
-        l.inertia_com_kg_m2[axis][axis] + l.mass_kg * d2
-    };
-    let link_inertia = [
-        axis_inertia(&robot.abad_link, 0),
-        axis_inertia(&robot.hip_link, 1),
-        axis_inertia(&robot.knee_link, 1),
-    ];
-    let (mut sum_u, mut sum_ff) = (0.0, 0.0);
-    for w in push.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        let dt = b.t_s - a.t_s;
-        for i in 0..12 {
-            let j = i % 3;
-            // Stance samples only: at a lift-off the swing's rate steps, which is no push.
-            if !(a.contact[i / 3] && b.contact[i / 3]) {
-                continue;
-            }
-            let g = robot.rotors.gear_ratio[j];
-            let refl = g * g * robot.rotors.inertia_diag_kg_m2[2] + link_inertia[j];
-            let qdd = (b.qd_rad_s[i] - a.qd_rad_s[i]) / dt;
-            let qd = a.qd_rad_s[i];
-            let loss = robot.motor.joint_damping_n_m_s * qd
-                + robot.motor.joint_dry_friction_n_m * (qd / 0.02).tanh();
-            let u = refl * qdd + loss;
-            sum_u += u * u;
-            sum_ff += a.tau_n_m[i] * a.tau_n_m[i];
-        }
-    }
-    (sum_u / sum_ff).sqrt()
-}
+/// The DE seed of the plan this test plays: the first, as every closed-loop test.
+const SEED: u64 = 1;
 
 #[test]
 fn planned_front_jump_lands_near_its_target_in_the_simulator() {
     if unavailable().is_some() {
         return;
     }
-    // Plan in-process: the same settings `jump-library plan` uses, seed 2. Not every feasible plan
-    // lands: of seeds 1-6, the plans of 2, 5 and 6 touch down within 0.1 m in the simulator and
-    // those of 1, 3 and 4 land 0.15-0.25 m short (docs/controller.md, "Which planned front jumps
-    // land"). This test guards the closed loop on one plan that does; the survey is what says how
-    // often that is.
+    // Plan in-process: the same settings `jump-library plan` uses.
     let robot = RobotDescription::builtin(ROBOT).unwrap();
     let mut task = Task::new(MotionKind::FrontJump);
     task.dx_m = Some(0.3);
@@ -179,6 +109,11 @@ fn planned_front_jump_lands_near_its_target_in_the_simulator() {
             panic!("cheetah-jump did not finish within 240 s");
         }
     }
+    // The simulated time of the controller's last command: in lock-step the simulator stands still
+    // between the node's exit and the zero-command feed below, so the last state seen live is the
+    // last one the controller commanded.
+    let end_time = last_time.get();
+    assert!(end_time.is_finite(), "no simulator_state seen live");
     // A lock-step simulator waits for commands: feed it zero commands until it reaches its
     // duration and exits by itself, closing its log.
     let idle = LegControlCommandLcmt::default();
@@ -200,18 +135,16 @@ fn planned_front_jump_lands_near_its_target_in_the_simulator() {
         }
         let m: SimulatorLcmt = ev.decode().unwrap();
         // What follows the controller's run is the zero-command feed above.
-        if m.time > node_s {
+        if m.time > end_time {
             break;
         }
-        let rot = rot_world_body_from_quat_wxyz(&m.quat).unwrap();
-        truth.push(Truth {
-            time_s: m.time,
+        truth.push(TruthSample {
+            t_s: m.time,
             pos_world_m: Vector3::from(m.p),
-            up: (rot * Vector3::z()).z,
-            omega_world: Vector3::from(m.omega),
-            foot_load_n: m.f_foot.iter().map(|f| f[2].max(0.0)).sum(),
-            foot_world_m: m.p_foot,
             vel_world_m_s: Vector3::from(m.v),
+            rot_world_body: rot_world_body_from_quat_wxyz(&m.quat).unwrap(),
+            omega_world_rad_s: Vector3::from(m.omega),
+            foot_load_n: m.f_foot.iter().map(|f| f[2].max(0.0)).sum(),
         });
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -226,141 +159,35 @@ fn planned_front_jump_lands_near_its_target_in_the_simulator() {
         .map(|e| e["state"].as_str().unwrap())
         .collect();
     let end = events.iter().find(|e| e["event"] == "end").unwrap();
-
     let t_jump = jump_time
         .get()
         .expect("the controller never started the jump");
-    // One past the sample the controller saw when it started the jump.
-    let k0 = truth
+    // The sample the controller saw when it started the jump.
+    let jump_start = truth
         .iter()
-        .position(|s| s.time_s == t_jump)
-        .expect("the jump's sample is in the simulator's log")
-        + 1;
-    assert!(k0 > 0 && k0 < truth.len());
-    // The state the controller saw when it started the jump.
-    let j = &truth[k0 - 1..];
-    for w in j.windows(2) {
-        let dt = w[1].time_s - w[0].time_s;
+        .position(|s| s.t_s == t_jump)
+        .expect("the jump's sample is in the simulator's log");
+    for w in truth[jump_start..].windows(2) {
+        let dt = w[1].t_s - w[0].t_s;
         assert!((dt - traj.dt_s).abs() < 1e-9, "lost a sample: dt {dt} s");
     }
-    let lift = j
-        .iter()
-        .position(|s| s.foot_load_n == 0.0)
-        .expect("never left the ground");
-    let td = lift
-        + j[lift..]
+    let facts = RunFacts {
+        jump_start: Some(jump_start),
+        final_state: end["state"].as_str().unwrap_or("?").to_string(),
+        faults: end["faults"].as_u64().unwrap_or(u64::MAX) as u32,
+        first_fault: events
             .iter()
-            .position(|s| s.foot_load_n > 0.0)
-            .expect("never came down");
-    // Pitch change about the plan's axis, the world angular velocity integrated (trapezoid).
-    let axis = Vector3::from(traj.rotation_axis_world);
-    let rotation_rad: f64 = j[..=td]
-        .windows(2)
-        .map(|w| 0.5 * axis.dot(&(w[0].omega_world + w[1].omega_world)) * traj.dt_s)
-        .sum();
-    let disp = j[td].pos_world_m - j[0].pos_world_m;
-    let rest = j.last().unwrap().pos_world_m - j[0].pos_world_m;
-    let planned =
-        Vector3::from(traj.landing_com_world_m) - Vector3::from(traj.frames[0].com_pos_world_m);
-    let err_x = disp.x - planned.x;
-    let err_y = disp.y - planned.y;
-    let err_rot = rotation_rad - traj.landing_rotation_rad;
-    let flight_sim = j[td].time_s - j[lift].time_s;
-    let flight_plan = traj.phase_times.touchdown_s - traj.phase_times.takeoff_s;
-
-    // Tolerance on the touchdown position along x: the unmodelled share of the push times the
-    // planned travel, plus the touchdown instant (first foot force here, the CoM reaching the
-    // landing height in the plan) known to two ticks at the takeoff speed.
-    let eps = unmodelled_push_fraction(&traj, &robot);
-    let takeoff = traj
-        .frames
-        .iter()
-        .find(|f| f.phase == Phase::Flight)
-        .unwrap();
-    // The controller tracks joint angles, so in the last stance the trunk sits where the feet
-    // put it: a foot of the last pushing pair standing off its planned place (relative to the
-    // trunk at the jump's start; the stand-up, not the plan, placed the feet) moves the trunk
-    // by as much.
-    let last_push = traj
-        .frames
-        .iter()
-        .rev()
-        .find(|f| f.phase == Phase::TwoFeet)
-        .unwrap();
-    let f0 = &traj.frames[0];
-    let kin = LegKinematics::new(&robot);
-    let rot0 = rot_world_body_from_quat_wxyz(&f0.quat_wxyz).unwrap();
-    let mut foot_off_x: f64 = 0.0;
-    for leg in (0..4).filter(|&l| last_push.contact[l]) {
-        let q = Vector3::new(
-            f0.q_rad[leg * 3],
-            f0.q_rad[leg * 3 + 1],
-            f0.q_rad[leg * 3 + 2],
-        );
-        let planned_rel =
-            rot0 * (Vector3::from(robot.abad_pivot_body_m(leg)) + kin.foot_pos_hip(leg, &q));
-        let sim_rel = Vector3::from(j[0].foot_world_m[leg]) - j[0].pos_world_m;
-        foot_off_x = foot_off_x.max((sim_rel.x - planned_rel.x).abs());
-    }
-    let tol_x =
-        eps * planned.x.abs() + foot_off_x + 2.0 * traj.dt_s * takeoff.com_vel_world_m_s[0].abs();
-    // Sideways and in pitch nothing is planned; the mirror-symmetric push gives no sideways
-    // impulse, so 1 cm; pitch: eps of the planned pitch excursion in the push.
-    let max_pitch_plan = traj
-        .frames
-        .iter()
-        .map(|f| f.rotation_rad.abs())
-        .fold(0.0, f64::max);
-    let tol_rot = eps * max_pitch_plan + 0.02;
-    println!(
-        "states {states:?}; end {end}\n\
-         planned dx {:.3} m; simulated touchdown dx {:.3} m (error {err_x:+.3} m, tolerance {tol_x:.3} m, \
-         unmodelled push fraction {eps:.3}, last-pair foot offset {foot_off_x:.4} m), dy {:+.4} m, rotation {rotation_rad:+.3} rad \
-         (planned {:+.3}, tolerance {tol_rot:.3}, planned pitch excursion {max_pitch_plan:.3}); \
-         flight {flight_sim:.3} s (planned {flight_plan:.3}); at rest dx {:.3} m dy {:+.3} m, up {:.4}",
-        planned.x,
-        disp.x,
-        disp.y,
-        traj.landing_rotation_rad,
-        rest.x,
-        rest.y,
-        j.last().unwrap().up
-    );
-    // Where the error comes from: the trunk at lift-off against the plan's first flight frame.
-    let lift_dp = j[lift].pos_world_m - j[0].pos_world_m;
-    let plan_dp = Vector3::from(takeoff.com_pos_world_m) - Vector3::from(f0.com_pos_world_m);
-    println!(
-        "lift-off after {:.3} s (planned {:.3}): displacement x {:.4} z {:.4} m (planned {:.4}, {:.4}), \
-         velocity x {:.3} z {:.3} m/s (planned {:.3}, {:.3})",
-        j[lift].time_s - j[0].time_s,
-        takeoff.t_s,
-        lift_dp.x,
-        lift_dp.z,
-        plan_dp.x,
-        plan_dp.z,
-        j[lift].vel_world_m_s.x,
-        j[lift].vel_world_m_s.z,
-        takeoff.com_vel_world_m_s[0],
-        takeoff.com_vel_world_m_s[2]
-    );
+            .find(|e| e["event"] == "state" && e["state"] == "fault")
+            .map(|e| e["reason"].to_string()),
+        collisions_after_jump_start: 0,
+        rejected_commands: 0,
+    };
+    let verdict = judge(&traj, &truth, &facts);
+    println!("states {states:?}; end {end}\nverdict {verdict:?}");
     assert_eq!(
         states,
         ["stand_up", "stand", "crouch", "jump", "landing", "stand"],
         "state sequence"
     );
-    assert_eq!(end["faults"], 0);
-    assert!(
-        err_x.abs() <= tol_x,
-        "touchdown {:.3} m along x, planned {:.3} m: error {err_x:+.3} m > {tol_x:.3} m",
-        disp.x,
-        planned.x
-    );
-    assert!(err_y.abs() <= 0.01, "sideways {err_y:+.4} m");
-    assert!(
-        err_rot.abs() <= tol_rot,
-        "pitch at touchdown {rotation_rad:+.3} rad, planned {:+.3}: off by more than {tol_rot:.3}",
-        traj.landing_rotation_rad
-    );
-    assert!(j[td].up > 0.95, "upright at touchdown: {}", j[td].up);
-    assert!(j.last().unwrap().up > 0.99, "upright at rest");
+    assert!(verdict.landed, "did not land: {:?}", verdict.problems);
 }

@@ -111,6 +111,18 @@ fn srb_replay_lands(problem: &JumpProblem, x: &[f64], robot: &RobotDescription) 
 // Seeds: DE is stochastic; each test uses a fixed seed. Success rates over seeds are in
 // docs/benchmarks.md (the back flip is the hardest: it is not feasible for every seed).
 
+/// Ground friction of a floor whose planning cone is the paper's mu = 0.7 (rubber feet on a mat):
+/// the back flips, the window and the flip over the box are planned for it. On the default world's
+/// 0.5 (cone 0.4) the planner finds no back flip on seeds 1-10 of either robot, and those tasks
+/// are infeasible on the seeds below (`jump-library survey`, docs/controller.md); these tests keep
+/// the planner's reach on the paper's floor under test.
+const PAPER_FLOOR_FRICTION: f64 = 0.7 / cheetah_jump::planner::task::FRICTION_MARGIN;
+
+fn on_paper_floor(mut t: Task) -> Task {
+    t.ground_friction = Some(PAPER_FLOOR_FRICTION);
+    t
+}
+
 fn travel(motion: MotionKind, dx: f64, dy: f64) -> Task {
     let mut t = Task::new(motion);
     if dx != 0.0 {
@@ -165,7 +177,11 @@ fn yaw_spin_180_deg() {
 
 #[test]
 fn back_flip() {
-    plan_and_check("mini-cheetah-paper", Task::new(MotionKind::BackFlip), 7);
+    plan_and_check(
+        "mini-cheetah-paper",
+        on_paper_floor(Task::new(MotionKind::BackFlip)),
+        7,
+    );
 }
 
 #[test]
@@ -190,7 +206,11 @@ fn upstream_mini_cheetah_front_jump_0_3_m() {
 
 #[test]
 fn upstream_mini_cheetah_back_flip() {
-    plan_and_check("mini-cheetah", Task::new(MotionKind::BackFlip), 3);
+    plan_and_check(
+        "mini-cheetah",
+        on_paper_floor(Task::new(MotionKind::BackFlip)),
+        3,
+    );
 }
 
 /// A 27 cm box, 10 cm deep, half way along a 0.7 m left flip. (With 0.5 m of travel and the box at
@@ -200,7 +220,7 @@ fn upstream_mini_cheetah_back_flip() {
 fn left_flip_over_a_27_cm_box() {
     let mut t = travel(MotionKind::LeftFlip, 0.0, 0.7);
     t.ground_obstacles.push(obstacle(0.3, 0.4, 0.27));
-    plan_and_check("mini-cheetah-paper", t, 1);
+    plan_and_check("mini-cheetah-paper", on_paper_floor(t), 1);
 }
 
 /// The desk of the paper's figure: 27 cm high, its edge 0.3 m ahead, the CoM landing 0.5 m ahead,
@@ -221,7 +241,7 @@ fn jump_through_a_window_over_a_30_cm_bar() {
     let mut t = travel(MotionKind::FrontJump, 0.9, 0.0);
     t.ground_obstacles.push(obstacle(0.4, 0.42, 0.3));
     t.aerial_obstacles.push(obstacle(0.4, 0.42, 0.8));
-    plan_and_check("mini-cheetah-paper", t, 3);
+    plan_and_check("mini-cheetah-paper", on_paper_floor(t), 3);
 }
 
 /// A plain jump keeps the paper's phases by default; a takeoff the task names is the one planned.
@@ -275,7 +295,7 @@ fn checker_catches_corrupted_trajectories() {
     assert!(failing(&t).contains(&"stance feet fixed on the ground"));
     let mut t = good.clone();
     t.frames[5].grf_world_n[0][0] = 10.0 * t.frames[5].grf_world_n[0][2];
-    assert!(failing(&t).contains(&"friction cone mu = 0.7"));
+    assert!(failing(&t).contains(&"friction cone"));
     let mut t = good.clone();
     t.energy_j *= 0.5;
     assert!(failing(&t).contains(&"energy integral |tau qd| dt matches the header"));

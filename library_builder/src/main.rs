@@ -2,16 +2,18 @@
 //! evolution, writes the trajectory file and the convergence history, and re-checks the result
 //! with the independent checker; `build` plans a whole pre-motion library from a spec; `select`
 //! picks the library entry for a request (docs/library-format.md).
+mod judge_log;
+mod pipeline;
+mod survey;
 mod verify;
 
 use anyhow::{bail, Context};
+use cheetah_jump::controller::StateId;
 use cheetah_jump::library::{Library, LoadedSpec, Outcome, Progress, Query};
-use cheetah_jump::planner::checker;
 use cheetah_jump::planner::constraints::{planner_de_settings, JumpScratch};
 use cheetah_jump::planner::de::{DeSettings, Evaluation, Strategy};
 use cheetah_jump::planner::fitness::FitnessKind;
 use cheetah_jump::planner::model::{SetupError, LEVELS, N_LEVELS};
-use cheetah_jump::planner::plan;
 use cheetah_jump::planner::task::{MotionKind, Obstacle, Takeoff, Task};
 use cheetah_jump::robot::RobotDescription;
 use clap::{Args, Parser, Subcommand};
@@ -39,6 +41,109 @@ enum Command {
     /// Prove a trajectory in the closed loop, in process: the jump controller and the simulator in
     /// lock-step, exchanging the LCM messages as structs; reports the touchdown against the plan.
     Verify(VerifyArgs),
+    /// How often a feasible plan lands: plan the reference task of every motion for every robot
+    /// and seed, check it and prove it in the closed loop; print feasible and landed counts per
+    /// motion (docs/controller.md, "Which plans land").
+    Survey(SurveyArgs),
+    /// Judge a recorded run: the LCM log of `cheetah-sim` and `cheetah-jump` (simulator_state,
+    /// jump_status) and the node's --json events against the trajectory it played, by the same
+    /// judge as `verify`; prints the verdict (exit 0 landed, 5 not).
+    Judge(JudgeArgs),
+}
+
+#[derive(Args)]
+struct JudgeArgs {
+    /// The trajectory file the node played.
+    #[arg(long, value_name = "FILE")]
+    trajectory: PathBuf,
+    /// LCM log of the run (lcm-logger), holding simulator_state and jump_status.
+    #[arg(long, value_name = "FILE")]
+    log: PathBuf,
+    /// The node's `cheetah-jump --json` output of the run.
+    #[arg(long, value_name = "FILE")]
+    events: PathBuf,
+    /// Print the verdict as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+fn judge_cmd(a: JudgeArgs) -> anyhow::Result<i32> {
+    let traj = cheetah_jump::trajectory::Trajectory::load(&a.trajectory)
+        .with_context(|| format!("--trajectory {}", a.trajectory.display()))?;
+    let v = judge_log::judge_log(&traj, &a.log, &a.events)?;
+    if a.json {
+        writeln!(std::io::stdout().lock(), "{}", serde_json::to_string(&v)?)?;
+    } else if v.landed {
+        println!(
+            "landed: touchdown error {:.3} m, rotation error {:.3} rad",
+            v.touchdown_error_m.unwrap_or(f64::NAN),
+            v.rotation_error_rad.unwrap_or(f64::NAN)
+        );
+    } else {
+        println!("NOT LANDED: {}", v.problems.join("; "));
+    }
+    Ok(if v.landed { 0 } else { 5 })
+}
+
+#[derive(Args)]
+struct SurveyArgs {
+    /// Robot description, repeatable: a built-in name or a YAML file [default: every built-in
+    /// robot].
+    #[arg(long = "robot", value_name = "NAME|FILE")]
+    robots: Vec<String>,
+    /// Motion, repeatable [default: all nine].
+    #[arg(long = "motion", value_name = "KIND")]
+    motions: Vec<MotionKind>,
+    /// Seeds 1..=N of DE per robot and motion.
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    seeds: u64,
+    /// Simulator world (YAML, sim/worlds/); its ground friction is the plans' [default: flat
+    /// ground, friction 0.5].
+    #[arg(long, value_name = "FILE")]
+    world: Option<PathBuf>,
+    /// Controller configuration (YAML, `cheetah-jump --print-config`) [default: the node's].
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Print one JSON object (counts and every run) instead of the table; progress stays off.
+    #[arg(long)]
+    json: bool,
+}
+
+fn survey_cmd(a: SurveyArgs) -> anyhow::Result<i32> {
+    let names: Vec<String> = if a.robots.is_empty() {
+        cheetah_jump::robot::BUILTIN_ROBOTS
+            .iter()
+            .map(|(n, _)| n.to_string())
+            .collect()
+    } else {
+        a.robots.clone()
+    };
+    let robots = names
+        .iter()
+        .map(|n| RobotDescription::resolve(n).with_context(|| format!("--robot {n}")))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let motions = if a.motions.is_empty() {
+        MotionKind::ALL.to_vec()
+    } else {
+        a.motions.clone()
+    };
+    let world = load_world(a.world.as_deref())?;
+    let config = load_config(a.config.as_deref())?;
+    survey::survey(&robots, &motions, 1..=a.seeds, &world, &config, a.json)
+}
+
+/// The controller configuration of `--config FILE`, or the node's defaults.
+fn load_config(path: Option<&Path>) -> anyhow::Result<cheetah_jump::controller::ControllerConfig> {
+    match path {
+        Some(p) => {
+            let c: cheetah_jump::controller::ControllerConfig =
+                cheetah_jump::yaml::load(p).with_context(|| format!("--config {}", p.display()))?;
+            c.validate()
+                .with_context(|| format!("--config {}", p.display()))?;
+            Ok(c)
+        }
+        None => Ok(cheetah_jump::controller::ControllerConfig::default()),
+    }
 }
 
 #[derive(Args)]
@@ -68,9 +173,66 @@ struct VerifyArgs {
     /// Play the planned torques without the node's feed-forward compensation.
     #[arg(long)]
     no_ff_compensation: bool,
+    /// Write the run as CSV, one row per control tick from the jump's start: time (s), the
+    /// controller's state, the plan's CoM position and rotation about the motion's axis, the
+    /// simulated trunk position, velocity and rotation (m, m/s, rad), the summed foot load (N).
+    #[arg(long, value_name = "FILE", conflicts_with = "library")]
+    trace: Option<PathBuf>,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
+}
+
+/// `verify --trace FILE`: the plan against the simulated trunk, tick by tick.
+fn write_trace(
+    path: &Path,
+    traj: &cheetah_jump::trajectory::Trajectory,
+    run: &verify::VerifyRun,
+) -> anyhow::Result<()> {
+    use std::fmt::Write as _;
+    let axis = nalgebra::Vector3::from(traj.rotation_axis_world);
+    let mut csv = String::from(
+        "t_s,state,plan_x_m,plan_y_m,plan_z_m,plan_rotation_rad,sim_x_m,sim_y_m,sim_z_m,\
+         sim_vx_m_s,sim_vy_m_s,sim_vz_m_s,sim_rotation_rad,foot_load_n\n",
+    );
+    if let Some(j0) = run.states.iter().position(|s| *s == StateId::Jump) {
+        let j0 = j0.saturating_sub(1);
+        let s0 = &run.samples[j0];
+        let mut turned = 0.0;
+        for (k, s) in run.samples[j0..].iter().enumerate() {
+            if k > 0 {
+                let a = &run.samples[j0 + k - 1];
+                turned +=
+                    0.5 * axis.dot(&(a.omega_world_rad_s + s.omega_world_rad_s)) * (s.t_s - a.t_s);
+            }
+            let t = s.t_s - s0.t_s;
+            let f = traj
+                .frames
+                .get(((t / traj.dt_s).round() as usize).min(traj.frames.len() - 1))
+                .context("the trajectory has no frames")?;
+            let p = s.pos_world_m - s0.pos_world_m
+                + nalgebra::Vector3::from(traj.frames[0].com_pos_world_m);
+            writeln!(
+                csv,
+                "{t:.4},{},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.4},{:.4},{:.4},{:.5},{:.2}",
+                run.states[j0 + k].name(),
+                f.com_pos_world_m[0],
+                f.com_pos_world_m[1],
+                f.com_pos_world_m[2],
+                f.rotation_rad,
+                p.x,
+                p.y,
+                p.z,
+                s.vel_world_m_s.x,
+                s.vel_world_m_s.y,
+                s.vel_world_m_s.z,
+                turned,
+                s.foot_load_n
+            )?;
+        }
+    }
+    cheetah_jump::yaml::write_atomic(path, csv.as_bytes())
+        .with_context(|| format!("--trace {}", path.display()))
 }
 
 /// `verify --library DIR`: every entry of the index, in index order. Exit 0 when every entry
@@ -91,7 +253,8 @@ fn verify_library(
         let path = lib.dir.join(&e.file);
         let traj = cheetah_jump::trajectory::Trajectory::load(&path)
             .with_context(|| format!("{}: entry `{}`", path.display(), e.name))?;
-        let r = verify::verify(&traj, &robot, world, config.clone(), !a.no_ff_compensation)?;
+        let r =
+            verify::verify(&traj, &robot, world, config.clone(), !a.no_ff_compensation)?.verdict;
         let c = per_motion.entry(e.motion.name()).or_default();
         c.0 += 1;
         c.1 += usize::from(r.landed);
@@ -139,12 +302,7 @@ fn load_world(path: Option<&Path>) -> anyhow::Result<cheetah_sim::World> {
 
 fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
     let world = load_world(a.world.as_deref())?;
-    let config: cheetah_jump::controller::ControllerConfig = match &a.config {
-        Some(p) => {
-            cheetah_jump::yaml::load(p).with_context(|| format!("--config {}", p.display()))?
-        }
-        None => cheetah_jump::controller::ControllerConfig::default(),
-    };
+    let config = load_config(a.config.as_deref())?;
     if let Some(dir) = &a.library {
         return verify_library(&a, dir, &world, &config);
     }
@@ -157,7 +315,11 @@ fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
     let robot_name = a.robot.clone().unwrap_or_else(|| traj.robot.clone());
     let robot =
         RobotDescription::resolve(&robot_name).with_context(|| format!("--robot {robot_name}"))?;
-    let r = verify::verify(&traj, &robot, &world, config, !a.no_ff_compensation)?;
+    let run = verify::verify(&traj, &robot, &world, config, !a.no_ff_compensation)?;
+    if let Some(path) = &a.trace {
+        write_trace(path, &traj, &run)?;
+    }
+    let r = run.verdict;
     if a.json {
         writeln!(std::io::stdout().lock(), "{}", serde_json::to_string(&r)?)?;
     } else {
@@ -166,18 +328,22 @@ fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
         let f1 = |v: Option<f64>, u: &str| v.map_or("-".into(), |v| format!("{v:.3} {u}"));
         println!(
             "{}: touchdown {} m against the planned ({:+.3}, {:+.3}) m: error {}, rotation error {}; \
-             flight {} (planned {:.3} s); ended in {}, {} fault(s), upright {:.3}; {}",
+             rotation {} (target {:+.3} rad); flight {} (planned {:.3} s); ended in {}, {} fault(s), \
+             tilt {:.3} rad, {:.3} m/s at the end; {}",
             path.display(),
             f2(r.touchdown_displacement_m),
             r.planned_displacement_m[0],
             r.planned_displacement_m[1],
             f1(r.touchdown_error_m, "m"),
             f1(r.rotation_error_rad, "rad"),
+            f1(r.touchdown_rotation_rad, "rad"),
+            r.planned_rotation_rad,
             f1(r.flight_s, "s"),
             r.planned_flight_s,
             r.final_state,
             r.faults,
-            r.upright_at_end,
+            r.tilt_at_end_rad,
+            r.speed_at_end_m_s,
             if r.landed {
                 "LANDED".to_string()
             } else {
@@ -480,6 +646,10 @@ struct PlanArgs {
     /// yaw-spin: all-feet].
     #[arg(long, value_name = "FEET")]
     takeoff: Option<Takeoff>,
+    /// Coulomb friction coefficient of the ground the jump is for; the contact forces stay inside
+    /// 0.8 of it [default: the --world's ground friction, else 0.5].
+    #[arg(long, value_name = "MU")]
+    friction: Option<f64>,
     /// A box on the ground, repeatable: start=M,end=M,height=M[,margin=M] (along the travel axis
     /// from the start CoM; margin default 0.02 m).
     #[arg(
@@ -497,7 +667,7 @@ struct PlanArgs {
     )]
     aerial_obstacles: Vec<Obstacle>,
     /// The whole task as a YAML or JSON file (docs/task-format.md); excludes the task flags.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["motion", "dx", "dy", "dz", "rotation", "platform_edge", "start_height", "takeoff", "ground_obstacles", "aerial_obstacles"])]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["motion", "dx", "dy", "dz", "rotation", "platform_edge", "start_height", "takeoff", "friction", "ground_obstacles", "aerial_obstacles"])]
     task: Option<PathBuf>,
     /// Robot description: a built-in name (mini-cheetah, mini-cheetah-paper) or a YAML file.
     #[arg(long, default_value = "mini-cheetah-paper")]
@@ -513,8 +683,10 @@ struct PlanArgs {
     /// controller and simulator in lock-step); a plan that does not land exits with status 5.
     #[arg(long)]
     verify: bool,
-    /// Simulator world for --verify (YAML, sim/worlds/) [default: flat ground].
-    #[arg(long, value_name = "FILE", requires = "verify")]
+    /// Simulator world the jump is for (YAML, sim/worlds/): its ground friction is the plan's
+    /// unless --friction is given, and --verify plays the plan in it [default: flat ground,
+    /// friction 0.5].
+    #[arg(long, value_name = "FILE")]
     world: Option<PathBuf>,
     /// Fitness: priority-first, priority-sum, flat, deb.
     #[arg(long, default_value = "priority-sum")]
@@ -552,6 +724,7 @@ fn field_flag(field: &str) -> &str {
         "platform_edge_m" => "--platform-edge",
         "start_height_m" => "--start-height",
         "takeoff" => "--takeoff",
+        "ground_friction" => "--friction",
         f if f.starts_with("ground_obstacles") => "--ground-obstacle",
         f if f.starts_with("aerial_obstacles") => "--aerial-obstacle",
         _ => "--task",
@@ -586,6 +759,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
             t.platform_edge_m = a.platform_edge;
             t.start_height_m = a.start_height;
             t.takeoff = a.takeoff;
+            t.ground_friction = a.friction;
             t.ground_obstacles = a.ground_obstacles.clone();
             t.aerial_obstacles = a.aerial_obstacles.clone();
             (t, false)
@@ -594,6 +768,10 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
     let robot =
         RobotDescription::resolve(&a.robot).with_context(|| format!("--robot {}", a.robot))?;
     let world = load_world(a.world.as_deref())?;
+    let mut task = task;
+    if task.ground_friction.is_none() && a.world.is_some() {
+        task.ground_friction = Some(world.ground_friction);
+    }
     if a.seeds == 0 {
         bail!("--seeds 0: give at least 1");
     }
@@ -611,8 +789,18 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
             time_budget: a.time_budget.map(Duration::from_secs_f64),
             ..planner_de_settings(seed)
         };
-        let planned = match plan::plan(&robot, &task, &settings) {
-            Ok(p) => p,
+        let config = cheetah_jump::controller::ControllerConfig::default();
+        let proof = pipeline::Proof {
+            world: &world,
+            config: &config,
+        };
+        let outcome = match pipeline::plan_check_prove(
+            &robot,
+            &task,
+            &settings,
+            a.verify.then_some(&proof),
+        ) {
+            Ok(o) => o?,
             Err(SetupError::Task(e)) => {
                 let origin = if from_file {
                     a.task
@@ -626,25 +814,12 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
             }
             Err(e) => bail!("{e}"),
         };
-        let mut proof = None;
-        let mut good = false;
-        // The trajectory and the checker's report of a feasible plan, kept for the output.
-        let mut checked = None;
-        if planned.result.feasible() {
-            let traj = planned
-                .problem
-                .trajectory(&planned.result.best_x, planned.result.best_eval.energy_j)
-                .context("a feasible design did not decode to a trajectory")?;
-            let report = checker::check(&traj, &robot);
-            good = report.passed();
-            if good && a.verify {
-                let config = cheetah_jump::controller::ControllerConfig::default();
-                let r = verify::verify(&traj, &robot, &world, config, true)?;
-                good = r.landed;
-                proof = Some(r);
-            }
-            checked = Some((traj, report));
-        }
+        let good = outcome.accepted();
+        let pipeline::Outcome {
+            planned,
+            checked,
+            proof,
+        } = outcome;
         tried.push(
             serde_json::json!({"seed": seed, "feasible": planned.result.feasible(),
             "landed": proof.as_ref().map(|r| r.landed)}),
@@ -817,6 +992,8 @@ fn main() -> anyhow::Result<()> {
         Command::Build(a) => build(a)?,
         Command::Select(a) => select(a)?,
         Command::Verify(a) => verify_cmd(a)?,
+        Command::Survey(a) => survey_cmd(a)?,
+        Command::Judge(a) => judge_cmd(a)?,
     };
     if code != 0 {
         std::process::exit(code);

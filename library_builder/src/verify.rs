@@ -10,18 +10,14 @@ use cheetah_jump::controller::wire::{command_to_lcm, est_from_lcm, leg_from_lcm}
 use cheetah_jump::controller::{
     Controller, ControllerConfig, JumpRequest, RequestMotion, StateId, TickInput, TickOutput,
 };
+use cheetah_jump::judge::{judge, RunFacts, TruthSample, Verdict};
 use cheetah_jump::robot::{rot_world_body_from_quat_wxyz, RobotDescription};
 use cheetah_jump::trajectory::Trajectory;
 use cheetah_lcm::LegControlCommandLcmt;
 use cheetah_sim::messages::{self, Noise};
 use cheetah_sim::{Simulator, World};
-use nalgebra::{Rotation3, Vector3};
-use serde::Serialize;
+use nalgebra::Vector3;
 
-/// Touchdown within this distance of the plan (x-y) counts as landed, m (as `scripts/demo`).
-pub const LANDED_DISTANCE_M: f64 = 0.1;
-/// And within this rotation of the planned touchdown attitude, rad (as `scripts/demo`).
-pub const LANDED_ROTATION_RAD: f64 = 0.5;
 /// Standing time before the jump is requested, s (the node's `--auto-jump-delay`).
 pub const STAND_BEFORE_JUMP_S: f64 = 1.0;
 /// Time simulated after the trajectory ends, for the landing to settle, s.
@@ -31,42 +27,13 @@ pub const STAND_UP_LIMIT_S: f64 = 6.0;
 /// Longest crouch into the first frame allowed before the run counts as failed, s.
 pub const CROUCH_LIMIT_S: f64 = 5.0;
 
-/// The outcome of one closed-loop run.
-#[derive(Clone, Debug, Serialize)]
-pub struct VerifyReport {
-    /// Touched down within [`LANDED_DISTANCE_M`] and [`LANDED_ROTATION_RAD`] of the plan, no fault,
-    /// standing upright at the end.
-    pub landed: bool,
-    /// Planned CoM displacement at touchdown (x, y) from the start, m.
-    pub planned_displacement_m: [f64; 2],
-    /// Simulated trunk displacement at touchdown (x, y) from the jump's start, m.
-    pub touchdown_displacement_m: Option<[f64; 2]>,
-    pub touchdown_error_m: Option<f64>,
-    /// Angle between the simulated and the planned change of attitude from start to touchdown, rad.
-    pub rotation_error_rad: Option<f64>,
-    pub planned_flight_s: f64,
-    pub flight_s: Option<f64>,
-    /// The controller's state at the end, its fault count and the first fault's reason.
-    pub final_state: String,
-    pub faults: u32,
-    pub first_fault: Option<String>,
-    /// Body z axis . world z axis at the end (1 upright).
-    pub upright_at_end: f64,
-    /// Knee or trunk contacts (the simulator's collision events) after the jump started.
-    pub collisions_after_jump_start: usize,
-    /// Commands the simulator refused (non-finite values; must be 0).
-    pub rejected_commands: usize,
-    pub simulated_s: f64,
-    /// Why `landed` is false, in words.
-    pub problems: Vec<String>,
-}
-
-/// One sample of the simulator's ground truth.
-struct Truth {
-    pos_world_m: Vector3<f64>,
-    rot_world_body: Rotation3<f64>,
-    foot_load_n: f64,
-    state: StateId,
+/// One closed-loop run: the judge's verdict and the ground truth it rests on.
+pub struct VerifyRun {
+    pub verdict: Verdict,
+    /// One sample per control tick from the start of the run.
+    pub samples: Vec<TruthSample>,
+    /// The controller's state at each sample.
+    pub states: Vec<StateId>,
 }
 
 /// Plays `traj` on `robot` in `world` with the controller configuration `config` (its `dt_s` is
@@ -78,7 +45,7 @@ pub fn verify(
     world: &World,
     mut config: ControllerConfig,
     compensate: bool,
-) -> anyhow::Result<VerifyReport> {
+) -> anyhow::Result<VerifyRun> {
     if traj.robot != robot.name {
         bail!(
             "the trajectory was planned for `{}`, not for `{}`",
@@ -107,6 +74,7 @@ pub fn verify(
             .ceil() as usize
             + 1;
     let mut truth = Vec::with_capacity(max_ticks);
+    let mut states = Vec::with_capacity(max_ticks);
     let mut collisions = Vec::new();
     let mut rejected = 0;
     let mut t_s = 0.0;
@@ -149,13 +117,16 @@ pub fn verify(
         }
         let rot = rot_world_body_from_quat_wxyz(&gt.quat)
             .map_err(|e| anyhow::anyhow!("simulator_state.quat at {t_s:.3} s: {e}"))?;
-        truth.push(Truth {
+        truth.push(TruthSample {
+            t_s,
             pos_world_m: Vector3::from(gt.p),
+            vel_world_m_s: Vector3::from(gt.v),
             rot_world_body: rot,
+            omega_world_rad_s: Vector3::from(gt.omega),
             // Compliant contact can pull briefly (damping); only pushing counts as load.
             foot_load_n: gt.f_foot.iter().map(|f| f[2].max(0.0)).sum(),
-            state,
         });
+        states.push(state);
         command_to_lcm(&output, &mut msg);
         if sim.set_command(&messages::command_from_lcm(&msg)).is_err() {
             rejected += 1;
@@ -174,109 +145,19 @@ pub fn verify(
             break;
         }
     }
-    let last = truth.last().context("the run produced no sample")?;
-    let final_state = last.state;
-    let upright = last.rot_world_body[(2, 2)];
-    let planned_start = Vector3::from(traj.frames[0].com_pos_world_m);
-    let planned_land = Vector3::from(traj.landing_com_world_m);
-    let planned_disp = [
-        planned_land[0] - planned_start[0],
-        planned_land[1] - planned_start[1],
-    ];
-    let pt = &traj.phase_times;
-    let mut report = VerifyReport {
-        landed: false,
-        planned_displacement_m: planned_disp,
-        touchdown_displacement_m: None,
-        touchdown_error_m: None,
-        rotation_error_rad: None,
-        planned_flight_s: pt.touchdown_s - pt.takeoff_s,
-        flight_s: None,
+    let final_state = states.last().context("the run produced no sample")?;
+    let facts = RunFacts {
+        // The state the controller saw when it started the jump is the sample before.
+        jump_start: jump_tick.map(|j| j.saturating_sub(1)),
         final_state: final_state.name().to_string(),
         faults: output.status.faults,
         first_fault,
-        upright_at_end: upright,
         collisions_after_jump_start: collisions.len(),
         rejected_commands: rejected,
-        simulated_s: t_s,
-        problems: Vec::new(),
     };
-    let Some(j0) = jump_tick else {
-        report.problems.push(format!(
-            "the controller never started the jump (ended in {final_state:?})"
-        ));
-        return Ok(report);
-    };
-    // The state the controller saw when it started the jump is the sample before.
-    let start = &truth[j0.saturating_sub(1)];
-    let lift = truth[j0..].iter().position(|s| s.foot_load_n == 0.0);
-    let touchdown = lift.and_then(|l| {
-        truth[j0 + l..]
-            .iter()
-            .position(|s| s.foot_load_n > 0.0)
-            .map(|d| (l, j0 + l + d))
-    });
-    match touchdown {
-        None => report
-            .problems
-            .push("the robot never left the ground and came down".into()),
-        Some((l, td)) => {
-            let s = &truth[td];
-            let disp = s.pos_world_m - start.pos_world_m;
-            let err =
-                ((disp[0] - planned_disp[0]).powi(2) + (disp[1] - planned_disp[1]).powi(2)).sqrt();
-            let plan_rot = |t: f64| {
-                let f = traj
-                    .frames
-                    .iter()
-                    .find(|f| f.t_s >= t - 1e-9)
-                    .unwrap_or(&traj.frames[traj.frames.len() - 1]);
-                rot_world_body_from_quat_wxyz(&f.quat_wxyz)
-            };
-            let planned_turn = plan_rot(0.0)
-                .and_then(|r0| plan_rot(pt.touchdown_s).map(|r1| r0.inverse() * r1))
-                .map_err(|e| anyhow::anyhow!("trajectory quaternion: {e}"))?;
-            let sim_turn = start.rot_world_body.inverse() * s.rot_world_body;
-            let rot_err = (planned_turn.inverse() * sim_turn).angle();
-            report.touchdown_displacement_m = Some([disp[0], disp[1]]);
-            report.touchdown_error_m = Some(err);
-            report.rotation_error_rad = Some(rot_err);
-            report.flight_s = Some((td - (j0 + l)) as f64 * period_s);
-            if err > LANDED_DISTANCE_M {
-                report.problems.push(format!(
-                    "touched down {err:.3} m from the plan (limit {LANDED_DISTANCE_M} m)"
-                ));
-            }
-            if rot_err > LANDED_ROTATION_RAD {
-                report.problems.push(format!(
-                    "touched down {rot_err:.3} rad from the planned attitude (limit \
-                     {LANDED_ROTATION_RAD} rad)"
-                ));
-            }
-        }
-    }
-    if report.faults > 0 {
-        report.problems.push(format!(
-            "{} controller fault(s), the first: {}",
-            report.faults,
-            report.first_fault.as_deref().unwrap_or("?")
-        ));
-    }
-    if final_state != StateId::Stand {
-        report
-            .problems
-            .push(format!("ended in {}, not stand", final_state.name()));
-    }
-    if upright < 0.9 {
-        report.problems.push(format!(
-            "not upright at the end (body z . world z = {upright:.3})"
-        ));
-    }
-    if rejected > 0 {
-        report
-            .problems
-            .push(format!("the simulator refused {rejected} command(s)"));
-    }
-    report.landed = report.problems.is_empty();
-    Ok(report)
+    Ok(VerifyRun {
+        verdict: judge(traj, &truth, &facts),
+        samples: truth,
+        states,
+    })
 }

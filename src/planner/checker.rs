@@ -10,7 +10,6 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 const G: f64 = 9.81;
-const MU: f64 = 0.7;
 const FZ_MIN: f64 = 1.0;
 const Z_MIN: f64 = 0.05;
 
@@ -156,7 +155,9 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
     let inertia = Matrix3::from_diagonal(&Vector3::from(robot.srb.inertia_body_diag_kg_m2));
     let dt = traj.dt_s;
     let mut contact = Tracker::new("contact force f_z >= 1 N", "N", 0.0);
-    let mut friction = Tracker::new("friction cone mu = 0.7", "N", 1e-9);
+    // The planner's cone: the task's ground friction with the planning margin.
+    let mu = task.planning_friction();
+    let mut friction = Tracker::new("friction cone", "N", 1e-9);
     let mut angle = Tracker::new("joint angle limits", "rad", 1e-9);
     let mut vel = Tracker::new("joint velocity limits", "rad/s", 1e-9);
     let mut torque = Tracker::new("joint torque limits", "N m", 1e-9);
@@ -242,7 +243,7 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
             tau_jt.see((jac.transpose() * f_foot_hip - tau).amax(), t);
             if f.contact[leg] {
                 contact.see(FZ_MIN - grf[2], t);
-                friction.see(grf[0].hypot(grf[1]) - MU * grf[2].max(0.0), t);
+                friction.see(grf[0].hypot(grf[1]) - mu * grf[2].max(0.0), t);
                 if !landing {
                     let foot = world[2];
                     let a = *anchor[leg].get_or_insert(foot);

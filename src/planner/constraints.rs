@@ -124,7 +124,7 @@ impl JumpProblem {
                 // Inside the cone by a relative margin far above hypot's rounding, the excess is
                 // negative and adds nothing: skip the (slow) hypot; near or outside it, the
                 // excess is computed exactly as always.
-                let lim = MU * f[2].max(0.0);
+                let lim = self.mu * f[2].max(0.0);
                 if f[0] * f[0] + f[1] * f[1] >= lim * lim * (1.0 - 1e-9) {
                     friction.add(f[0].hypot(f[1]) - lim);
                 }

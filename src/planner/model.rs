@@ -13,8 +13,6 @@ use serde::{Deserialize, Serialize};
 
 /// Gravity, m/s^2.
 pub const GRAVITY_M_S2: f64 = 9.81;
-/// Friction coefficient of the friction-cone constraint (the paper's mu).
-pub const MU: f64 = 0.7;
 /// Minimum normal force of a foot in contact, N (the paper's f_zmin).
 pub const F_Z_MIN_N: f64 = 1.0;
 /// Minimum height of every joint but the feet above the local ground, m (the paper's z_min).
@@ -373,6 +371,8 @@ pub struct JumpProblem {
     pub f_leg_max_n: f64,
     /// Upper bound of the takeoff speed the legs can produce, m/s.
     pub v_max_m_s: f64,
+    /// Friction coefficient of the cone the contact forces stay in (`ResolvedTask::planning_friction`).
+    pub mu: f64,
     /// The drive of each joint kind (ab/ad, hip, knee): the torque level's limit.
     pub drive: [DriveLimit; JOINTS_PER_LEG],
     pub lower: Vec<f64>,
@@ -518,7 +518,9 @@ impl JumpProblem {
             MotionPlane::Lateral => &[0, 1],
             MotionPlane::Yaw => &[0, 1, 2, 3],
         };
+        let mu = task.planning_friction();
         let mut p = JumpProblem {
+            mu,
             robot: robot.clone(),
             task,
             kin,
@@ -633,7 +635,7 @@ impl JumpProblem {
                 th1.0,
                 0.3,
                 4.0 * 2.0 * F_Z_MIN_N,
-                -MU,
+                -self.mu,
                 0.0,
                 0.0,
                 h_lo,
@@ -647,7 +649,7 @@ impl JumpProblem {
                 th1.1,
                 vmax,
                 mg,
-                MU,
+                self.mu,
                 1.0,
                 1.0,
                 h_hi,
@@ -675,7 +677,7 @@ impl JumpProblem {
             0.5 * l,
             0.3,
             2.0 * F_Z_MIN_N,
-            -MU,
+            -self.mu,
             0.0,
             h_lo,
             off_lo,
@@ -694,7 +696,7 @@ impl JumpProblem {
             l + lever,
             vmax,
             mg,
-            MU,
+            self.mu,
             1.0,
             h_hi,
             off_hi,

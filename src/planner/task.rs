@@ -283,6 +283,11 @@ pub struct Task {
     /// the yaw spin. Flips take off from the last pair only.
     #[serde(default)]
     pub takeoff: Option<Takeoff>,
+    /// Coulomb friction coefficient of the ground the jump is for; default
+    /// [`DEFAULT_GROUND_FRICTION`], the default world's. The planner keeps its contact forces
+    /// inside the cone of [`FRICTION_MARGIN`] times this (`ResolvedTask::planning_friction`).
+    #[serde(default)]
+    pub ground_friction: Option<f64>,
     #[serde(default)]
     pub ground_obstacles: Vec<Obstacle>,
     #[serde(default)]
@@ -313,6 +318,19 @@ pub const DEFAULT_FLIP_TRAVEL_M: f64 = 0.2;
 pub const MAX_TRAVEL_M: f64 = 1.2;
 /// Largest platform height (up or down), m.
 pub const MAX_DZ_M: f64 = 0.5;
+/// Ground friction coefficient of a task that names none: the default simulator world's and
+/// upstream's simulator's (0.5).
+pub const DEFAULT_GROUND_FRICTION: f64 = 0.5;
+/// The planner's contact forces stay inside the cone of this fraction of the ground's friction
+/// coefficient: the feedback in stance adds tangential force to the plan's, and a cone planned to
+/// its edge slips at the end of the push (docs/formulation.md, section 7).
+pub const FRICTION_MARGIN: f64 = 0.8;
+/// Range of a task's ground friction coefficient.
+pub const GROUND_FRICTION_RANGE: (f64, f64) = (0.1, 2.0);
+
+fn default_ground_friction() -> f64 {
+    DEFAULT_GROUND_FRICTION
+}
 
 /// A validated task with every default filled in.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -328,6 +346,10 @@ pub struct ResolvedTask {
     /// Which feet push until takeoff (files written before this field read as the default).
     #[serde(default)]
     pub takeoff: Takeoff,
+    /// Friction coefficient of the ground (files written before this field read as the default,
+    /// and are then checked against its cone).
+    #[serde(default = "default_ground_friction")]
+    pub ground_friction: f64,
     pub ground_obstacles: Vec<Obstacle>,
     pub aerial_obstacles: Vec<Obstacle>,
 }
@@ -340,6 +362,12 @@ impl ResolvedTask {
             MotionPlane::Lateral => self.dy_m,
             MotionPlane::Yaw => 0.0,
         }
+    }
+
+    /// The friction coefficient of the cone the planner's contact forces must stay in:
+    /// [`FRICTION_MARGIN`] times the ground's.
+    pub fn planning_friction(&self) -> f64 {
+        FRICTION_MARGIN * self.ground_friction
     }
 }
 
@@ -355,6 +383,7 @@ impl Task {
             platform_edge_m: None,
             start_height_m: None,
             takeoff: None,
+            ground_friction: None,
             ground_obstacles: Vec::new(),
             aerial_obstacles: Vec::new(),
         }
@@ -396,6 +425,15 @@ impl Task {
         let rot = finite("rotation_deg", self.rotation_deg)?.unwrap_or(m.default_rotation_deg());
         let edge = finite("platform_edge_m", self.platform_edge_m)?;
         let h0 = finite("start_height_m", self.start_height_m)?;
+        let mu =
+            finite("ground_friction", self.ground_friction)?.unwrap_or(DEFAULT_GROUND_FRICTION);
+        let (mu_lo, mu_hi) = GROUND_FRICTION_RANGE;
+        if !(mu_lo..=mu_hi).contains(&mu) {
+            return Err(task_err(
+                "ground_friction",
+                format!("must lie in [{mu_lo}, {mu_hi}], got {mu}"),
+            ));
+        }
         if dz.abs() > MAX_DZ_M {
             return Err(task_err(
                 "dz_m",
@@ -626,6 +664,7 @@ impl Task {
             platform_edge_m: edge,
             start_height_m: h0,
             takeoff,
+            ground_friction: mu,
             ground_obstacles: self.ground_obstacles.clone(),
             aerial_obstacles: self.aerial_obstacles.clone(),
         })

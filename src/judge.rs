@@ -1,0 +1,250 @@
+//! The one judge of "landed": a planned jump against what the simulator (or a robot's ground truth)
+//! did. `jump-library verify`, the survey, `jump-library judge` (the demo's summary) and the
+//! closed-loop tests all hand their samples to [`judge`], so one set of limits ([`LIMITS`]) decides
+//! everywhere. A jump has landed when it touched down within [`LandingLimits::position_m`] of the
+//! task's target and [`LandingLimits::attitude_rad`] of the task's target attitude, no controller
+//! fault happened, and at the end the robot stands upright, at rest, in the stand state.
+use crate::trajectory::Trajectory;
+use nalgebra::{Rotation3, Unit, Vector3};
+use serde::Serialize;
+
+/// The limits of "landed".
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct LandingLimits {
+    /// Touchdown position (x-y) within this distance of the target, m.
+    pub position_m: f64,
+    /// Change of attitude from the jump's start to touchdown within this angle of the target's, rad.
+    pub attitude_rad: f64,
+    /// At the end: body tilt from upright at most this, rad.
+    pub tilt_at_rest_rad: f64,
+    /// At the end: trunk speed at most this, m/s.
+    pub speed_at_rest_m_s: f64,
+    /// At the end: trunk angular speed at most this, rad/s.
+    pub rate_at_rest_rad_s: f64,
+}
+
+/// The limits every caller uses (issue 10: 5 cm, 0.15 rad; upright and at rest).
+pub const LIMITS: LandingLimits = LandingLimits {
+    position_m: 0.05,
+    attitude_rad: 0.15,
+    tilt_at_rest_rad: 0.2,
+    speed_at_rest_m_s: 0.05,
+    rate_at_rest_rad_s: 0.2,
+};
+
+/// One sample of the ground truth, one per control tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TruthSample {
+    pub t_s: f64,
+    /// Trunk origin, world, m.
+    pub pos_world_m: Vector3<f64>,
+    pub vel_world_m_s: Vector3<f64>,
+    pub rot_world_body: Rotation3<f64>,
+    pub omega_world_rad_s: Vector3<f64>,
+    /// Sum of the feet's pushing (positive vertical) contact forces, N.
+    pub foot_load_n: f64,
+}
+
+/// What the run did besides the trunk's motion.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunFacts {
+    /// Index of the sample the controller saw when it entered the jump (None: it never did).
+    pub jump_start: Option<usize>,
+    /// The controller's state at the end (`StateId::name`).
+    pub final_state: String,
+    pub faults: u32,
+    pub first_fault: Option<String>,
+    /// Knee or trunk contacts (collision events) after the jump started.
+    pub collisions_after_jump_start: usize,
+    /// Commands the plant refused (non-finite values; must be 0).
+    pub rejected_commands: usize,
+}
+
+/// The verdict on one run, with the figures it rests on.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Verdict {
+    pub landed: bool,
+    pub limits: LandingLimits,
+    /// Target CoM displacement at touchdown (x, y) from the start, m.
+    pub planned_displacement_m: [f64; 2],
+    /// Simulated trunk displacement at touchdown (x, y) from the jump's start, m.
+    pub touchdown_displacement_m: Option<[f64; 2]>,
+    pub touchdown_error_m: Option<f64>,
+    /// Target rotation about the motion's axis, rad, and the simulated one at touchdown (the world
+    /// angular velocity about that axis integrated from the jump's start).
+    pub planned_rotation_rad: f64,
+    pub touchdown_rotation_rad: Option<f64>,
+    /// The larger of the angle between the simulated and the target change of attitude at
+    /// touchdown and the difference of the unwrapped turns about the motion's axis, rad.
+    pub rotation_error_rad: Option<f64>,
+    pub planned_flight_s: f64,
+    pub flight_s: Option<f64>,
+    /// Trunk height at touchdown and at the end, m.
+    pub touchdown_height_m: Option<f64>,
+    pub apex_m: Option<f64>,
+    pub final_state: String,
+    pub faults: u32,
+    pub first_fault: Option<String>,
+    /// Body tilt from upright, trunk speed and angular speed at the end.
+    pub tilt_at_end_rad: f64,
+    pub speed_at_end_m_s: f64,
+    pub rate_at_end_rad_s: f64,
+    /// Trunk displacement (x, y) from the jump's start at the end, m.
+    pub rest_displacement_m: Option<[f64; 2]>,
+    pub collisions_after_jump_start: usize,
+    pub rejected_commands: usize,
+    /// Why `landed` is false, in words (empty when it landed).
+    pub problems: Vec<String>,
+}
+
+/// The task's target change of attitude from the start to touchdown, in the start's body frame:
+/// `landing_rotation_rad` about the motion's axis (the plan starts level, heading +x).
+pub fn target_turn(traj: &Trajectory) -> Rotation3<f64> {
+    let axis = Vector3::from(traj.rotation_axis_world);
+    match Unit::try_new(axis, 1e-9) {
+        Some(a) => Rotation3::from_axis_angle(&a, traj.landing_rotation_rad),
+        None => Rotation3::identity(),
+    }
+}
+
+/// `value` is at most `limit`; a NaN is not.
+fn within(value: f64, limit: f64) -> bool {
+    value <= limit
+}
+
+/// Judges one run of `traj` from its samples (one per control tick) and `facts`.
+pub fn judge(traj: &Trajectory, samples: &[TruthSample], facts: &RunFacts) -> Verdict {
+    let lim = LIMITS;
+    let planned_start = Vector3::from(traj.frames[0].com_pos_world_m);
+    let planned_land = Vector3::from(traj.landing_com_world_m);
+    let planned_disp = [
+        planned_land[0] - planned_start[0],
+        planned_land[1] - planned_start[1],
+    ];
+    let pt = &traj.phase_times;
+    let last = samples.last();
+    let tilt = last.map_or(f64::INFINITY, |s| {
+        s.rot_world_body[(2, 2)].clamp(-1.0, 1.0).acos()
+    });
+    let mut v = Verdict {
+        landed: false,
+        limits: lim,
+        planned_displacement_m: planned_disp,
+        touchdown_displacement_m: None,
+        touchdown_error_m: None,
+        planned_rotation_rad: traj.landing_rotation_rad,
+        touchdown_rotation_rad: None,
+        rotation_error_rad: None,
+        planned_flight_s: pt.touchdown_s - pt.takeoff_s,
+        flight_s: None,
+        touchdown_height_m: None,
+        apex_m: None,
+        final_state: facts.final_state.clone(),
+        faults: facts.faults,
+        first_fault: facts.first_fault.clone(),
+        tilt_at_end_rad: tilt,
+        speed_at_end_m_s: last.map_or(f64::INFINITY, |s| s.vel_world_m_s.norm()),
+        rate_at_end_rad_s: last.map_or(f64::INFINITY, |s| s.omega_world_rad_s.norm()),
+        rest_displacement_m: None,
+        collisions_after_jump_start: facts.collisions_after_jump_start,
+        rejected_commands: facts.rejected_commands,
+        problems: Vec::new(),
+    };
+    let Some(j0) = facts.jump_start.filter(|&j| j < samples.len()) else {
+        v.problems.push(format!(
+            "the controller never started the jump (ended in {})",
+            facts.final_state
+        ));
+        return v;
+    };
+    let run = &samples[j0..];
+    let start = &run[0];
+    let axis = Vector3::from(traj.rotation_axis_world);
+    v.apex_m = run.iter().map(|s| s.pos_world_m.z).reduce(f64::max);
+    v.rest_displacement_m = last.map(|s| {
+        let d = s.pos_world_m - start.pos_world_m;
+        [d.x, d.y]
+    });
+    let lift = run.iter().position(|s| s.foot_load_n <= 0.0);
+    let touchdown = lift.and_then(|l| {
+        run[l..]
+            .iter()
+            .position(|s| s.foot_load_n > 0.0)
+            .map(|d| (l, l + d))
+    });
+    match touchdown {
+        None => v
+            .problems
+            .push("the robot never left the ground and came down".into()),
+        Some((l, td)) => {
+            let s = &run[td];
+            let disp = s.pos_world_m - start.pos_world_m;
+            let err =
+                ((disp[0] - planned_disp[0]).powi(2) + (disp[1] - planned_disp[1]).powi(2)).sqrt();
+            let sim_turn = start.rot_world_body.inverse() * s.rot_world_body;
+            let turned: f64 = run[..=td]
+                .windows(2)
+                .map(|w| {
+                    0.5 * axis.dot(&(w[0].omega_world_rad_s + w[1].omega_world_rad_s))
+                        * (w[1].t_s - w[0].t_s)
+                })
+                .sum();
+            // The attitude alone cannot tell a flip from no turn at all (2 pi is the identity), so
+            // the unwrapped turn about the axis counts too.
+            let rot_err = (target_turn(traj).inverse() * sim_turn)
+                .angle()
+                .max((turned - traj.landing_rotation_rad).abs());
+            v.touchdown_displacement_m = Some([disp[0], disp[1]]);
+            v.touchdown_error_m = Some(err);
+            v.touchdown_rotation_rad = Some(turned);
+            v.rotation_error_rad = Some(rot_err);
+            v.touchdown_height_m = Some(s.pos_world_m.z);
+            v.flight_s = Some(s.t_s - run[l].t_s);
+            if !within(err, lim.position_m) {
+                v.problems.push(format!(
+                    "touched down {err:.3} m from the target (limit {} m)",
+                    lim.position_m
+                ));
+            }
+            if !within(rot_err, lim.attitude_rad) {
+                v.problems.push(format!(
+                    "touched down {rot_err:.3} rad from the target attitude (limit {} rad)",
+                    lim.attitude_rad
+                ));
+            }
+        }
+    }
+    if facts.faults > 0 {
+        v.problems.push(format!(
+            "{} controller fault(s), the first: {}",
+            facts.faults,
+            facts.first_fault.as_deref().unwrap_or("?")
+        ));
+    }
+    if facts.final_state != "stand" {
+        v.problems
+            .push(format!("ended in {}, not stand", facts.final_state));
+    }
+    if !within(v.tilt_at_end_rad, lim.tilt_at_rest_rad) {
+        v.problems.push(format!(
+            "not upright at the end: tilted {:.3} rad (limit {} rad)",
+            v.tilt_at_end_rad, lim.tilt_at_rest_rad
+        ));
+    }
+    if !(within(v.speed_at_end_m_s, lim.speed_at_rest_m_s)
+        && within(v.rate_at_end_rad_s, lim.rate_at_rest_rad_s))
+    {
+        v.problems.push(format!(
+            "not at rest at the end: {:.3} m/s, {:.3} rad/s (limits {}, {})",
+            v.speed_at_end_m_s, v.rate_at_end_rad_s, lim.speed_at_rest_m_s, lim.rate_at_rest_rad_s
+        ));
+    }
+    if facts.rejected_commands > 0 {
+        v.problems.push(format!(
+            "the plant refused {} command(s)",
+            facts.rejected_commands
+        ));
+    }
+    v.landed = v.problems.is_empty();
+    v
+}

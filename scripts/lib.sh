@@ -1,10 +1,14 @@
-# Shared by scripts/test, scripts/demo and scripts/lcm-spy-jar (sourced, not run).
+# Shared by scripts/test, scripts/demo, scripts/lcm-spy and scripts/lcm-spy-jar (sourced, not run).
 # The Debian packages this repository needs, and a network namespace for LCM multicast.
 
 # Debian packages: liblcm (C library, headers, lcm-gen/lcm-logger/lcm-logplayer, lcm.jar),
 # libclang for bindgen, a C compiler for the lcm-gen interop test, iproute2 for the namespace,
-# a JDK for the lcm-spy types jar.
-CHEETAH_DEBIAN_PACKAGES=(liblcm-dev liblcm-bin liblcm-java libclang-dev clang iproute2 util-linux default-jdk-headless)
+# a JDK for the lcm-spy types jar, jchart2d for lcm-spy's field plots.
+CHEETAH_DEBIAN_PACKAGES=(liblcm-dev liblcm-bin liblcm-java libclang-dev clang iproute2 util-linux default-jdk-headless libjchart2d-java)
+
+# lcm-spy's class path without the project's types jar: liblcm's lcm.jar and Debian's jchart2d.jar
+# (lcm-spy's field plots; its own manifest brings jide-oss and xmlgraphics-commons).
+LCM_SPY_CLASSPATH_JARS=/usr/share/java/lcm.jar:/usr/share/java/jchart2d.jar
 
 # Installs missing packages when root (one apt-get update), otherwise says exactly what to run.
 ensure_debian_packages() {

@@ -6,7 +6,9 @@
 //! `cheetah_jump::controller::wire` (the in-process closed loop of `jump-library verify` uses it too).
 use anyhow::{bail, Context, Result};
 use cheetah_jump::controller::compensation::{compensate_leg_weight, compensate_unmodelled_torque};
-use cheetah_jump::controller::wire::{command_to_lcm, est_from_lcm, leg_from_lcm};
+use cheetah_jump::controller::wire::{
+    command_to_lcm, est_from_lcm, leg_from_lcm, reply_to_lcm, status_to_lcm,
+};
 use cheetah_jump::controller::{
     Controller, ControllerConfig, DatPlayback, JumpRequest, Playable, RequestMotion, StateId,
     TickInput, TickOutput,
@@ -20,7 +22,6 @@ use cheetah_lcm::{
 };
 use clap::Parser;
 use std::cell::RefCell;
-use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::rc::Rc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -265,7 +266,6 @@ fn main() -> Result<()> {
     let mut auto_sent = false;
     let mut last_number: i64 = 0;
     let mut pending: Vec<JumpRequest> = Vec::new();
-    let mut reason = String::new();
     loop {
         if args.duration.is_some_and(|d| t_s >= d - 1e-9) {
             break;
@@ -354,41 +354,27 @@ fn main() -> Result<()> {
 
         let st = &output.status;
         if let Some(reply) = &output.reply {
-            reason.clear();
-            let _ = write!(reason, "{}", reply.detail);
-            status_msg.utime = now_us();
-            status_msg.request_number = reply.request_number;
-            status_msg.state = st.wire_state as i8;
-            status_msg.progress = st.progress as f32;
-            status_msg.fault_code = reply.code as i8;
-            status_msg.reason.clone_from(&reason);
+            reply_to_lcm(reply, st, now_us(), &mut status_msg);
             lcm.publish(CH_STATUS, &status_msg)?;
             out.event(
                 "reply",
-                &format!("request {}: {reason}", reply.request_number),
+                &format!("request {}: {}", reply.request_number, status_msg.reason),
                 serde_json::json!({"t_s": t_s, "request_number": reply.request_number,
                                    "accepted": reply.accepted, "fault_code": reply.code as i8,
-                                   "reason": reason}),
+                                   "reason": status_msg.reason}),
             );
         }
         if output.state_changed || t_s - last_status_s >= 0.1 - 1e-9 {
             last_status_s = t_s;
-            reason.clear();
-            let _ = write!(reason, "{}: {}", st.state.name(), st.detail);
-            status_msg.utime = now_us();
-            status_msg.request_number = st.request_number;
-            status_msg.state = st.wire_state as i8;
-            status_msg.progress = st.progress as f32;
-            status_msg.fault_code = st.fault_code as i8;
-            status_msg.reason.clone_from(&reason);
+            status_to_lcm(st, now_us(), &mut status_msg);
             lcm.publish(CH_STATUS, &status_msg)?;
             if output.state_changed {
                 out.event(
                     "state",
-                    &format!("t {t_s:.3} s: {reason}"),
+                    &format!("t {t_s:.3} s: {}", status_msg.reason),
                     serde_json::json!({"t_s": t_s, "state": st.state.name(),
                                        "wire_state": st.wire_state as i8,
-                                       "fault_code": st.fault_code as i8, "reason": reason,
+                                       "fault_code": st.fault_code as i8, "reason": status_msg.reason,
                                        "body_pos_world_m": input.est.pos_world_m,
                                        "body_rpy_rad": input.est.rpy_rad}),
                 );

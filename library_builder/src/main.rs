@@ -1,7 +1,9 @@
 //! `jump-library`: the offline builder CLI. `plan` solves one jump task with differential
 //! evolution, writes the trajectory file and the convergence history, and re-checks the result
 //! with the independent checker; `build` plans a whole pre-motion library from a spec; `select`
-//! picks the library entry for a request (docs/library-format.md).
+//! picks the library entry for a request (docs/library-format.md); `verify` proves a trajectory in
+//! the closed loop in process; `plot` draws a trajectory and an LCM log of its run.
+mod plot;
 mod verify;
 
 use anyhow::{bail, Context};
@@ -39,6 +41,108 @@ enum Command {
     /// Prove a trajectory in the closed loop, in process: the jump controller and the simulator in
     /// lock-step, exchanging the LCM messages as structs; reports the touchdown against the plan.
     Verify(VerifyArgs),
+    /// Pictures of a jump: plan against simulation (trunk path in x-z and x-y, attitude, joint
+    /// angles, joint torques with their limits, ground force per foot, phases shaded) as PNG and
+    /// SVG, and an animation of the robot (side and top views) as GIF plus one still frame.
+    Plot(PlotArgs),
+}
+
+#[derive(Args)]
+#[command(after_help = "Files written in --out DIR (PNG and SVG of each plot):
+  com.png/.svg        trunk path, x-z and x-y (1000 x 900 px)
+  attitude.png/.svg   roll, pitch, yaw; rotation about the motion's axis (1000 x 800 px)
+  joints.png/.svg     joint angles per leg (1400 x 1000 px)
+  torques.png/.svg    joint torques per leg with the robot's limits (1400 x 1000 px)
+  forces.png/.svg     ground force per foot, vertical and horizontal (1000 x 800 px)
+  robot.gif           the robot, side and top views, world boxes (1200 x 480 px, --fps)
+  robot-frame.png     the animation's frame at the highest trunk position (1200 x 480 px)
+  history.png/.svg    with --history: DE convergence (1000 x 1000 px)
+Time axis: the plan's clock, 0 at the start of the push; the log's jump starts at the sample before
+the first jump_status TAKEOFF. The simulated trunk path is moved to start where the plan starts.
+Units: m, rad, N m, N, s.")]
+struct PlotArgs {
+    /// Trajectory file (the plan, JSON from `plan --out`).
+    #[arg(long, value_name = "FILE")]
+    trajectory: Option<PathBuf>,
+    /// LCM log of a run (lcm-logger, `scripts/demo`'s run.lcmlog, `verify --log`): needs
+    /// simulator_state (ground truth); jump_status places the jump's start.
+    #[arg(long, value_name = "FILE")]
+    log: Option<PathBuf>,
+    /// Convergence history CSV of `plan --history`, plotted as history.png/.svg.
+    #[arg(long, value_name = "FILE")]
+    history: Option<PathBuf>,
+    /// Robot description to draw: a built-in name or a YAML file [default: the trajectory's robot,
+    /// or mini-cheetah].
+    #[arg(long, value_name = "NAME|FILE")]
+    robot: Option<String>,
+    /// Simulator world whose boxes the animation draws (YAML, sim/worlds/) [default: flat ground].
+    #[arg(long, value_name = "FILE")]
+    world: Option<PathBuf>,
+    /// Output directory (created if missing).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Animation frames per second of simulated time (played in real time) [default: 25].
+    #[arg(long, value_name = "HZ", default_value_t = plot::DEFAULT_FPS)]
+    fps: f64,
+    /// No animation (plots only).
+    #[arg(long)]
+    no_animation: bool,
+    /// Print the list of files written as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+fn plot_cmd(a: PlotArgs) -> anyhow::Result<i32> {
+    if !(a.fps.is_finite() && a.fps > 0.0 && a.fps <= 100.0) {
+        bail!("--fps {}: must be in (0, 100] Hz", a.fps);
+    }
+    let robot_name = match (&a.robot, &a.trajectory) {
+        (Some(r), _) => r.clone(),
+        (None, Some(t)) => {
+            cheetah_jump::trajectory::Trajectory::load(t)
+                .with_context(|| format!("--trajectory {}", t.display()))?
+                .robot
+        }
+        (None, None) => "mini-cheetah".to_string(),
+    };
+    let robot =
+        RobotDescription::resolve(&robot_name).with_context(|| format!("--robot {robot_name}"))?;
+    let world = load_world(a.world.as_deref())?;
+    let report = plot::plot(&plot::PlotOptions {
+        trajectory: a.trajectory.as_deref(),
+        log: a.log.as_deref(),
+        history: a.history.as_deref(),
+        robot: &robot,
+        world: &world,
+        out_dir: &a.out,
+        fps: a.fps,
+        animation: !a.no_animation,
+    })?;
+    if a.json {
+        writeln!(
+            std::io::stdout().lock(),
+            "{}",
+            serde_json::to_string(&report)?
+        )?;
+    } else {
+        for w in &report.warnings {
+            eprintln!("warning: {w}");
+        }
+        for f in &report.files {
+            println!(
+                "wrote {} ({} x {} px{})",
+                f.path,
+                f.width_px,
+                f.height_px,
+                if f.frames > 1 {
+                    format!(", {} frames", f.frames)
+                } else {
+                    String::new()
+                }
+            );
+        }
+    }
+    Ok(0)
 }
 
 #[derive(Args)]
@@ -68,6 +172,10 @@ struct VerifyArgs {
     /// Play the planned torques without the node's feed-forward compensation.
     #[arg(long)]
     no_ff_compensation: bool,
+    /// Write the run as an LCM log (simulator_state every tick, jump_status on every state
+    /// change; timestamps are simulator time, us) for `jump-library plot --log`.
+    #[arg(long, value_name = "FILE", conflicts_with = "library")]
+    log: Option<PathBuf>,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -91,7 +199,14 @@ fn verify_library(
         let path = lib.dir.join(&e.file);
         let traj = cheetah_jump::trajectory::Trajectory::load(&path)
             .with_context(|| format!("{}: entry `{}`", path.display(), e.name))?;
-        let r = verify::verify(&traj, &robot, world, config.clone(), !a.no_ff_compensation)?;
+        let r = verify::verify(
+            &traj,
+            &robot,
+            world,
+            config.clone(),
+            !a.no_ff_compensation,
+            None,
+        )?;
         let c = per_motion.entry(e.motion.name()).or_default();
         c.0 += 1;
         c.1 += usize::from(r.landed);
@@ -157,7 +272,14 @@ fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
     let robot_name = a.robot.clone().unwrap_or_else(|| traj.robot.clone());
     let robot =
         RobotDescription::resolve(&robot_name).with_context(|| format!("--robot {robot_name}"))?;
-    let r = verify::verify(&traj, &robot, &world, config, !a.no_ff_compensation)?;
+    let r = verify::verify(
+        &traj,
+        &robot,
+        &world,
+        config,
+        !a.no_ff_compensation,
+        a.log.as_deref(),
+    )?;
     if a.json {
         writeln!(std::io::stdout().lock(), "{}", serde_json::to_string(&r)?)?;
     } else {
@@ -639,7 +761,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
             good = report.passed();
             if good && a.verify {
                 let config = cheetah_jump::controller::ControllerConfig::default();
-                let r = verify::verify(&traj, &robot, &world, config, true)?;
+                let r = verify::verify(&traj, &robot, &world, config, true, None)?;
                 good = r.landed;
                 proof = Some(r);
             }
@@ -817,6 +939,7 @@ fn main() -> anyhow::Result<()> {
         Command::Build(a) => build(a)?,
         Command::Select(a) => select(a)?,
         Command::Verify(a) => verify_cmd(a)?,
+        Command::Plot(a) => plot_cmd(a)?,
     };
     if code != 0 {
         std::process::exit(code);

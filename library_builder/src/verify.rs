@@ -3,16 +3,19 @@
 //! control rate, exchanging exactly what the LCM wire carries (the message structs, with the wire's
 //! f32 rounding, through the same conversions as the two nodes). It is the run of `scripts/demo`
 //! and `tests/closed_loop_planned.rs` without the network, so a plan can be proved in a second of
-//! CPU before anything is sent to a robot. Reports where the robot touched down against the plan.
+//! CPU before anything is sent to a robot. Reports where the robot touched down against the plan,
+//! and on request writes the run as an LCM log (`simulator_state` every tick, `jump_status` on every
+//! state change, as the nodes publish them) for `jump-library plot`.
 use anyhow::{bail, Context};
 use cheetah_jump::controller::compensation::{compensate_leg_weight, compensate_unmodelled_torque};
-use cheetah_jump::controller::wire::{command_to_lcm, est_from_lcm, leg_from_lcm};
+use cheetah_jump::controller::wire::{command_to_lcm, est_from_lcm, leg_from_lcm, status_to_lcm};
 use cheetah_jump::controller::{
     Controller, ControllerConfig, JumpRequest, RequestMotion, StateId, TickInput, TickOutput,
 };
 use cheetah_jump::robot::{rot_world_body_from_quat_wxyz, RobotDescription};
 use cheetah_jump::trajectory::Trajectory;
-use cheetah_lcm::LegControlCommandLcmt;
+use cheetah_lcm::log::LogWriter;
+use cheetah_lcm::{JumpStatusLcmt, LegControlCommandLcmt};
 use cheetah_sim::messages::{self, Noise};
 use cheetah_sim::{Simulator, World};
 use nalgebra::{Rotation3, Vector3};
@@ -72,12 +75,14 @@ struct Truth {
 /// Plays `traj` on `robot` in `world` with the controller configuration `config` (its `dt_s` is
 /// set to the trajectory's sample period) and reports the landing. `compensate`: add the
 /// feed-forward terms the node adds by default (`--no-ff-compensation` turns them off there).
+/// `log`: write the run there as an LCM log (simulator time as the events' timestamps).
 pub fn verify(
     traj: &Trajectory,
     robot: &RobotDescription,
     world: &World,
     mut config: ControllerConfig,
     compensate: bool,
+    log: Option<&std::path::Path>,
 ) -> anyhow::Result<VerifyReport> {
     if traj.robot != robot.name {
         bail!(
@@ -100,6 +105,10 @@ pub fn verify(
     let mut noise = Noise::new(&world.sensor_noise);
     let mut output = TickOutput::default();
     let mut msg = LegControlCommandLcmt::default();
+    let mut log = log
+        .map(|p| LogWriter::create(p).with_context(|| format!("--log {}", p.display())))
+        .transpose()?;
+    let mut status_msg = JumpStatusLcmt::default();
     // One sample a tick, for at most the whole run: no reallocation inside the loop.
     let max_ticks =
         ((STAND_UP_LIMIT_S + STAND_BEFORE_JUMP_S + CROUCH_LIMIT_S + duration_s + SETTLE_S)
@@ -138,7 +147,20 @@ pub fn verify(
         } else {
             stand_since = None;
         }
+        let utime_us = (t_s * 1e6).round() as i64;
+        if let Some(w) = log.as_mut() {
+            w.write_message(utime_us, "simulator_state", &gt)?;
+        }
         ctrl.tick(&input, &mut output);
+        // On every change of state or of wire state (the jump's takeoff and flight are one state).
+        let wire = output.status.wire_state as i8;
+        if let (Some(w), true) = (
+            log.as_mut(),
+            output.state_changed || k == 0 || wire != status_msg.state,
+        ) {
+            status_to_lcm(&output.status, utime_us, &mut status_msg);
+            w.write_message(utime_us, "jump_status", &status_msg)?;
+        }
         let state = output.status.state;
         if first_fault.is_none() && state == StateId::Fault {
             first_fault = Some(output.status.detail.to_string());
@@ -173,6 +195,9 @@ pub fn verify(
         if t_s >= end_s || gave_up || refused || (jump_tick.is_none() && state == StateId::Fault) {
             break;
         }
+    }
+    if let Some(w) = log {
+        w.finish()?;
     }
     let last = truth.last().context("the run produced no sample")?;
     let final_state = last.state;

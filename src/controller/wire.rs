@@ -1,8 +1,9 @@
 //! The mapping between the Mini Cheetah's f32 LCM messages and the controller's f64 types, in one
 //! place: the `cheetah-jump` node uses it on the network, and the in-process closed loop
 //! (`jump-library verify`) uses it so that the controller sees exactly what the wire would carry.
-use super::{LegData, StateEstimate, TickOutput};
-use cheetah_lcm::{LegControlCommandLcmt, LegControlDataLcmt, StateEstimatorLcmt};
+use super::{LegData, Reply, StateEstimate, Status, TickOutput};
+use cheetah_lcm::{JumpStatusLcmt, LegControlCommandLcmt, LegControlDataLcmt, StateEstimatorLcmt};
+use std::fmt::Write as _;
 
 fn f64s<const N: usize>(a: &[f32; N]) -> [f64; N] {
     a.map(|v| v as f64)
@@ -43,4 +44,26 @@ pub fn command_to_lcm(out: &TickOutput, msg: &mut LegControlCommandLcmt) {
     msg.kd_cartesian = f(&c.kd_cartesian_n_s_m);
     msg.kp_joint = f(&c.kp_joint_n_m_rad);
     msg.kd_joint = f(&c.kd_joint_n_m_s_rad);
+}
+
+/// The tick's status as a `jump_status` message, reason "state: detail" (the message's strings are
+/// reused, so a steady publisher does not allocate).
+pub fn status_to_lcm(st: &Status, utime_us: i64, msg: &mut JumpStatusLcmt) {
+    msg.utime = utime_us;
+    msg.request_number = st.request_number;
+    msg.state = st.wire_state as i8;
+    msg.progress = st.progress as f32;
+    msg.fault_code = st.fault_code as i8;
+    msg.reason.clear();
+    let _ = write!(msg.reason, "{}: {}", st.state.name(), st.detail);
+}
+
+/// The answer to a request as a `jump_status` message: the request's number, the reply's code and
+/// reason, the controller's state and progress after it.
+pub fn reply_to_lcm(reply: &Reply, st: &Status, utime_us: i64, msg: &mut JumpStatusLcmt) {
+    status_to_lcm(st, utime_us, msg);
+    msg.request_number = reply.request_number;
+    msg.fault_code = reply.code as i8;
+    msg.reason.clear();
+    let _ = write!(msg.reason, "{}", reply.detail);
 }

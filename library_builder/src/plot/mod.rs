@@ -150,7 +150,9 @@ where
         draw(&root).map_err(|e| draw_err(path, e))?;
     }
     let mut bytes = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut bytes)
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    // Best compression: the README shows these files; they are drawn once, so time is cheap.
+    PngEncoder::new_with_quality(&mut bytes, CompressionType::Best, FilterType::Adaptive)
         .write_image(&buf, size.0, size.1, image::ColorType::Rgb8)
         .map_err(|e| draw_err(path, e))?;
     cheetah_jump::yaml::write_atomic(path, &bytes).map_err(io_err(path))?;

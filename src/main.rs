@@ -1,13 +1,16 @@
 //! `cheetah-jump`: the jump controller node. A thin LCM edge around the pure state machine
-//! (`cheetah_jump::controller`): it subscribes to `leg_control_data`, `state_estimator` and
-//! `jump_request`, ticks the controller on every `leg_control_data` (lock-step with the
-//! simulator) or on a wall-clock fallback when data stop, and publishes `leg_control_command` and
-//! `jump_status`. The mapping between the f32 wire types and the f64 controller types is
-//! `cheetah_jump::controller::wire` (the in-process closed loop of `jump-library verify` uses it too).
+//! (`cheetah_jump::controller`): it subscribes to `leg_control_data`, `state_estimator`,
+//! `jump_request` and upstream's `interface_request` (`control_mode`), ticks the controller on
+//! every `leg_control_data` (lock-step with the simulator) or on a wall-clock fallback when data
+//! stop, and publishes `leg_control_command`, `jump_status` and one `interface_response` per
+//! `interface_request`. The mapping between the wire types and the controller types, both request
+//! channels included, is `cheetah_jump::controller::wire` (the in-process closed loop of
+//! `jump-library verify` uses it too).
 use anyhow::{bail, Context, Result};
 use cheetah_jump::controller::compensation::{compensate_leg_weight, compensate_unmodelled_torque};
 use cheetah_jump::controller::wire::{
-    command_to_lcm, est_from_lcm, leg_from_lcm, reply_to_lcm, status_to_lcm,
+    command_to_lcm, control_request_from_lcm, control_response_to_lcm, est_from_lcm, leg_from_lcm,
+    reply_to_lcm, request_from_lcm, status_to_lcm,
 };
 use cheetah_jump::controller::{
     Controller, ControllerConfig, DatPlayback, JumpRequest, Playable, RequestMotion, StateId,
@@ -17,8 +20,8 @@ use cheetah_jump::dat::DatPlan;
 use cheetah_jump::robot::RobotDescription;
 use cheetah_jump::trajectory::Trajectory;
 use cheetah_lcm::{
-    JumpRequestLcmt, JumpStatusLcmt, Lcm, LegControlCommandLcmt, LegControlDataLcmt,
-    StateEstimatorLcmt,
+    ControlParameterRequestLcmt, JumpRequestLcmt, JumpStatusLcmt, Lcm, LegControlCommandLcmt,
+    LegControlDataLcmt, StateEstimatorLcmt,
 };
 use clap::Parser;
 use std::cell::RefCell;
@@ -31,13 +34,17 @@ const CH_DATA: &str = "leg_control_data";
 const CH_ESTIMATOR: &str = "state_estimator";
 const CH_REQUEST: &str = "jump_request";
 const CH_STATUS: &str = "jump_status";
+const CH_INTERFACE_REQUEST: &str = "interface_request";
+const CH_INTERFACE_RESPONSE: &str = "interface_response";
 
 #[derive(Parser, Debug)]
 #[command(
     name = "cheetah-jump",
     about = "Mini Cheetah jump controller: passive -> stand up -> stand -> (jump_request) crouch -> \
              jump playback -> soft landing -> stand, with safety checks on throughout. Subscribes \
-             leg_control_data, state_estimator, jump_request; publishes leg_control_command, \
+             leg_control_data, state_estimator, jump_request and upstream's interface_request \
+             (control_mode 0 passive, 1/3/6 stand, 9 back flip, 11 front jump; answered on \
+             interface_response); publishes leg_control_command, \
              jump_status (see docs/controller.md, docs/lcm.md)."
 )]
 struct Args {
@@ -96,31 +103,6 @@ fn now_us() -> i64 {
         .map_or(0, |d| d.as_micros() as i64)
 }
 
-fn request_from_lcm(m: &JumpRequestLcmt) -> JumpRequest {
-    let n = m.num_obstacles;
-    let arrays = [
-        &m.obstacle_x_m,
-        &m.obstacle_y_m,
-        &m.obstacle_length_m,
-        &m.obstacle_width_m,
-        &m.obstacle_height_m,
-    ];
-    let obstacles_valid = n >= 0
-        && arrays.iter().all(|a| a.len() == n as usize)
-        && arrays.iter().all(|a| a.iter().all(|v| v.is_finite()))
-        && arrays[2..].iter().all(|a| a.iter().all(|v| *v >= 0.0));
-    JumpRequest {
-        request_number: m.request_number,
-        motion: RequestMotion::from_code(m.motion),
-        target_dx_m: m.target_dx_m as f64,
-        target_dy_m: m.target_dy_m as f64,
-        target_dz_m: m.target_dz_m as f64,
-        target_yaw_rad: m.target_yaw_rad as f64,
-        target_pitch_rad: m.target_pitch_rad as f64,
-        obstacles_valid,
-    }
-}
-
 /// Text or JSON lines on stdout.
 struct Out {
     json: bool,
@@ -147,7 +129,15 @@ struct Inbox {
     leg_new: bool,
     est: Option<StateEstimatorLcmt>,
     est_new: bool,
-    requests: Vec<JumpRequestLcmt>,
+    /// Requests of both channels in the order they arrived.
+    requests: Vec<Incoming>,
+}
+
+/// A request as it came off the wire.
+enum Incoming {
+    Jump(JumpRequestLcmt),
+    /// Upstream's control-parameter request: answered on `interface_response` once handled.
+    Interface(ControlParameterRequestLcmt),
 }
 
 fn load_playable(
@@ -227,8 +217,15 @@ fn main() -> Result<()> {
     })?;
     let ib = Rc::clone(&inbox);
     let sub_req = lcm.subscribe(CH_REQUEST, move |_, m: JumpRequestLcmt, _| {
-        ib.borrow_mut().requests.push(m);
+        ib.borrow_mut().requests.push(Incoming::Jump(m));
     })?;
+    let ib = Rc::clone(&inbox);
+    let sub_iface = lcm.subscribe(
+        CH_INTERFACE_REQUEST,
+        move |_, m: ControlParameterRequestLcmt, _| {
+            ib.borrow_mut().requests.push(Incoming::Interface(m));
+        },
+    )?;
     out.event(
         "start",
         &format!(
@@ -265,7 +262,8 @@ fn main() -> Result<()> {
     let mut stand_since: Option<f64> = None;
     let mut auto_sent = false;
     let mut last_number: i64 = 0;
-    let mut pending: Vec<JumpRequest> = Vec::new();
+    // Requests waiting for their tick, with the interface_request to answer (if from there).
+    let mut pending: Vec<(JumpRequest, Option<ControlParameterRequestLcmt>)> = Vec::new();
     loop {
         if args.duration.is_some_and(|d| t_s >= d - 1e-9) {
             break;
@@ -322,7 +320,10 @@ fn main() -> Result<()> {
                 input.est = est_from_lcm(m);
             }
             for r in b.requests.drain(..) {
-                pending.push(request_from_lcm(&r));
+                pending.push(match r {
+                    Incoming::Jump(m) => (request_from_lcm(&m), None),
+                    Incoming::Interface(m) => (control_request_from_lcm(&m), Some(m)),
+                });
             }
         }
         input.leg_age_s = t_s - leg_t_s;
@@ -332,16 +333,21 @@ fn main() -> Result<()> {
             let since = *stand_since.get_or_insert(t_s);
             if args.auto_jump && !auto_sent && t_s - since >= args.auto_jump_delay {
                 auto_sent = true;
-                pending.push(JumpRequest::new(last_number + 1, RequestMotion::Loaded));
+                pending.push((
+                    JumpRequest::new(last_number + 1, RequestMotion::Loaded),
+                    None,
+                ));
             }
         } else {
             stand_since = None;
         }
         // One request per tick, oldest first.
+        let mut answer = None;
         if !pending.is_empty() {
-            let r = pending.remove(0);
+            let (r, iface) = pending.remove(0);
             last_number = last_number.max(r.request_number);
             input.request = Some(r);
+            answer = iface;
         }
         let t_compute = Instant::now();
         ctrl.tick(&input, &mut output);
@@ -364,7 +370,22 @@ fn main() -> Result<()> {
                                    "reason": status_msg.reason}),
             );
         }
-        if output.state_changed || t_s - last_status_s >= 0.1 - 1e-9 {
+        // Every interface_request is answered, as upstream's robot program does, once the
+        // controller has handled it (a repeated number is answered again but not acted on).
+        if let Some(m) = &answer {
+            lcm.publish(CH_INTERFACE_RESPONSE, &control_response_to_lcm(m))?;
+            out.event(
+                "interface_response",
+                &format!("interface_request {} answered", m.request_number),
+                serde_json::json!({"t_s": t_s, "request_number": m.request_number,
+                                   "acted_on": output.reply.is_some(),
+                                   "accepted": output.reply.as_ref().is_some_and(|r| r.accepted)}),
+            );
+        }
+        // On a change of state or of wire state (takeoff and flight are both the jump state), and
+        // at 10 Hz.
+        let wire_changed = st.wire_state as i8 != status_msg.state;
+        if output.state_changed || wire_changed || t_s - last_status_s >= 0.1 - 1e-9 {
             last_status_s = t_s;
             status_to_lcm(st, now_us(), &mut status_msg);
             lcm.publish(CH_STATUS, &status_msg)?;
@@ -392,14 +413,14 @@ fn main() -> Result<()> {
             st.state.name(),
             st.faults,
             st.torque_clamps,
-            sub_data.decode_errors() + sub_est.decode_errors() + sub_req.decode_errors()
+            sub_data.decode_errors() + sub_est.decode_errors() + sub_req.decode_errors() + sub_iface.decode_errors()
         ),
         serde_json::json!({"ticks": ticks, "fallback_ticks": fallback_ticks, "t_s": t_s,
                            "tick_compute_mean_us": 1e6 * tick_total_s / ticks.max(1) as f64,
                            "tick_compute_max_us": 1e6 * tick_max_s,
                            "state": st.state.name(), "faults": st.faults,
                            "torque_clamp_ticks": st.torque_clamps,
-                           "decode_errors": sub_data.decode_errors() + sub_est.decode_errors() + sub_req.decode_errors()}),
+                           "decode_errors": sub_data.decode_errors() + sub_est.decode_errors() + sub_req.decode_errors() + sub_iface.decode_errors()}),
     );
     Ok(())
 }

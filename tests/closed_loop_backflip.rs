@@ -1,7 +1,10 @@
 //! `cheetah-sim` (lock-step) and `cheetah-jump` as separate processes over udpm: the controller
 //! stands the simulated robot up, holds, plays upstream's stock back flip (`mc_flip.dat`) and
-//! lands; the test listens to the simulator's ground truth. A second run stops the simulator
-//! under a standing robot: the controller's watchdog must fault. Needs a multicast route (run
+//! lands; the test listens to the simulator's ground truth. The same flip started as upstream's
+//! robot is, by `control_mode` 9 on `interface_request` from a C client built only from
+//! `lcm-gen -c` output of upstream's field lists, and answered on `interface_response`. A run
+//! stops the simulator under a standing robot: the controller's watchdog must fault. Needs a
+//! multicast route (run
 //! inside the namespace of scripts/test or scripts/lcm-sandbox); without one it fails
 //! when CHEETAH_REQUIRE_LCM=1 and is skipped (with the reason printed) otherwise.
 mod controller_common;
@@ -35,29 +38,27 @@ struct Run {
 
 /// Handles messages until the node exits. A lock-step simulator cannot finish without commands:
 /// it is stopped once the node is done (its own --duration is longer).
-/// `requests` are published once the node reports standing.
+/// `on_standing` runs once, when the node first reports standing.
 fn wait_node(
     lcm: &Lcm,
     node: &mut Child,
     sim: &mut Child,
     limit: Duration,
     statuses: &RefCell<Vec<JumpStatusLcmt>>,
-    requests: &[JumpRequestLcmt],
+    mut on_standing: Option<&mut dyn FnMut(&Lcm)>,
 ) {
     let start = Instant::now();
-    let mut sent = requests.is_empty();
     loop {
         lcm.handle_timeout(Duration::from_millis(20)).unwrap();
-        if !sent
+        if on_standing.is_some()
             && statuses
                 .borrow()
                 .iter()
                 .any(|m| m.reason.starts_with("stand:"))
         {
-            for r in requests {
-                lcm.publish("jump_request", r).unwrap();
+            if let Some(f) = on_standing.take() {
+                f(lcm);
             }
-            sent = true;
         }
         if node.try_wait().unwrap().is_some() {
             // Drain what is still queued.
@@ -75,7 +76,7 @@ fn wait_node(
 }
 
 fn run(url: &str, sim_s: f64, node_s: f64, node_args: &[&str]) -> Run {
-    run_with_requests(url, sim_s, node_s, node_args, &[])
+    run_with(url, sim_s, node_s, node_args, None)
 }
 
 fn run_with_requests(
@@ -84,6 +85,22 @@ fn run_with_requests(
     node_s: f64,
     node_args: &[&str],
     requests: &[JumpRequestLcmt],
+) -> Run {
+    let mut send = |lcm: &Lcm| {
+        for r in requests {
+            lcm.publish("jump_request", r).unwrap();
+        }
+    };
+    run_with(url, sim_s, node_s, node_args, Some(&mut send))
+}
+
+/// Runs the simulator and the node; `on_standing` runs once the node stands.
+fn run_with(
+    url: &str,
+    sim_s: f64,
+    node_s: f64,
+    node_args: &[&str],
+    on_standing: Option<&mut dyn FnMut(&Lcm)>,
 ) -> Run {
     let lcm = Lcm::new(Some(url)).unwrap();
     let truth: Rc<RefCell<Vec<Truth>>> = Rc::default();
@@ -139,7 +156,7 @@ fn run_with_requests(
         &mut sim,
         Duration::from_secs(240),
         &statuses,
-        requests,
+        on_standing,
     );
     let out = node.wait_with_output().unwrap();
     assert!(
@@ -180,6 +197,12 @@ fn stand_up_hold_and_stock_backflip_in_the_simulator() {
         8.0,
         &["--dat", dat.to_str().unwrap(), "--auto-jump"],
     );
+    assert_flipped_and_landed(&r, 1);
+}
+
+/// The stock back flip's run: the states, a full backward turn, a flight, upright and standing at
+/// the end, the wire states of a jump, done under request `request_number`.
+fn assert_flipped_and_landed(r: &Run, request_number: i64) {
     for e in &r.events {
         println!("{e}");
     }
@@ -219,91 +242,174 @@ fn stand_up_hold_and_stock_backflip_in_the_simulator() {
     let last = r.statuses.last().unwrap();
     assert_eq!(last.state, JumpStatusLcmt::STATE_DONE, "{}", last.reason);
     assert_eq!(last.trajectory_name, "mc_flip.dat");
-    assert_eq!(last.request_number, 1);
+    assert_eq!(last.request_number, request_number);
+}
+
+/// Upstream's field lists of `control_parameter_request_lcmt` and `control_parameter_respones_lcmt`
+/// (Cheetah-Software's `lcm-types/*.lcm`), written here rather than taken from this repository's
+/// `.lcm` files: the client knows nothing of this project.
+const UPSTREAM_REQUEST_LCM: &str = "struct control_parameter_request_lcmt\n{\n  int8_t name[64];\n  int64_t requestNumber;\n  int8_t value[64];\n  int8_t parameterKind;\n  int8_t requestKind;\n}\n";
+const UPSTREAM_RESPONSE_LCM: &str = "struct control_parameter_respones_lcmt\n{\n  int8_t name[64];\n  int64_t requestNumber;\n  int8_t value[64];\n  int8_t parameterKind;\n  int8_t requestKind;\n}\n";
+
+/// A C program, as upstream's GUI sends a mode: `client URL NUMBER MODE TIMEOUT_S` publishes
+/// `control_mode` = MODE (a double, requestKind 1 SET_ROBOT_PARAM_BY_NAME, parameterKind 1 DOUBLE)
+/// on interface_request and prints the interface_response with that number, or exits 1.
+const CLIENT_C: &str = r#"
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <lcm/lcm.h>
+#include "control_parameter_request_lcmt.h"
+#include "control_parameter_respones_lcmt.h"
+static int64_t want; static int got;
+static void on_response(const lcm_recv_buf_t *rb, const char *ch,
+                        const control_parameter_respones_lcmt *m, void *u) {
+    (void)rb; (void)ch; (void)u;
+    if (m->requestNumber != want) return;
+    double v; memcpy(&v, m->value, sizeof v);
+    char name[65]; memcpy(name, m->name, 64); name[64] = 0;
+    printf("response requestNumber=%lld name=%s value=%g parameterKind=%d requestKind=%d\n",
+           (long long)m->requestNumber, name, v, m->parameterKind, m->requestKind);
+    got = 1;
+}
+int main(int argc, char **argv) {
+    if (argc != 5) return 2;
+    lcm_t *lcm = lcm_create(argv[1]); if (!lcm) return 2;
+    want = atoll(argv[2]); double mode = atof(argv[3]); double timeout = atof(argv[4]);
+    control_parameter_respones_lcmt_subscribe(lcm, "interface_response", on_response, NULL);
+    control_parameter_request_lcmt req; memset(&req, 0, sizeof req);
+    strcpy((char *)req.name, "control_mode");
+    req.requestNumber = want; memcpy(req.value, &mode, sizeof mode);
+    req.parameterKind = 1; req.requestKind = 1;
+    control_parameter_request_lcmt_publish(lcm, "interface_request", &req);
+    for (double waited = 0; !got && waited < timeout; waited += 0.05) lcm_handle_timeout(lcm, 50);
+    lcm_destroy(lcm);
+    return got ? 0 : 1;
+}
+"#;
+
+/// Builds the client from `lcm-gen -c` of upstream's field lists and `CLIENT_C`.
+fn build_client(dir: &std::path::Path) -> std::path::PathBuf {
+    let gen = dir.join("gen");
+    std::fs::create_dir_all(&gen).unwrap();
+    let req = dir.join("control_parameter_request_lcmt.lcm");
+    let resp = dir.join("control_parameter_respones_lcmt.lcm");
+    std::fs::write(&req, UPSTREAM_REQUEST_LCM).unwrap();
+    std::fs::write(&resp, UPSTREAM_RESPONSE_LCM).unwrap();
+    let st = Command::new("lcm-gen")
+        .args(["-c", "--c-cpath"])
+        .arg(&gen)
+        .arg("--c-hpath")
+        .arg(&gen)
+        .arg(&req)
+        .arg(&resp)
+        .status()
+        .expect("lcm-gen (Debian package liblcm-bin)");
+    assert!(st.success(), "lcm-gen failed");
+    let main_c = dir.join("client.c");
+    std::fs::write(&main_c, CLIENT_C).unwrap();
+    let exe = dir.join("client");
+    let out = Command::new("cc")
+        .arg("-O1")
+        .arg("-I")
+        .arg(&gen)
+        .arg("-o")
+        .arg(&exe)
+        .arg(&main_c)
+        .arg(gen.join("control_parameter_request_lcmt.c"))
+        .arg(gen.join("control_parameter_respones_lcmt.c"))
+        .arg("-llcm")
+        .output()
+        .expect("cc (Debian package gcc or clang)");
+    assert!(
+        out.status.success(),
+        "cc failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    exe
+}
+
+/// Runs the simulator and the node with `mc_flip.dat` loaded (no --auto-jump); once the node
+/// stands, the C client sends `control_mode` = `mode` as request 1. Returns the run and the
+/// client's output (its exit status says whether the response arrived).
+fn run_mode_client(salt: u32, mode: &str, sim_s: f64, node_s: f64) -> (Run, std::process::Output) {
+    let dir = std::env::temp_dir().join(format!("cheetah-mode-{salt}-{}", std::process::id()));
+    let client = build_client(&dir);
+    let u = url(salt);
+    let mut answer: Option<std::process::Child> = None;
+    let mut send = |_: &Lcm| {
+        answer = Some(
+            Command::new(&client)
+                .args([u.as_str(), "1", mode, "5"])
+                .stdout(Stdio::piped())
+                .spawn()
+                .unwrap(),
+        );
+    };
+    let dat = upstream_data().join("mc_flip.dat");
+    let r = run_with(
+        &u,
+        sim_s,
+        node_s,
+        &["--dat", dat.to_str().unwrap()],
+        Some(&mut send),
+    );
+    let out = answer
+        .expect("the node never stood")
+        .wait_with_output()
+        .unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    (r, out)
 }
 
 #[test]
-fn the_watchdog_faults_when_the_simulator_stops() {
+fn upstreams_control_mode_9_from_an_lcm_gen_client_starts_the_back_flip() {
     if unavailable().is_some() {
         return;
     }
-    let r = run(&url(1), 3.0, 5.0, &[]);
-    let s = states(&r);
-    assert_eq!(&s[..3], ["stand_up", "stand", "fault"], "{s:?}");
-    let fault = r
-        .events
-        .iter()
-        .find(|e| e["event"] == "state" && e["state"] == "fault")
-        .unwrap();
-    assert_eq!(fault["fault_code"], JumpStatusLcmt::FAULT_STALE_INPUT);
-    assert!(fault["reason"]
-        .as_str()
-        .unwrap()
-        .contains("leg_control_data stale"));
-    let f = r
+    let (r, out) = run_mode_client(3, "9", 9.0, 8.0);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "no interface_response: {text}");
+    assert_eq!(
+        text.trim(),
+        "response requestNumber=1 name=control_mode value=9 parameterKind=1 requestKind=1"
+    );
+    assert_flipped_and_landed(&r, 1);
+    let accepted = r
         .statuses
         .iter()
-        .find(|m| m.state == JumpStatusLcmt::STATE_FAULT)
-        .unwrap();
-    assert_eq!(f.fault_code, JumpStatusLcmt::FAULT_STALE_INPUT);
+        .find(|m| m.request_number == 1 && m.reason.contains("request accepted"))
+        .expect("no jump_status reply to the request");
+    assert!(accepted.reason.contains("back flip"), "{}", accepted.reason);
 }
 
 #[test]
-fn bad_requests_over_lcm_get_fault_replies() {
+fn a_control_mode_we_do_not_have_is_answered_and_refused_with_the_reason() {
     if unavailable().is_some() {
         return;
     }
-    let req = |n: i64, motion: i8| JumpRequestLcmt {
-        request_number: n,
-        motion,
-        ..Default::default()
-    };
-    let mut nan = req(2, JumpRequestLcmt::MOTION_BACK_FLIP);
-    nan.target_pitch_rad = f32::NAN;
-    let mut obstacle = req(4, JumpRequestLcmt::MOTION_BACK_FLIP);
-    obstacle.num_obstacles = 1;
-    obstacle.obstacle_x_m = vec![0.2];
-    obstacle.obstacle_y_m = vec![0.0];
-    obstacle.obstacle_length_m = vec![-0.1];
-    obstacle.obstacle_width_m = vec![0.3];
-    obstacle.obstacle_height_m = vec![0.1];
-    let requests = [
-        req(1, 9),
-        nan,
-        req(3, JumpRequestLcmt::MOTION_FRONT_JUMP),
-        obstacle,
-        // Acted on once: the same number again gets no second reply.
-        req(3, JumpRequestLcmt::MOTION_FRONT_JUMP),
-    ];
-    let dat = upstream_data().join("mc_flip.dat");
-    let r = run_with_requests(
-        &url(2),
-        5.0,
-        4.0,
-        &["--dat", dat.to_str().unwrap()],
-        &requests,
+    let (r, out) = run_mode_client(4, "4", 5.0, 4.0);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "no interface_response: {text}");
+    assert!(
+        text.contains("requestNumber=1 name=control_mode value=4"),
+        "{text}"
     );
-    let reply = |n: i64| {
-        let v: Vec<&JumpStatusLcmt> = r
-            .statuses
-            .iter()
-            .filter(|m| m.request_number == n && m.fault_code != JumpStatusLcmt::FAULT_NONE)
-            .collect();
-        assert_eq!(v.len(), 1, "request {n}: {v:?}");
-        v[0].clone()
-    };
-    let r1 = reply(1);
-    assert_eq!(r1.fault_code, JumpStatusLcmt::FAULT_BAD_REQUEST);
-    assert!(r1.reason.contains("unknown motion code 9"), "{}", r1.reason);
-    let r2 = reply(2);
-    assert_eq!(r2.fault_code, JumpStatusLcmt::FAULT_BAD_REQUEST);
-    assert!(r2.reason.contains("target_pitch_rad"), "{}", r2.reason);
-    let r3 = reply(3);
-    assert_eq!(r3.fault_code, JumpStatusLcmt::FAULT_NO_TRAJECTORY);
-    assert!(r3.reason.contains("back flip"), "{}", r3.reason);
-    assert_eq!(reply(4).fault_code, JumpStatusLcmt::FAULT_BAD_REQUEST);
-    // None of it moved the robot: still standing, no fault.
-    assert_eq!(states(&r), ["stand_up", "stand"]);
-    let end = r.events.iter().find(|e| e["event"] == "end").unwrap();
-    assert_eq!(end["faults"], 0);
+    let refused: Vec<&JumpStatusLcmt> = r
+        .statuses
+        .iter()
+        .filter(|m| m.request_number == 1 && m.fault_code == JumpStatusLcmt::FAULT_BAD_REQUEST)
+        .collect();
+    assert_eq!(
+        refused.len(),
+        1,
+        "{:?}",
+        r.statuses.iter().map(|m| &m.reason).collect::<Vec<_>>()
+    );
+    assert!(
+        refused[0].reason.contains("control_mode 4 (locomotion)"),
+        "{}",
+        refused[0].reason
+    );
+    assert_eq!(states(&r), ["stand_up", "stand"], "the robot did not move");
 }

@@ -416,6 +416,74 @@ fn requests_are_validated_and_acted_on_once() {
     assert!(!format!("{}", r.detail).is_empty());
 }
 
+/// Upstream's modes through the wire layer into the one request handler: passive holds until a
+/// stand, stand stands up (and cancels a crouch), 9 starts the loaded back flip, 11 is refused
+/// with the loaded motion named, a mode we do not have and a malformed request are refused with
+/// the reason, and every request number is acted on once.
+#[test]
+fn upstream_control_modes_map_to_our_states() {
+    use cheetah_jump::controller::wire::{control_mode_request, control_request_from_lcm};
+    let mode = |n: i64, m: f64| control_request_from_lcm(&control_mode_request(n, m));
+    let mut rig = Rig::flip();
+    rig.run_until(StateId::Stand, 5.0);
+    // 0: passive, and it stays passive although the inputs are good and the body upright.
+    let r = rig.tick_with(Some(mode(1, 0.0))).reply.unwrap();
+    assert!(r.accepted, "{}", r.detail);
+    assert_eq!(rig.state(), StateId::Passive);
+    assert_zero_torque(&rig.out);
+    rig.run_for(2.0);
+    assert_eq!(rig.state(), StateId::Passive);
+    assert_eq!(rig.out.status.detail, Detail::PassiveHeld);
+    // 3 (balance stand): stands up after the settle time, as passive does by itself.
+    assert!(rig.tick_with(Some(mode(2, 3.0))).reply.unwrap().accepted);
+    rig.run_until(StateId::Stand, 5.0);
+    // 1 (stand up) while standing: accepted, nothing changes.
+    let r = rig.tick_with(Some(mode(3, 1.0))).reply.unwrap();
+    assert_eq!(
+        (r.accepted, r.detail),
+        (
+            true,
+            Detail::AlreadyStanding {
+                state: StateId::Stand
+            }
+        )
+    );
+    // 4 (locomotion): refused, named.
+    let r = rig.tick_with(Some(mode(4, 4.0))).reply.unwrap();
+    assert_eq!((r.accepted, r.code), (false, FaultCode::BadRequest));
+    let text = r.detail.to_string();
+    assert!(text.contains("control_mode 4 (locomotion)"), "{text}");
+    // Not a whole number, and another parameter: refused with the field.
+    let r = rig.tick_with(Some(mode(5, 9.5))).reply.unwrap();
+    assert_eq!(r.code, FaultCode::BadRequest);
+    assert!(r.detail.to_string().contains("interface_request.value"));
+    let mut other = control_mode_request(6, 9.0);
+    other.name[0] = b'x' as i8;
+    let r = rig
+        .tick_with(Some(control_request_from_lcm(&other)))
+        .reply
+        .unwrap();
+    assert!(r.detail.to_string().contains("interface_request.name"));
+    // 11: the loaded trajectory is a back flip.
+    let r = rig.tick_with(Some(mode(7, 11.0))).reply.unwrap();
+    assert_eq!(r.code, FaultCode::NoTrajectory);
+    // 9: the back flip; 6 (recovery stand) in the crouch goes back to stand.
+    let r = rig.tick_with(Some(mode(8, 9.0))).reply.unwrap();
+    assert!(r.accepted, "{}", r.detail);
+    assert_eq!(rig.state(), StateId::Crouch);
+    assert!(rig.tick_with(Some(mode(9, 6.0))).reply.unwrap().accepted);
+    assert_eq!(rig.state(), StateId::Stand);
+    // Acted on once: number 9 again is ignored.
+    assert!(rig.tick_with(Some(mode(9, 9.0))).reply.is_none());
+    assert_eq!(rig.state(), StateId::Stand);
+    // 9 again under a new number: the flip plays, and a stand request in the jump is refused.
+    assert!(rig.tick_with(Some(mode(10, 9.0))).reply.unwrap().accepted);
+    rig.run_until(StateId::Jump, 3.0);
+    let r = rig.tick_with(Some(mode(11, 1.0))).reply.unwrap();
+    assert_eq!((r.accepted, r.code), (false, FaultCode::Busy));
+    assert_eq!(rig.state(), StateId::Jump);
+}
+
 /// A plan with a constant, excessive feed-forward torque.
 struct Heavy;
 impl Playable for Heavy {

@@ -577,8 +577,35 @@ impl Controller {
             })
         };
         let state = self.state.id();
-        if let RequestMotion::Unknown(code) = req.motion {
-            return reply(false, FaultCode::BadRequest, Detail::UnknownMotion { code });
+        match req.motion {
+            RequestMotion::Unknown(code) => {
+                return reply(false, FaultCode::BadRequest, Detail::UnknownMotion { code })
+            }
+            RequestMotion::Unavailable {
+                mode,
+                name,
+                available,
+            } => {
+                let d = Detail::ModeUnavailable {
+                    mode,
+                    name,
+                    available,
+                };
+                return reply(false, FaultCode::BadRequest, d);
+            }
+            RequestMotion::Invalid { reason } => {
+                return reply(
+                    false,
+                    FaultCode::BadRequest,
+                    Detail::InvalidRequest { reason },
+                )
+            }
+            // Passive is always allowed, as upstream's mode 0: zero torque, held until a stand.
+            RequestMotion::Passive => {
+                self.state = State::Passive(Passive::held());
+                return reply(true, FaultCode::None, Detail::PassiveRequested);
+            }
+            _ => {}
         }
         let targets = [
             ("target_dx_m", req.target_dx_m),
@@ -603,10 +630,28 @@ impl Controller {
                 },
             );
         }
+        if req.motion == RequestMotion::Stand {
+            return match state {
+                StateId::Passive => {
+                    // Released from a requested hold: passive's own checks decide when to stand.
+                    self.state = State::Passive(Passive::enter());
+                    reply(true, FaultCode::None, Detail::StandRequested)
+                }
+                StateId::StandUp | StateId::Stand => {
+                    reply(true, FaultCode::None, Detail::AlreadyStanding { state })
+                }
+                StateId::Crouch => {
+                    self.crouch_to_stand(inp, rot);
+                    reply(true, FaultCode::None, Detail::Cancelled)
+                }
+                StateId::Jump | StateId::Landing | StateId::Fault => {
+                    reply(false, FaultCode::Busy, Detail::NotReady { state })
+                }
+            };
+        }
         if req.motion == RequestMotion::Cancel {
             if state == StateId::Crouch {
-                let ctx = self.ctx(rot, true);
-                self.state = State::Stand(Stand::enter(&ctx, inp, &self.last_q_des_rad, false));
+                self.crouch_to_stand(inp, rot);
                 return reply(true, FaultCode::None, Detail::Cancelled);
             }
             return reply(false, FaultCode::None, Detail::NothingToCancel { state });
@@ -641,6 +686,12 @@ impl Controller {
             FaultCode::None,
             Detail::Accepted { motion: req.motion },
         )
+    }
+
+    /// A cancelled crouch: back to stand from the last command.
+    fn crouch_to_stand(&mut self, inp: &TickInput, rot: Rotation3<f64>) {
+        let ctx = self.ctx(rot, true);
+        self.state = State::Stand(Stand::enter(&ctx, inp, &self.last_q_des_rad, false));
     }
 
     fn status(&self, detail: Detail) -> Status {

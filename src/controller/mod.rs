@@ -69,8 +69,10 @@ impl Default for StateEstimate {
     }
 }
 
-/// The motion a jump request asks for (`jump_request_lcmt::MOTION_*`), plus `Loaded`: "the
-/// trajectory that is loaded, whatever it is" (the node's `--auto-jump`).
+/// What a request asks for: a motion of `jump_request_lcmt::MOTION_*`, `Loaded` ("the trajectory
+/// that is loaded, whatever it is", the node's `--auto-jump`), or one of upstream's `control_mode`
+/// values as the node's wire layer maps them (`wire::control_request_from_lcm`): stand, passive,
+/// or a mode this controller does not have.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RequestMotion {
     FrontJump,
@@ -79,8 +81,24 @@ pub enum RequestMotion {
     SpinJump,
     Cancel,
     Loaded,
+    /// Stand (upstream's stand-up, balance-stand and recovery-stand modes): from passive, stand
+    /// up once the inputs allow it; from the crouch, back to stand.
+    Stand,
+    /// Zero torque, and stay there until a `Stand` request (upstream's passive mode).
+    Passive,
     /// A code this controller does not know; the request is refused.
     Unknown(i8),
+    /// An upstream `control_mode` this controller does not have (`name` is upstream's,
+    /// `available` lists the modes it has); the request is refused.
+    Unavailable {
+        mode: i64,
+        name: &'static str,
+        available: &'static str,
+    },
+    /// A request the wire layer could not read as one (reason says which field); refused.
+    Invalid {
+        reason: &'static str,
+    },
 }
 
 impl RequestMotion {
@@ -105,7 +123,9 @@ impl RequestMotion {
             Self::SpinJump => "spin jump",
             Self::Cancel => "cancel",
             Self::Loaded => "loaded trajectory",
-            Self::Unknown(_) => "unknown",
+            Self::Stand => "stand",
+            Self::Passive => "passive",
+            Self::Unknown(_) | Self::Unavailable { .. } | Self::Invalid { .. } => "unknown",
         }
     }
 }
@@ -349,6 +369,20 @@ pub enum Detail {
     NothingToCancel {
         state: StateId,
     },
+    ModeUnavailable {
+        mode: i64,
+        name: &'static str,
+        available: &'static str,
+    },
+    InvalidRequest {
+        reason: &'static str,
+    },
+    PassiveRequested,
+    PassiveHeld,
+    StandRequested,
+    AlreadyStanding {
+        state: StateId,
+    },
 }
 
 impl fmt::Display for Detail {
@@ -425,6 +459,17 @@ impl fmt::Display for Detail {
             Cancelled => write!(f, "request cancelled before takeoff; standing"),
             NothingToCancel { state } => {
                 write!(f, "nothing to cancel in state {} (no effect once the jump started)", state.name())
+            }
+            ModeUnavailable { mode, name, available } => write!(
+                f,
+                "control_mode {mode} ({name}) is not a mode of this controller; it has {available}"
+            ),
+            InvalidRequest { reason } => write!(f, "request refused: {reason}"),
+            PassiveRequested => write!(f, "request accepted: passive (zero torque until a stand request)"),
+            PassiveHeld => write!(f, "passive (zero torque) by request: waiting for a stand request"),
+            StandRequested => write!(f, "request accepted: stand (standing up once the inputs are good)"),
+            AlreadyStanding { state } => {
+                write!(f, "request accepted: stand (already in {})", state.name())
             }
         }
     }

@@ -1,8 +1,13 @@
-//! The mapping between the Mini Cheetah's f32 LCM messages and the controller's f64 types, in one
-//! place: the `cheetah-jump` node uses it on the network, and the in-process closed loop
+//! The mapping between the Mini Cheetah's LCM messages and the controller's types, in one place:
+//! the `cheetah-jump` node uses it on the network, and the in-process closed loop
 //! (`jump-library verify`) uses it so that the controller sees exactly what the wire would carry.
-use super::{LegData, Reply, StateEstimate, Status, TickOutput};
-use cheetah_lcm::{JumpStatusLcmt, LegControlCommandLcmt, LegControlDataLcmt, StateEstimatorLcmt};
+//! Both request channels map here into the controller's one request type: `jump_request`, and
+//! upstream's `interface_request` setting `control_mode` (Cheetah-Software's `FSM_State.h` modes).
+use super::{JumpRequest, LegData, Reply, RequestMotion, StateEstimate, Status, TickOutput};
+use cheetah_lcm::{
+    ControlParameterRequestLcmt, ControlParameterResponesLcmt, JumpRequestLcmt, JumpStatusLcmt,
+    LegControlCommandLcmt, LegControlDataLcmt, StateEstimatorLcmt,
+};
 use std::fmt::Write as _;
 
 fn f64s<const N: usize>(a: &[f32; N]) -> [f64; N] {
@@ -66,4 +71,184 @@ pub fn reply_to_lcm(reply: &Reply, st: &Status, utime_us: i64, msg: &mut JumpSta
     msg.fault_code = reply.code as i8;
     msg.reason.clear();
     let _ = write!(msg.reason, "{}", reply.detail);
+}
+
+/// `jump_request` as the controller's request. The variable-length obstacle arrays are checked
+/// here, where they live (every number finite, sizes non-negative, lengths `num_obstacles`).
+pub fn request_from_lcm(m: &JumpRequestLcmt) -> JumpRequest {
+    let n = m.num_obstacles;
+    let arrays = [
+        &m.obstacle_x_m,
+        &m.obstacle_y_m,
+        &m.obstacle_length_m,
+        &m.obstacle_width_m,
+        &m.obstacle_height_m,
+    ];
+    let obstacles_valid = n >= 0
+        && arrays.iter().all(|a| a.len() == n as usize)
+        && arrays.iter().all(|a| a.iter().all(|v| v.is_finite()))
+        && arrays[2..].iter().all(|a| a.iter().all(|v| *v >= 0.0));
+    JumpRequest {
+        request_number: m.request_number,
+        motion: RequestMotion::from_code(m.motion),
+        target_dx_m: m.target_dx_m as f64,
+        target_dy_m: m.target_dy_m as f64,
+        target_dz_m: m.target_dz_m as f64,
+        target_yaw_rad: m.target_yaw_rad as f64,
+        target_pitch_rad: m.target_pitch_rad as f64,
+        obstacles_valid,
+    }
+}
+
+/// The parameter upstream's robot program switches its state machine with.
+pub const CONTROL_MODE: &str = "control_mode";
+/// `ControlParameterRequestKind::SET_ROBOT_PARAM_BY_NAME` (Cheetah-Software).
+pub const SET_ROBOT_PARAM_BY_NAME: i8 = 1;
+/// `ControlParameterValueKind::DOUBLE`: `control_mode` is a double.
+pub const PARAMETER_KIND_DOUBLE: i8 = 1;
+
+/// Upstream's `control_mode` values (`K_*` of Cheetah-Software's `FSM_State.h`), their names and
+/// what this controller does for each (`None`: it does not have that mode).
+pub const CONTROL_MODES: [(i64, &str, Option<RequestMotion>); 11] = [
+    (0, "passive", Some(RequestMotion::Passive)),
+    (1, "stand up", Some(RequestMotion::Stand)),
+    (3, "balance stand", Some(RequestMotion::Stand)),
+    (4, "locomotion", None),
+    (5, "locomotion test", None),
+    (6, "recovery stand", Some(RequestMotion::Stand)),
+    (8, "vision", None),
+    (9, "back flip", Some(RequestMotion::BackFlip)),
+    (11, "front jump", Some(RequestMotion::FrontJump)),
+    (51, "joint PD", None),
+    (52, "impedance control", None),
+];
+
+/// The modes of [`CONTROL_MODES`] this controller has, in words (for the refusal's reason).
+pub const AVAILABLE_CONTROL_MODES: &str =
+    "passive 0, stand 1, 3 and 6, back flip 9 (the loaded back flip), front jump 11";
+
+/// The `name` of a control-parameter message up to its first NUL (all 64 bytes without one).
+fn parameter_name(name: &[i8; 64]) -> impl Iterator<Item = u8> + '_ {
+    name.iter().map(|b| *b as u8).take_while(|b| *b != 0)
+}
+
+/// An `interface_request` as the controller's request: `control_mode` set to one of upstream's
+/// modes, mapped by [`CONTROL_MODES`]; any other parameter, request kind, value kind or a value
+/// that is not a whole number becomes a request the controller refuses with the reason.
+pub fn control_request_from_lcm(m: &ControlParameterRequestLcmt) -> JumpRequest {
+    JumpRequest::new(m.request_number, control_mode_motion(m))
+}
+
+fn control_mode_motion(m: &ControlParameterRequestLcmt) -> RequestMotion {
+    let invalid = |reason| RequestMotion::Invalid { reason };
+    if !parameter_name(&m.name).eq(CONTROL_MODE.bytes()) {
+        return invalid(
+            "interface_request.name: only `control_mode` can be set on this controller",
+        );
+    }
+    if m.request_kind != SET_ROBOT_PARAM_BY_NAME {
+        return invalid("interface_request.requestKind: must be 1 (SET_ROBOT_PARAM_BY_NAME)");
+    }
+    if m.parameter_kind != PARAMETER_KIND_DOUBLE {
+        return invalid("interface_request.parameterKind: control_mode is a double (kind 1)");
+    }
+    // The double in host (little-endian) byte order in value[0..8], as upstream's memcpy.
+    let bytes: [u8; 8] = std::array::from_fn(|i| m.value[i] as u8);
+    let v = f64::from_le_bytes(bytes);
+    if !(v.is_finite() && v.fract() == 0.0 && v.abs() <= 1e6) {
+        return invalid("interface_request.value: control_mode is not a whole number");
+    }
+    let mode = v as i64;
+    match CONTROL_MODES.iter().find(|(k, _, _)| *k == mode) {
+        Some((_, _, Some(motion))) => *motion,
+        Some((_, name, None)) => RequestMotion::Unavailable {
+            mode,
+            name,
+            available: AVAILABLE_CONTROL_MODES,
+        },
+        None => RequestMotion::Unavailable {
+            mode,
+            name: "not an upstream mode",
+            available: AVAILABLE_CONTROL_MODES,
+        },
+    }
+}
+
+/// The `interface_response` to a request, upstream's fields as its robot program fills them: the
+/// request number, name, value, parameter kind and request kind echoed. Whether the controller
+/// took the request, and why not, is on `jump_status` under the same request number.
+pub fn control_response_to_lcm(m: &ControlParameterRequestLcmt) -> ControlParameterResponesLcmt {
+    ControlParameterResponesLcmt {
+        name: m.name,
+        request_number: m.request_number,
+        value: m.value,
+        parameter_kind: m.parameter_kind,
+        request_kind: m.request_kind,
+    }
+}
+
+/// An `interface_request` setting `control_mode` to `mode` (what upstream's GUI sends).
+pub fn control_mode_request(request_number: i64, mode: f64) -> ControlParameterRequestLcmt {
+    let mut m = ControlParameterRequestLcmt {
+        request_number,
+        parameter_kind: PARAMETER_KIND_DOUBLE,
+        request_kind: SET_ROBOT_PARAM_BY_NAME,
+        ..Default::default()
+    };
+    for (d, s) in m.name.iter_mut().zip(CONTROL_MODE.bytes()) {
+        *d = s as i8;
+    }
+    for (d, s) in m.value.iter_mut().zip(mode.to_le_bytes()) {
+        *d = s as i8;
+    }
+    m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_response_echoes_upstreams_fields() {
+        let req = control_mode_request(42, 9.0);
+        let r = control_response_to_lcm(&req);
+        assert_eq!(r.request_number, 42);
+        assert_eq!((r.parameter_kind, r.request_kind), (1, 1));
+        assert_eq!(r.name, req.name);
+        let v: [u8; 8] = std::array::from_fn(|i| r.value[i] as u8);
+        assert_eq!(f64::from_le_bytes(v), 9.0);
+    }
+
+    #[test]
+    fn every_upstream_mode_maps_as_the_table_says() {
+        for (mode, name, motion) in CONTROL_MODES {
+            let got = control_request_from_lcm(&control_mode_request(1, mode as f64)).motion;
+            match motion {
+                Some(m) => assert_eq!(got, m, "mode {mode}"),
+                None => assert_eq!(
+                    got,
+                    RequestMotion::Unavailable {
+                        mode,
+                        name,
+                        available: AVAILABLE_CONTROL_MODES
+                    }
+                ),
+            }
+        }
+        let nan = control_request_from_lcm(&control_mode_request(1, f64::NAN)).motion;
+        assert!(matches!(nan, RequestMotion::Invalid { .. }));
+        let mut get = control_mode_request(1, 9.0);
+        get.request_kind = 0;
+        assert!(matches!(
+            control_request_from_lcm(&get).motion,
+            RequestMotion::Invalid { reason } if reason.contains("requestKind")
+        ));
+        // A name of 64 bytes without a NUL is read whole, not past the array.
+        let mut long = control_mode_request(1, 9.0);
+        long.name = [b'a' as i8; 64];
+        assert!(matches!(
+            control_request_from_lcm(&long).motion,
+            RequestMotion::Invalid { .. }
+        ));
+    }
 }

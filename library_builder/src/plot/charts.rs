@@ -364,6 +364,13 @@ pub fn history_figure(rows: &[HistoryRow], path: &str) -> Figure {
         lines: vec![l],
         ..Default::default()
     };
+    // Fitness spans orders of magnitude (penalised levels down to the energy): log scale when
+    // every value is positive.
+    let log_fitness = rows.iter().all(|r| r.best_fitness > 0.0);
+    let mut fitness = line("best fitness", JOINT_COLORS[1], |r| r.best_fitness);
+    if log_fitness {
+        fitness.points.iter_mut().for_each(|p| p.1 = p.1.log10());
+    }
     Figure {
         name: "history",
         title: format!("Convergence of differential evolution ({path})"),
@@ -372,8 +379,12 @@ pub fn history_figure(rows: &[HistoryRow], path: &str) -> Figure {
         panels: vec![
             panel(
                 "best fitness (lower is better)",
-                "fitness",
-                line("best fitness", JOINT_COLORS[1], |r| r.best_fitness),
+                if log_fitness {
+                    "log10 fitness"
+                } else {
+                    "fitness"
+                },
+                fitness,
             ),
             panel(
                 "energy of the best design",

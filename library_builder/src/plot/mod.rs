@@ -330,7 +330,10 @@ pub fn plot(opts: &PlotOptions) -> Result<PlotReport, PlotError> {
         }
     }
     if let (Some(rows), Some(path)) = (&history, opts.history) {
-        let fig = charts::history_figure(rows, &path.display().to_string());
+        let name = path.file_name().map_or(path.display().to_string(), |n| {
+            n.to_string_lossy().into_owned()
+        });
+        let fig = charts::history_figure(rows, &name);
         files.extend(write_figure(opts.out_dir, &fig, &[])?);
     }
     Ok(PlotReport {

@@ -81,7 +81,7 @@ struct PlotArgs {
     /// Output directory (created if missing).
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
-    /// Animation frames per second of simulated time (played in real time) [default: 25].
+    /// Animation frames per second of simulated time (played in real time).
     #[arg(long, value_name = "HZ", default_value_t = plot::DEFAULT_FPS)]
     fps: f64,
     /// No animation (plots only).

@@ -413,3 +413,89 @@ fn a_control_mode_we_do_not_have_is_answered_and_refused_with_the_reason() {
     );
     assert_eq!(states(&r), ["stand_up", "stand"], "the robot did not move");
 }
+
+#[test]
+fn the_watchdog_faults_when_the_simulator_stops() {
+    if unavailable().is_some() {
+        return;
+    }
+    let r = run(&url(1), 3.0, 5.0, &[]);
+    let s = states(&r);
+    assert_eq!(&s[..3], ["stand_up", "stand", "fault"], "{s:?}");
+    let fault = r
+        .events
+        .iter()
+        .find(|e| e["event"] == "state" && e["state"] == "fault")
+        .unwrap();
+    assert_eq!(fault["fault_code"], JumpStatusLcmt::FAULT_STALE_INPUT);
+    assert!(fault["reason"]
+        .as_str()
+        .unwrap()
+        .contains("leg_control_data stale"));
+    let f = r
+        .statuses
+        .iter()
+        .find(|m| m.state == JumpStatusLcmt::STATE_FAULT)
+        .unwrap();
+    assert_eq!(f.fault_code, JumpStatusLcmt::FAULT_STALE_INPUT);
+}
+
+#[test]
+fn bad_requests_over_lcm_get_fault_replies() {
+    if unavailable().is_some() {
+        return;
+    }
+    let req = |n: i64, motion: i8| JumpRequestLcmt {
+        request_number: n,
+        motion,
+        ..Default::default()
+    };
+    let mut nan = req(2, JumpRequestLcmt::MOTION_BACK_FLIP);
+    nan.target_pitch_rad = f32::NAN;
+    let mut obstacle = req(4, JumpRequestLcmt::MOTION_BACK_FLIP);
+    obstacle.num_obstacles = 1;
+    obstacle.obstacle_x_m = vec![0.2];
+    obstacle.obstacle_y_m = vec![0.0];
+    obstacle.obstacle_length_m = vec![-0.1];
+    obstacle.obstacle_width_m = vec![0.3];
+    obstacle.obstacle_height_m = vec![0.1];
+    let requests = [
+        req(1, 9),
+        nan,
+        req(3, JumpRequestLcmt::MOTION_FRONT_JUMP),
+        obstacle,
+        // Acted on once: the same number again gets no second reply.
+        req(3, JumpRequestLcmt::MOTION_FRONT_JUMP),
+    ];
+    let dat = upstream_data().join("mc_flip.dat");
+    let r = run_with_requests(
+        &url(2),
+        5.0,
+        4.0,
+        &["--dat", dat.to_str().unwrap()],
+        &requests,
+    );
+    let reply = |n: i64| {
+        let v: Vec<&JumpStatusLcmt> = r
+            .statuses
+            .iter()
+            .filter(|m| m.request_number == n && m.fault_code != JumpStatusLcmt::FAULT_NONE)
+            .collect();
+        assert_eq!(v.len(), 1, "request {n}: {v:?}");
+        v[0].clone()
+    };
+    let r1 = reply(1);
+    assert_eq!(r1.fault_code, JumpStatusLcmt::FAULT_BAD_REQUEST);
+    assert!(r1.reason.contains("unknown motion code 9"), "{}", r1.reason);
+    let r2 = reply(2);
+    assert_eq!(r2.fault_code, JumpStatusLcmt::FAULT_BAD_REQUEST);
+    assert!(r2.reason.contains("target_pitch_rad"), "{}", r2.reason);
+    let r3 = reply(3);
+    assert_eq!(r3.fault_code, JumpStatusLcmt::FAULT_NO_TRAJECTORY);
+    assert!(r3.reason.contains("back flip"), "{}", r3.reason);
+    assert_eq!(reply(4).fault_code, JumpStatusLcmt::FAULT_BAD_REQUEST);
+    // None of it moved the robot: still standing, no fault.
+    assert_eq!(states(&r), ["stand_up", "stand"]);
+    let end = r.events.iter().find(|e| e["event"] == "end").unwrap();
+    assert_eq!(end["faults"], 0);
+}

@@ -207,7 +207,7 @@ fn assert_flipped_and_landed(r: &Run, request_number: i64) {
         println!("{e}");
     }
     assert_eq!(
-        states(&r),
+        states(r),
         ["stand_up", "stand", "crouch", "jump", "landing", "stand"],
         "state sequence"
     );

@@ -72,7 +72,7 @@ fn prove(
     let report = checker::check(&traj, robot);
     let verdict = match proof {
         Some(p) if report.passed() => {
-            Some(verify::verify(&traj, robot, p.world, p.config.clone(), true)?.verdict)
+            Some(verify::verify(&traj, robot, p.world, p.config.clone(), true, None)?.verdict)
         }
         _ => None,
     };

@@ -5,9 +5,10 @@
 # with upstream's trunk inertia scaled by the same mass ratio (4.788 / 3.3).
 name: mini-cheetah-paper
 
+# The paper's lumped inertia, diag(0.07, 0.26, 0.242), is not used: the planner takes the
+# multibody's composite inertia at stand_q_rad (as for mini-cheetah).
 srb:
   mass_kg: 10.4
-  inertia_body_diag_kg_m2: [0.07, 0.26, 0.242]
 
 body:
   mass_kg: 4.788

@@ -4,11 +4,12 @@
 # every field is required and checked when loaded.
 name: mini-cheetah
 
-# Lumped single rigid body used by the planner: the whole robot's mass and the body inertia that
-# Cheetah-Software's convex MPC uses for the Mini Cheetah (diag 0.07, 0.26, 0.242).
+# Lumped single rigid body used by the planner: the whole robot's mass. Its inertia is the
+# multibody's with the joints locked at stand_q_rad, computed from the links below (upstream's
+# convex MPC uses diag 0.07, 0.26, 0.242, which under-counts the legs); give
+# `inertia_body_diag_kg_m2: [Ixx, Iyy, Izz]` here to plan with another.
 srb:
   mass_kg: 8.912            # = multibody total: 3.3 + 4 * (0.54 + 0.634 + 0.064 + 3 * 0.055)
-  inertia_body_diag_kg_m2: [0.07, 0.26, 0.242]
 
 body:
   mass_kg: 3.3

@@ -3,8 +3,9 @@
 
 # Debian packages: liblcm (C library, headers, lcm-gen/lcm-logger/lcm-logplayer, lcm.jar),
 # libclang for bindgen, a C compiler for the lcm-gen interop test, iproute2 for the namespace,
-# a JDK for the lcm-spy types jar, jchart2d for lcm-spy's field plots.
-CHEETAH_DEBIAN_PACKAGES=(liblcm-dev liblcm-bin liblcm-java libclang-dev clang iproute2 util-linux default-jdk-headless libjchart2d-java)
+# a JDK for the lcm-spy types jar, jchart2d for lcm-spy's field plots, cmake for the OSQP solver
+# the osqp crate builds from its bundled C sources.
+CHEETAH_DEBIAN_PACKAGES=(liblcm-dev liblcm-bin liblcm-java libclang-dev clang iproute2 util-linux default-jdk-headless libjchart2d-java cmake)
 
 # lcm-spy's class path without the project's types jar: liblcm's lcm.jar and Debian's jchart2d.jar
 # (lcm-spy's field plots; its own manifest brings jide-oss and xmlgraphics-commons).

@@ -102,7 +102,7 @@ pub struct Verdict {
 pub fn target_turn(traj: &Trajectory) -> Rotation3<f64> {
     let axis = Vector3::from(traj.rotation_axis_world);
     match Unit::try_new(axis, 1e-9) {
-        Some(a) => Rotation3::from_axis_angle(&a, traj.landing_rotation_rad),
+        Some(a) => Rotation3::from_axis_angle(&a, traj.target().1),
         None => Rotation3::identity(),
     }
 }
@@ -116,7 +116,8 @@ fn within(value: f64, limit: f64) -> bool {
 pub fn judge(traj: &Trajectory, samples: &[TruthSample], facts: &RunFacts) -> Verdict {
     let lim = LIMITS;
     let planned_start = Vector3::from(traj.frames[0].com_pos_world_m);
-    let planned_land = Vector3::from(traj.landing_com_world_m);
+    let (target_com, target_rotation) = traj.target();
+    let planned_land = Vector3::from(target_com);
     let planned_disp = [
         planned_land[0] - planned_start[0],
         planned_land[1] - planned_start[1],
@@ -132,7 +133,7 @@ pub fn judge(traj: &Trajectory, samples: &[TruthSample], facts: &RunFacts) -> Ve
         planned_displacement_m: planned_disp,
         touchdown_displacement_m: None,
         touchdown_error_m: None,
-        planned_rotation_rad: traj.landing_rotation_rad,
+        planned_rotation_rad: target_rotation,
         touchdown_rotation_rad: None,
         rotation_error_rad: None,
         planned_flight_s: pt.touchdown_s - pt.takeoff_s,
@@ -193,7 +194,7 @@ pub fn judge(traj: &Trajectory, samples: &[TruthSample], facts: &RunFacts) -> Ve
             // the unwrapped turn about the axis counts too.
             let rot_err = (target_turn(traj).inverse() * sim_turn)
                 .angle()
-                .max((turned - traj.landing_rotation_rad).abs());
+                .max((turned - target_rotation).abs());
             v.touchdown_displacement_m = Some([disp[0], disp[1]]);
             v.touchdown_error_m = Some(err);
             v.touchdown_rotation_rad = Some(turned);

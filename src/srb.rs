@@ -132,10 +132,10 @@ impl Raw {
 }
 
 impl SrbModel {
-    /// The lumped model of `robot` (`srb.mass_kg`, `srb.inertia_body_diag_kg_m2`), standard gravity
+    /// The lumped model of `robot` (`srb.mass_kg`, `srb_inertia_body_diag_kg_m2()`), standard gravity
     /// along -z. The description is validated, so the inertia is positive definite.
     pub fn from_description(robot: &RobotDescription) -> Self {
-        let d = robot.srb.inertia_body_diag_kg_m2;
+        let d = robot.srb_inertia_body_diag_kg_m2();
         Self::new(
             robot.srb.mass_kg,
             Matrix3::from_diagonal(&Vector3::new(d[0], d[1], d[2])),

@@ -2,7 +2,7 @@
 //! velocity, per-joint q, qd, tau, foot forces, contact flags) with a versioned header. JSON, written
 //! atomically, read in one call by the controller; the format is documented in
 //! `docs/task-format.md`.
-use crate::planner::model::Phase;
+use crate::planner::model::{Aim, Phase};
 use crate::planner::task::ResolvedTask;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -70,9 +70,13 @@ pub struct Trajectory {
     pub design_names: Vec<String>,
     /// Joint energy of the plan up to touchdown, J.
     pub energy_j: f64,
-    /// Target CoM position at touchdown, world, m, and target rotation, rad.
+    /// The plan's CoM position at touchdown, world, m, and its rotation then, rad: the task's
+    /// target plus `aim` (see [`Trajectory::target`]).
     pub landing_com_world_m: [f64; 3],
     pub landing_rotation_rad: f64,
+    /// How far from the task's target the plan aims, when it was refined against the closed loop.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aim: Option<Aim>,
     pub frames: Vec<Frame>,
 }
 
@@ -98,6 +102,25 @@ pub enum TrajectoryError {
 }
 
 impl Trajectory {
+    /// The task's target: the CoM position at touchdown, world, m, and the rotation about
+    /// `rotation_axis_world`, rad (the plan's landing without its aim).
+    pub fn target(&self) -> ([f64; 3], f64) {
+        let mut p = self.landing_com_world_m;
+        let Some(aim) = self.aim else {
+            return (p, self.landing_rotation_rad);
+        };
+        // The travel axis is x for the sagittal motions (rotation about y), y for the lateral ones.
+        let axis = if self.rotation_axis_world[0] != 0.0 {
+            1
+        } else {
+            0
+        };
+        if self.rotation_axis_world[2] == 0.0 {
+            p[axis] -= aim.travel_m;
+        }
+        (p, self.landing_rotation_rad - aim.rotation_rad)
+    }
+
     /// Reads and checks a trajectory file (one read, one parse).
     pub fn load(path: &Path) -> Result<Self, TrajectoryError> {
         let p = path.display().to_string();

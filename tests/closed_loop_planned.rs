@@ -1,6 +1,6 @@
-//! The planner's own trajectory in the closed loop: a 0.3 m front jump for `mini-cheetah` is
-//! planned in-process (seed 1, the planner's default DE settings; no seed is picked to pass),
-//! written to a file, and played by `cheetah-jump --trajectory FILE --auto-jump` against
+//! The planner's own trajectories in the closed loop: a 0.3 m front jump and a half-turn yaw spin
+//! for `mini-cheetah` are planned by `jump-library plan` (seed 1, its defaults, refinement
+//! included; no seed is picked to pass), and each is played by `cheetah-jump --trajectory FILE --auto-jump` against
 //! `cheetah-sim --lockstep`, as separate processes over udpm. The simulator's ground truth is read
 //! from its `--log` and handed with the node's own account (states, faults) to the one judge of
 //! "landed" (`cheetah_jump::judge`), the one `jump-library verify` and the survey use. Needs a
@@ -8,55 +8,70 @@
 //! without one it fails when CHEETAH_REQUIRE_LCM=1 and is skipped (with the reason) otherwise.
 mod controller_common;
 use cheetah_jump::judge::{judge, RunFacts, TruthSample};
-use cheetah_jump::planner::constraints::planner_de_settings;
-use cheetah_jump::planner::de::optimize;
-use cheetah_jump::planner::model::JumpProblem;
-use cheetah_jump::planner::task::{MotionKind, Task};
-use cheetah_jump::robot::{rot_world_body_from_quat_wxyz, RobotDescription};
+use cheetah_jump::robot::rot_world_body_from_quat_wxyz;
+use cheetah_jump::trajectory::Trajectory;
 use cheetah_lcm::log::LogReader;
 use cheetah_lcm::{JumpStatusLcmt, Lcm, LegControlCommandLcmt, SimulatorLcmt};
-use controller_common::{sim_binary, unavailable};
+use controller_common::{jump_library_binary, sim_binary, unavailable};
 use nalgebra::Vector3;
 use std::cell::Cell;
 use std::process::{Command, Stdio};
 use std::rc::Rc;
 use std::time::{Duration, Instant};
 
-fn url() -> String {
+fn url(test: u32) -> String {
     // A port of our own (other closed-loop tests use 7900..8300) so parallel runs do not cross.
     format!(
         "udpm://239.255.76.67:{}?ttl=0",
-        8400 + std::process::id() % 300
+        8400 + 2 * (std::process::id() % 150) + test
     )
 }
 
 const ROBOT: &str = "mini-cheetah";
 /// The DE seed of the plan this test plays: the first, as every closed-loop test.
-const SEED: u64 = 1;
+const SEED: &str = "1";
 
 #[test]
-fn planned_front_jump_lands_near_its_target_in_the_simulator() {
+fn planned_front_jump_lands_on_its_target_in_the_simulator() {
     if unavailable().is_some() {
         return;
     }
-    // Plan in-process: the same settings `jump-library plan` uses.
-    let robot = RobotDescription::builtin(ROBOT).unwrap();
-    let mut task = Task::new(MotionKind::FrontJump);
-    task.dx_m = Some(0.3);
-    let problem = JumpProblem::new(&robot, &task).unwrap();
-    let r = optimize(&problem, &planner_de_settings(SEED));
-    assert!(
-        r.feasible(),
-        "no feasible front jump: {:?}",
-        r.best_eval.violation
-    );
-    let traj = problem.trajectory(&r.best_x, r.best_eval.energy_j).unwrap();
-    let dir = std::env::temp_dir().join(format!("closed-loop-planned-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("front-jump.traj.json");
-    traj.save(&path).unwrap();
+    play("front-jump", &["--dx", "0.3"], 0);
+}
 
-    let url = url();
+#[test]
+fn planned_yaw_spin_lands_on_its_target_in_the_simulator() {
+    if unavailable().is_some() {
+        return;
+    }
+    play("yaw-spin", &[], 1);
+}
+
+/// Plans `motion` with `jump-library plan` (its defaults: the closed-loop refinement included),
+/// plays the written plan over udpm and asserts that the judge says it landed.
+fn play(motion: &str, task_args: &[&str], test: u32) {
+    let dir = std::env::temp_dir().join(format!(
+        "closed-loop-planned-{}-{motion}",
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("{motion}.traj.json"));
+    let planner = jump_library_binary().expect("jump-library is built next to cheetah-jump");
+    let o = Command::new(planner)
+        .args(["plan", "--robot", ROBOT, "--motion", motion, "--seed", SEED])
+        .args(task_args)
+        .arg("--out")
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "jump-library plan {motion}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let traj = Trajectory::load(&path).unwrap();
+
+    let url = url(test);
     let lcm = Lcm::new(Some(&url)).unwrap();
     // The ground truth is read afterwards from the simulator's own log (`--log`), which has every
     // sample: a live subscriber on a loaded machine can miss UDP datagrams, and a gap here is the

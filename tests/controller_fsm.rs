@@ -156,6 +156,7 @@ fn landing_filter_matches_the_first_order_step_response() {
 
 #[test]
 fn landing_state_command_follows_the_analytic_response() {
+    // A `.dat` plan lands by the filter alone (the balance controller needs the plan's body).
     let mut rig = Rig::flip();
     rig.run_until(StateId::Stand, 3.0);
     rig.request(1, RequestMotion::BackFlip);
@@ -406,7 +407,7 @@ fn requests_are_validated_and_acted_on_once() {
     assert!(r.accepted);
     assert_eq!(rig.state(), StateId::Stand);
     // No trajectory loaded at all.
-    let mut rig = Rig::new(ControllerConfig::default(), None);
+    let mut rig = Rig::new(ControllerConfig::default(), None::<DatPlayback>);
     rig.run_until(StateId::Stand, 3.0);
     let r = rig.request(1, RequestMotion::Loaded).reply.unwrap();
     assert_eq!(

@@ -64,6 +64,7 @@ fn synthetic(motion: MotionKind, n: usize) -> Trajectory {
         energy_j: 1.0,
         landing_com_world_m: [0.0, 0.0, 0.2],
         landing_rotation_rad: -std::f64::consts::PI,
+        aim: None,
         frames,
     }
 }
@@ -120,7 +121,7 @@ fn a_saved_trajectory_plays_in_the_controller() {
     synthetic(MotionKind::BackFlip, 50).save(&path).unwrap();
     let t = Trajectory::load(&path).unwrap();
     let robot = robot();
-    let mut rig = Rig::new(ControllerConfig::default(), None);
+    let mut rig = Rig::new(ControllerConfig::default(), None::<Trajectory>);
     rig.ctrl = Controller::new(
         &robot,
         ControllerConfig::default(),

@@ -51,6 +51,7 @@ fn plan(motion: MotionKind, dx: f64, rotation_rad: f64) -> Trajectory {
         energy_j: 1.0,
         landing_com_world_m: [dx, 0.0, 0.28],
         landing_rotation_rad: rotation_rad,
+        aim: None,
         frames: vec![frame],
     }
 }

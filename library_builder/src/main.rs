@@ -111,6 +111,9 @@ struct SurveyArgs {
     /// Controller configuration (YAML, `cheetah-jump --print-config`) [default: the node's].
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
+    /// Keep the first proved plan of every seed instead of refining it against the closed loop.
+    #[arg(long)]
+    no_refine: bool,
     /// Print one JSON object (counts and every run) instead of the table; progress stays off.
     #[arg(long)]
     json: bool,
@@ -181,7 +184,15 @@ fn survey_cmd(a: SurveyArgs) -> anyhow::Result<i32> {
     };
     let world = load_world(a.world.as_deref())?;
     let config = load_config(a.config.as_deref())?;
-    survey::survey(&robots, &motions, 1..=a.seeds, &world, &config, a.json)
+    survey::survey(
+        &robots,
+        &motions,
+        1..=a.seeds,
+        &world,
+        &config,
+        !a.no_refine,
+        a.json,
+    )
 }
 
 /// The controller configuration of `--config FILE`, or the node's defaults.
@@ -442,9 +453,12 @@ fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
     if let Some(path) = &a.trace {
         write_trace(path, &traj, &run)?;
     }
+    let [p50, p99, max] = run.tick_percentiles_us();
     let r = run.verdict;
     if a.json {
-        writeln!(std::io::stdout().lock(), "{}", serde_json::to_string(&r)?)?;
+        let mut v = serde_json::to_value(&r)?;
+        v["tick_compute_us"] = serde_json::json!({"p50": p50, "p99": p99, "max": max});
+        writeln!(std::io::stdout().lock(), "{v}")?;
     } else {
         let f2 =
             |v: Option<[f64; 2]>| v.map_or("-".into(), |v| format!("({:+.3}, {:+.3})", v[0], v[1]));
@@ -806,6 +820,11 @@ struct PlanArgs {
     /// controller and simulator in lock-step); a plan that does not land exits with status 5.
     #[arg(long)]
     verify: bool,
+    /// Write the plan DE found instead of refining it against the closed loop. By default a plan
+    /// that does not land in the simulator is aimed by its touchdown error and proved again, up to
+    /// 4 times (docs/controller.md, "Refinement"), and the best proved plan is written.
+    #[arg(long)]
+    no_refine: bool,
     /// Simulator world the jump is for (YAML, sim/worlds/): its ground friction is the plan's
     /// unless --friction is given, and --verify plays the plan in it [default: flat ground,
     /// friction 0.5].
@@ -916,43 +935,48 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
         let proof = pipeline::Proof {
             world: &world,
             config: &config,
+            refine: !a.no_refine,
         };
-        let outcome = match pipeline::plan_check_prove(
-            &robot,
-            &task,
-            &settings,
-            a.verify.then_some(&proof),
-        ) {
-            Ok(o) => o?,
-            Err(SetupError::Task(e)) => {
-                let origin = if from_file {
-                    a.task
-                        .as_ref()
-                        .map(|p| p.display().to_string())
-                        .unwrap_or_default()
-                } else {
-                    field_flag(&e.field).to_string()
-                };
-                bail!("invalid task ({origin}): {e}");
-            }
-            Err(e) => bail!("{e}"),
+        // Refinement needs the closed loop: a plan is proved unless neither is asked for.
+        let prove = a.verify || !a.no_refine;
+        let outcome =
+            match pipeline::plan_check_prove(&robot, &task, &settings, prove.then_some(&proof)) {
+                Ok(o) => o?,
+                Err(SetupError::Task(e)) => {
+                    let origin = if from_file {
+                        a.task
+                            .as_ref()
+                            .map(|p| p.display().to_string())
+                            .unwrap_or_default()
+                    } else {
+                        field_flag(&e.field).to_string()
+                    };
+                    bail!("invalid task ({origin}): {e}");
+                }
+                Err(e) => bail!("{e}"),
+            };
+        // Without --verify a plan that does not land is still written (refined as far as it went).
+        let good = if a.verify {
+            outcome.accepted()
+        } else {
+            outcome.checked.as_ref().is_some_and(|(_, r)| r.passed())
         };
-        let good = outcome.accepted();
         let pipeline::Outcome {
             planned,
             checked,
             proof,
+            refinement,
         } = outcome;
         tried.push(
             serde_json::json!({"seed": seed, "feasible": planned.result.feasible(),
             "landed": proof.as_ref().map(|r| r.landed)}),
         );
-        chosen = Some((seed, planned, proof, checked));
+        chosen = Some((seed, planned, proof, checked, refinement));
         if good {
             break;
         }
     }
-    let (seed, planned, proof, checked) = chosen.context("no seed was tried")?;
+    let (seed, planned, proof, checked, refinement) = chosen.context("no seed was tried")?;
     let (problem, result, attempts) = (planned.problem, planned.result, planned.attempts);
     let motion = problem.task.motion;
     let out = a
@@ -1012,6 +1036,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
             "seed": seed,
             "seeds_tried": tried,
             "verify": proof,
+            "refinement": refinement,
             "fitness": a.fitness.name(),
             "highest_level_reached": first_bad.unwrap_or(N_LEVELS),
             "highest_level_name": first_bad.map(level_name).unwrap_or("all met"),
@@ -1090,6 +1115,17 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
         eprintln!("{motion}: the independent checker disagrees with the planner: {check_json}");
         return Ok(4);
     }
+    if let (Some(f), false) = (&refinement, a.json) {
+        let last = f.steps.last();
+        println!(
+            "{motion}: refined against the closed loop in {} step(s): {}; aim {:+.3} m, {:+.3} rad{}",
+            f.steps.len() - 1,
+            f.stopped,
+            last.map_or(0.0, |s| s.aim.travel_m),
+            last.map_or(0.0, |s| s.aim.rotation_rad),
+            if f.converged { "" } else { " (did not converge: the best proved plan is written)" }
+        );
+    }
     if let Some(r) = &proof {
         let err = r
             .touchdown_error_m
@@ -1099,9 +1135,10 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
                 "{motion}: seed {seed} does not land in the closed loop (touchdown error {err}): {}",
                 r.problems.join("; ")
             );
-            return Ok(5);
-        }
-        if !a.json {
+            if a.verify {
+                return Ok(5);
+            }
+        } else if !a.json {
             println!("{motion}: seed {seed} lands in the closed loop, touchdown error {err}");
         }
     }

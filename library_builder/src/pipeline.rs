@@ -1,24 +1,69 @@
 //! One task, one seed: plan with DE (`planner::plan`, the take-offs in order), decode the best
 //! design into a trajectory, re-check it with the independent checker and, when asked, prove it in
-//! the closed loop (`verify`). `jump-library plan` and `jump-library survey` both go through
-//! [`plan_check_prove`], so a plan is accepted by the same steps wherever it is made.
+//! the closed loop (`verify`) and refine it there. `jump-library plan` and `jump-library survey`
+//! both go through [`plan_check_prove`], so a plan is accepted by the same steps wherever it is
+//! made.
+//!
+//! Refinement (after iterative learning against a robot): a plan that does not land is aimed where
+//! the closed loop's touchdown error says (`planner::model::Aim`: the aim moves by the error turned
+//! back, along the travel axis and about the rotation axis), re-planned from its own design by a
+//! warm-started DE when the aimed design no longer meets the levels, re-checked and proved again;
+//! at most [`MAX_REFINE_ITERATIONS`] times. The plan kept is the best proved one (landed first,
+//! then the smallest error), and the report says whether it converged.
 use crate::verify;
 use anyhow::Context;
 use cheetah_jump::controller::ControllerConfig;
 use cheetah_jump::judge::Verdict;
 use cheetah_jump::planner::checker::{self, CheckReport};
-use cheetah_jump::planner::de::DeSettings;
-use cheetah_jump::planner::model::SetupError;
+use cheetah_jump::planner::constraints::JumpScratch;
+use cheetah_jump::planner::de::{optimize, DeSettings, Evaluation, WarmStart};
+use cheetah_jump::planner::model::{Aim, JumpProblem, SetupError, N_LEVELS};
 use cheetah_jump::planner::plan::{self, Planned};
 use cheetah_jump::planner::task::Task;
 use cheetah_jump::robot::RobotDescription;
 use cheetah_jump::trajectory::Trajectory;
 use cheetah_sim::World;
 
-/// The closed loop a plan is proved in.
+/// Refinement iterations at most after the first proof.
+pub const MAX_REFINE_ITERATIONS: usize = 4;
+/// The warm-started DE of a refinement step: population, generations, and the spread of the
+/// initial population around the last design (fraction of each variable's range).
+const REFINE_POPULATION: usize = 40;
+const REFINE_GENERATIONS: usize = 80;
+const REFINE_SPREAD: f64 = 0.05;
+/// Refinement goes on until the touchdown errors are within this fraction of the judge's limits,
+/// so that a plan proved in process also lands over the network (whose f32 wire and timing move
+/// the touchdown by a few millimetres and hundredths of a radian).
+const REFINE_MARGIN: f64 = 0.5;
+
+/// The closed loop a plan is proved in, and whether a plan that does not land is refined there.
 pub struct Proof<'a> {
     pub world: &'a World,
     pub config: &'a ControllerConfig,
+    pub refine: bool,
+}
+
+/// One proof of a refinement.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct RefineStep {
+    pub aim: Aim,
+    /// The aimed design met every level (after a warm-started DE where the last one did not).
+    pub feasible: bool,
+    pub landed: bool,
+    pub touchdown_error_m: Option<f64>,
+    pub rotation_error_rad: Option<f64>,
+}
+
+/// What refinement did.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Refinement {
+    /// The first proof (aim zero) and every refinement step after it.
+    pub steps: Vec<RefineStep>,
+    /// The kept plan landed.
+    pub converged: bool,
+    /// Why it stopped: "landed within half the limits", "iteration limit", "no touchdown to
+    /// correct from", "the aimed task has no feasible design", "the checker refused the aimed plan".
+    pub stopped: String,
 }
 
 /// What one seed gave.
@@ -28,6 +73,8 @@ pub struct Outcome {
     pub checked: Option<(Trajectory, CheckReport)>,
     /// The closed-loop verdict, when a proof was asked for and the checker agreed.
     pub proof: Option<Verdict>,
+    /// The refinement, when it ran.
+    pub refinement: Option<Refinement>,
 }
 
 impl Outcome {
@@ -50,19 +97,21 @@ pub fn plan_check_prove(
     proof: Option<&Proof>,
 ) -> Result<anyhow::Result<Outcome>, SetupError> {
     let planned = plan::plan(robot, task, settings)?;
-    Ok(prove(robot, planned, proof))
+    Ok(prove(robot, planned, proof, settings.seed))
 }
 
 fn prove(
     robot: &RobotDescription,
     planned: Planned,
     proof: Option<&Proof>,
+    seed: u64,
 ) -> anyhow::Result<Outcome> {
     if !planned.result.feasible() {
         return Ok(Outcome {
             planned,
             checked: None,
             proof: None,
+            refinement: None,
         });
     }
     let traj = planned
@@ -70,15 +119,179 @@ fn prove(
         .trajectory(&planned.result.best_x, planned.result.best_eval.energy_j)
         .context("a feasible design did not decode to a trajectory")?;
     let report = checker::check(&traj, robot);
-    let verdict = match proof {
-        Some(p) if report.passed() => {
-            Some(verify::verify(&traj, robot, p.world, p.config.clone(), true, None)?.verdict)
-        }
-        _ => None,
+    let (Some(p), true) = (proof, report.passed()) else {
+        return Ok(Outcome {
+            planned,
+            checked: Some((traj, report)),
+            proof: None,
+            refinement: None,
+        });
     };
+    let verdict = verify::verify(&traj, robot, p.world, p.config.clone(), true, None)?.verdict;
+    if settled(&verdict) || !p.refine {
+        return Ok(Outcome {
+            planned,
+            checked: Some((traj, report)),
+            proof: Some(verdict),
+            refinement: None,
+        });
+    }
+    let (kept, refinement) = refine(
+        robot,
+        &planned.problem,
+        &planned.result.best_x,
+        (traj, report, verdict),
+        p,
+        seed,
+    )?;
+    let (traj, report, verdict) = kept;
     Ok(Outcome {
         planned,
         checked: Some((traj, report)),
-        proof: verdict,
+        proof: Some(verdict),
+        refinement: Some(refinement),
     })
+}
+
+/// Landed with the errors inside [`REFINE_MARGIN`] of the limits.
+fn settled(v: &Verdict) -> bool {
+    v.landed && miss(v).1 <= REFINE_MARGIN
+}
+
+/// A proved plan: its trajectory, the checker's report, the closed loop's verdict.
+type Proved = (Trajectory, CheckReport, Verdict);
+
+/// How far a verdict is from landing, for keeping the best plan: landed first, then the larger of
+/// the position error over its limit and the rotation error over its limit.
+fn miss(v: &Verdict) -> (bool, f64) {
+    let e = v.touchdown_error_m.unwrap_or(f64::INFINITY) / v.limits.position_m;
+    let r = v.rotation_error_rad.unwrap_or(f64::INFINITY) / v.limits.attitude_rad;
+    (!v.landed, e.max(r))
+}
+
+/// The touchdown's signed errors: along the travel axis (m) and about the rotation axis (rad).
+fn signed_errors(traj: &Trajectory, v: &Verdict) -> Option<(f64, f64)> {
+    let d = v.touchdown_displacement_m?;
+    let turned = v.touchdown_rotation_rad?;
+    let axis = traj.rotation_axis_world;
+    let along = if axis[2] != 0.0 {
+        0.0
+    } else if axis[0] != 0.0 {
+        d[1] - v.planned_displacement_m[1]
+    } else {
+        d[0] - v.planned_displacement_m[0]
+    };
+    Some((along, turned - v.planned_rotation_rad))
+}
+
+/// The next aim of one component: `aim - error / slope`, the slope of error over aim from the
+/// previous proof `(aim, error)` when it is positive and not flatter than a quarter (the response
+/// of a plan to its aim is an increasing one near unit slope: more aim, more travel or turn), else
+/// 1.
+fn secant_step(aim: f64, error: f64, previous: Option<(f64, f64)>) -> f64 {
+    let slope = previous
+        .map(|(a0, e0)| (error - e0) / (aim - a0))
+        .filter(|s| s.is_finite() && *s >= 0.25 && *s <= 4.0)
+        .unwrap_or(1.0);
+    aim - error / slope
+}
+
+fn refine(
+    robot: &RobotDescription,
+    problem: &JumpProblem,
+    x0: &[f64],
+    first: Proved,
+    proof: &Proof,
+    seed: u64,
+) -> anyhow::Result<(Proved, Refinement)> {
+    let step = |aim: Aim, feasible: bool, v: Option<&Verdict>| RefineStep {
+        aim,
+        feasible,
+        landed: v.is_some_and(|v| v.landed),
+        touchdown_error_m: v.and_then(|v| v.touchdown_error_m),
+        rotation_error_rad: v.and_then(|v| v.rotation_error_rad),
+    };
+    let mut steps = vec![step(Aim::default(), true, Some(&first.2))];
+    let mut aim = Aim::default();
+    // The aim and the signed errors of the proof before the last.
+    let mut previous: Option<(Aim, f64, f64)> = None;
+    let mut x = x0.to_vec();
+    let mut last = first;
+    let mut best: Option<Proved> = None;
+    let mut stopped = "iteration limit";
+    let mut scratch = JumpScratch::default();
+    let mut eval = Evaluation::default();
+    let mut worst = [0.0; N_LEVELS];
+    for _ in 0..MAX_REFINE_ITERATIONS {
+        let Some((along, turn)) = signed_errors(&last.0, &last.2) else {
+            stopped = "no touchdown to correct from";
+            break;
+        };
+        if best.as_ref().is_none_or(|b| miss(&last.2) < miss(&b.2)) {
+            best = Some(last.clone());
+        }
+        // Per component: the secant through the last two proofs where they bracket a usable
+        // slope, else the error turned back (a unit slope, what the first step assumes).
+        let next = Aim {
+            travel_m: secant_step(aim.travel_m, along, previous.map(|p| (p.0.travel_m, p.1))),
+            rotation_rad: secant_step(
+                aim.rotation_rad,
+                turn,
+                previous.map(|p| (p.0.rotation_rad, p.2)),
+            ),
+        };
+        previous = Some((aim, along, turn));
+        aim = next;
+        let aimed = problem.with_aim(aim);
+        aimed.evaluate_detailed(&x, &mut scratch, false, &mut eval, &mut worst);
+        if !eval.is_feasible() {
+            let settings = DeSettings {
+                population: REFINE_POPULATION,
+                max_generations: REFINE_GENERATIONS,
+                warm_start: Some(WarmStart {
+                    centre: x.clone(),
+                    spread: REFINE_SPREAD,
+                }),
+                ..cheetah_jump::planner::constraints::planner_de_settings(seed)
+            };
+            let r = optimize(&aimed, &settings);
+            if !r.feasible() {
+                steps.push(step(aim, false, None));
+                stopped = "the aimed task has no feasible design";
+                break;
+            }
+            x = r.best_x;
+            aimed.evaluate_detailed(&x, &mut scratch, false, &mut eval, &mut worst);
+        }
+        let traj = aimed
+            .trajectory(&x, eval.energy_j)
+            .context("a feasible refined design did not decode to a trajectory")?;
+        let report = checker::check(&traj, robot);
+        if !report.passed() {
+            steps.push(step(aim, true, None));
+            stopped = "the checker refused the aimed plan";
+            break;
+        }
+        let v =
+            verify::verify(&traj, robot, proof.world, proof.config.clone(), true, None)?.verdict;
+        steps.push(step(aim, true, Some(&v)));
+        last = (traj, report, v);
+        if settled(&last.2) {
+            stopped = "landed within half the limits";
+            break;
+        }
+    }
+    if best.as_ref().is_none_or(|b| miss(&last.2) < miss(&b.2)) {
+        best = Some(last);
+    }
+    let kept = best.expect("the first proof is kept at least");
+    let converged = kept.2.landed;
+    Ok((
+        kept,
+        Refinement {
+            steps,
+            converged,
+            stopped: stopped.to_string(),
+        },
+    ))
 }

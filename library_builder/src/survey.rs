@@ -24,8 +24,10 @@ pub struct Row {
     pub landed: bool,
     pub takeoff: String,
     pub energy_j: Option<f64>,
+    /// Planning, proof and refinement, s.
     pub plan_wall_time_s: f64,
     pub verdict: Option<cheetah_jump::judge::Verdict>,
+    pub refinement: Option<crate::pipeline::Refinement>,
 }
 
 /// The counts of one robot and motion.
@@ -61,12 +63,17 @@ pub fn survey(
     seeds: std::ops::RangeInclusive<u64>,
     world: &World,
     config: &ControllerConfig,
+    refine: bool,
     json: bool,
 ) -> anyhow::Result<i32> {
     if seeds.is_empty() {
         bail!("--seeds: give at least one seed");
     }
-    let proof = Proof { world, config };
+    let proof = Proof {
+        world,
+        config,
+        refine,
+    };
     let mut rows = Vec::new();
     let mut counts = Vec::new();
     for robot in robots {
@@ -75,6 +82,7 @@ pub fn survey(
             task.ground_friction = Some(world.ground_friction);
             let mut these = Vec::new();
             for seed in seeds.clone() {
+                let started = std::time::Instant::now();
                 let o = pipeline::plan_check_prove(
                     robot,
                     &task,
@@ -83,12 +91,7 @@ pub fn survey(
                 )
                 .map_err(|e| anyhow::anyhow!("{}: {motion}: {e}", robot.name))?
                 .with_context(|| format!("{}: {motion}, seed {seed}", robot.name))?;
-                let wall: f64 = o
-                    .planned
-                    .attempts
-                    .iter()
-                    .map(|t| t.wall_time.as_secs_f64())
-                    .sum();
+                let wall = started.elapsed().as_secs_f64();
                 let row = Row {
                     robot: robot.name.clone(),
                     motion,
@@ -100,6 +103,7 @@ pub fn survey(
                     energy_j: o.feasible().then_some(o.planned.result.best_eval.energy_j),
                     plan_wall_time_s: wall,
                     verdict: o.proof,
+                    refinement: o.refinement,
                 };
                 if !json {
                     eprintln!(

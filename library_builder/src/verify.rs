@@ -37,6 +37,21 @@ pub struct VerifyRun {
     pub samples: Vec<TruthSample>,
     /// The controller's state at each sample.
     pub states: Vec<StateId>,
+    /// Compute time of each control tick (`Controller::tick` alone), us.
+    pub tick_compute_us: Vec<f64>,
+}
+
+impl VerifyRun {
+    /// Median, 99th percentile and largest tick compute time, us.
+    pub fn tick_percentiles_us(&self) -> [f64; 3] {
+        let mut t = self.tick_compute_us.clone();
+        t.sort_by(f64::total_cmp);
+        let at = |q: f64| {
+            t.get(((t.len() as f64 - 1.0) * q).round() as usize)
+                .copied()
+        };
+        [at(0.5), at(0.99), t.last().copied()].map(|v| v.unwrap_or(f64::NAN))
+    }
 }
 
 /// Plays `traj` on `robot` in `world` with the controller configuration `config` (its `dt_s` is
@@ -84,6 +99,7 @@ pub fn verify(
             + 1;
     let mut truth = Vec::with_capacity(max_ticks);
     let mut states = Vec::with_capacity(max_ticks);
+    let mut tick_compute_us = Vec::with_capacity(max_ticks);
     let mut collisions = Vec::new();
     let mut rejected = 0;
     let mut t_s = 0.0;
@@ -119,7 +135,9 @@ pub fn verify(
         if let Some(w) = log.as_mut() {
             w.write_message(utime_us, "simulator_state", &gt)?;
         }
+        let tick_start = std::time::Instant::now();
         ctrl.tick(&input, &mut output);
+        tick_compute_us.push(tick_start.elapsed().as_secs_f64() * 1e6);
         // On every change of state or of wire state (the jump's takeoff and flight are one state).
         let wire = output.status.wire_state as i8;
         if let (Some(w), true) = (
@@ -184,5 +202,6 @@ pub fn verify(
         verdict: judge(traj, &truth, &facts),
         samples: truth,
         states,
+        tick_compute_us,
     })
 }

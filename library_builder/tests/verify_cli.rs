@@ -68,7 +68,8 @@ fn verify_lands_the_plan_the_lcm_closed_loop_lands_and_refuses_a_push_taken_away
         "flight {flight} s, planned {planned} s"
     );
 
-    // Without its stance torques the robot cannot jump: not landed, exit 5, and said why.
+    // Without its stance torques the open-loop playback cannot jump: with the stance feedback off,
+    // not landed, exit 5, and said why.
     let mut t = cheetah_jump::trajectory::Trajectory::load(&path).unwrap();
     let takeoff = t.phase_times.takeoff_s;
     for f in t.frames.iter_mut().filter(|f| f.t_s <= takeoff) {
@@ -76,10 +77,18 @@ fn verify_lands_the_plan_the_lcm_closed_loop_lands_and_refuses_a_push_taken_away
     }
     let weak = dir.join("no-push.traj.json");
     t.save(&weak).unwrap();
-    let (code, v) = verify_json(&weak, &[]);
+    let mut open_loop = cheetah_jump::controller::ControllerConfig::default();
+    open_loop.stance_control.enabled = false;
+    let config = dir.join("open-loop.yaml");
+    cheetah_jump::yaml::save(&open_loop, &config).unwrap();
+    let (code, v) = verify_json(&weak, &["--config", config.to_str().unwrap()]);
     assert_eq!(code, 5, "{v}");
     assert_eq!(v["landed"], false);
     assert!(!v["problems"].as_array().unwrap().is_empty(), "{v}");
+    // The stance feedback alone makes the planned forces from the body's error: the plan lands
+    // without its feed-forward torques.
+    let (code, v) = verify_json(&weak, &[]);
+    assert_eq!(code, 0, "{v}");
 
     // A trajectory of one robot is not played on another.
     let o = bin()

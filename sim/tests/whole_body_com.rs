@@ -41,3 +41,41 @@ fn the_root_crates_com_equals_the_simulators() {
         assert!(worst < 1e-12, "{name}: CoM differs by {worst} m");
     }
 }
+
+/// The root crate's composite inertia (the robot as one rigid body with its joints locked) against
+/// the simulator's: the base block of its composite-rigid-body mass matrix is the same body's
+/// spatial inertia at the trunk origin, [[I_c + m [c]x [c]x^T, m [c]x], [m [c]x^T, m 1]].
+#[test]
+fn the_root_crates_composite_inertia_equals_the_simulators() {
+    use cheetah_jump::robot::com::composite_inertia_body;
+    for name in ["mini-cheetah", "mini-cheetah-paper"] {
+        let r = RobotDescription::builtin(name).unwrap();
+        let mut sim = Simulator::new(&r, &World::flat()).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut worst: f64 = 0.0;
+        for _ in 0..100 {
+            let mut s = sim.state.clone();
+            let mut q = [0.0; 12];
+            for (i, qi) in q.iter_mut().enumerate() {
+                *qi = rng.random_range(-2.5..2.5);
+                s.q_rad[i] = *qi;
+            }
+            sim.set_state(s);
+            sim.ws.update_kinematics(&sim.model, &sim.state);
+            let h = sim.ws.crba(&sim.model);
+            let m = h[(3, 3)];
+            // m [c]x is the upper right block.
+            let mc = h.fixed_view::<3, 3>(0, 3);
+            let c = Vector3::new(mc[(2, 1)], mc[(0, 2)], mc[(1, 0)]) / m;
+            let i_origin = h.fixed_view::<3, 3>(0, 0).into_owned();
+            let want =
+                i_origin - m * (nalgebra::Matrix3::identity() * c.dot(&c) - c * c.transpose());
+            let (mass, com, got) = composite_inertia_body(&r, &q);
+            worst = worst
+                .max((mass - m).abs())
+                .max((com - c).norm())
+                .max((got - want).norm());
+        }
+        assert!(worst < 1e-9, "{name}: composite inertia differs by {worst}");
+    }
+}

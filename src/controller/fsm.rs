@@ -1,8 +1,10 @@
 //! The state machine: configuration, the per-tick order (input checks, requests, the state's
 //! command, limit checks, the final guard, the status) and the transitions
 //! passive -> stand_up -> stand -> crouch -> jump -> landing -> stand, any -> fault -> passive.
+use super::body_control::BodyControl;
 use super::crouch::Crouch;
 use super::fault::Fault;
+use super::force_qp::{ForceQp, QpWeights};
 use super::jump::Jump;
 use super::landing::Landing;
 use super::passive::Passive;
@@ -15,7 +17,10 @@ use super::{
     TickOutput, WireState, NUM_JOINTS,
 };
 use crate::robot::{LegKinematics, RobotDescription, NUM_LEGS};
-use nalgebra::Rotation3;
+use nalgebra::{Matrix3, Rotation3};
+
+/// Smallest normal force of a foot the body controllers count as in contact, N.
+const FZ_MIN_N: f64 = 2.0;
 
 /// Joint PD gains per joint kind (ab/ad, hip, knee).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -88,6 +93,25 @@ pub struct ControllerConfig {
     pub landing_tilt_limit_rad: f64,
     /// Measured joint angles may exceed the robot's limits by this much, rad.
     pub joint_limit_margin_rad: f64,
+    /// Body feedback in stance: while the plan has feet down, the jump state tracks the plan's CoM
+    /// and attitude with a feedback wrench added to the planned forces, distributed over the
+    /// stance feet by the force QP (plans with a body only; `.dat` files play open loop).
+    pub stance_control: BodyControl,
+    /// The landing's balance controller: the feet that are down hold the body with forces from the
+    /// QP towards rest over them (level, stand height); the others swing to the landing posture.
+    /// Off: the low-pass filter on the joint targets alone, for every leg.
+    pub landing_control: BodyControl,
+    /// The QP's friction pyramids use this fraction of the plan's ground friction.
+    pub friction_fraction: f64,
+    /// Touchdown and the landing's contacts: a foot is down when it is within
+    /// `contact_height_m` of the landing ground and the ground force the drives' torques imply
+    /// is at least this, N (0: by height alone).
+    pub contact_force_n: f64,
+    /// Joint PD of a leg under force control in the landing, towards the landing filter's target
+    /// (N m / rad, N m s / rad): soft, so that the QP's forces carry the body while the ab/ad joint
+    /// does not splay under the tangential force.
+    pub landing_stance_kp: [f64; 3],
+    pub landing_stance_kd: [f64; 3],
 }
 
 impl Default for ControllerConfig {
@@ -121,6 +145,28 @@ impl Default for ControllerConfig {
             attitude_tol_rad: 1.0,
             landing_tilt_limit_rad: 1.2,
             joint_limit_margin_rad: 0.3,
+            stance_control: BodyControl {
+                enabled: true,
+                kp_pos_1_s2: [60.0, 60.0, 60.0],
+                kd_vel_1_s: [12.0, 12.0, 12.0],
+                kp_rot_1_s2: [80.0, 80.0, 80.0],
+                kd_omega_1_s: [12.0, 12.0, 12.0],
+                fz_max_n: 300.0,
+                weights: QpWeights::default(),
+            },
+            landing_control: BodyControl {
+                enabled: true,
+                kp_pos_1_s2: [30.0, 30.0, 80.0],
+                kd_vel_1_s: [10.0, 10.0, 14.0],
+                kp_rot_1_s2: [80.0, 80.0, 40.0],
+                kd_omega_1_s: [12.0, 12.0, 8.0],
+                fz_max_n: 300.0,
+                weights: QpWeights::default(),
+            },
+            friction_fraction: 0.9,
+            contact_force_n: 10.0,
+            landing_stance_kp: [20.0, 3.0, 3.0],
+            landing_stance_kd: [0.5, 0.3, 0.3],
         }
     }
 }
@@ -186,6 +232,23 @@ impl ControllerConfig {
         for v in &self.fault_kd {
             nonneg("fault_kd", *v)?;
         }
+        for (name, c) in [
+            ("stance_control", &self.stance_control),
+            ("landing_control", &self.landing_control),
+        ] {
+            for v in c.numbers() {
+                nonneg(name, v)?;
+            }
+            pos(name, c.fz_max_n)?;
+        }
+        pos("friction_fraction", self.friction_fraction)?;
+        nonneg("contact_force_n", self.contact_force_n)?;
+        for v in &self.landing_stance_kp {
+            nonneg("landing_stance_kp", *v)?;
+        }
+        for v in &self.landing_stance_kd {
+            nonneg("landing_stance_kd", *v)?;
+        }
         if self.contact_min_feet == 0 || self.contact_min_feet > 4 {
             return Err(ControllerError::Config {
                 field: "contact_min_feet",
@@ -224,6 +287,11 @@ pub(crate) struct Ctx<'a> {
     pub weight_per_foot_n: f64,
     pub pivots_body_m: [[f64; 3]; NUM_LEGS],
     pub foot_radius_m: f64,
+    /// The lumped body the body controllers act on: mass, kg, and inertia, body frame, kg m^2.
+    pub mass_kg: f64,
+    pub inertia_body_kg_m2: Matrix3<f64>,
+    /// Trunk height above the feet at the stand posture, m.
+    pub stand_height_m: f64,
     pub playable: Option<&'a dyn Playable>,
     /// Measured attitude (identity when the estimate is unusable).
     pub rot: Rotation3<f64>,
@@ -232,6 +300,9 @@ pub(crate) struct Ctx<'a> {
     pub faults: u32,
 }
 
+// The states live in place: boxing the jump's (its playback sample with the planned body) would
+// allocate at a transition, inside the tick.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug)]
 enum State {
     Passive(Passive),
@@ -266,6 +337,9 @@ struct Fixed {
     weight_per_foot_n: f64,
     pivots_body_m: [[f64; 3]; NUM_LEGS],
     foot_radius_m: f64,
+    mass_kg: f64,
+    inertia_body_kg_m2: Matrix3<f64>,
+    stand_height_m: f64,
     playable: Option<Box<dyn Playable>>,
     first_frame_q_rad: [f64; NUM_JOINTS],
 }
@@ -280,6 +354,9 @@ impl Fixed {
             weight_per_foot_n: self.weight_per_foot_n,
             pivots_body_m: self.pivots_body_m,
             foot_radius_m: self.foot_radius_m,
+            mass_kg: self.mass_kg,
+            inertia_body_kg_m2: self.inertia_body_kg_m2,
+            stand_height_m: self.stand_height_m,
             playable: self.playable.as_deref(),
             tilt_rad: safety::tilt_from_upright(&rot),
             rot,
@@ -301,6 +378,8 @@ pub struct Controller {
     active_request: i64,
     faults: u32,
     torque_clamps: u64,
+    /// The body controllers' force distribution (built once, solved without allocating).
+    qp: ForceQp,
 }
 
 impl Controller {
@@ -322,9 +401,30 @@ impl Controller {
             first_frame_q_rad = s.joints.q_rad;
         }
         let stand_q_rad = std::array::from_fn(|i| robot.stand_q_rad[i % 3]);
+        let kin = LegKinematics::new(robot);
+        let stand_height_m = -kin
+            .foot_pos_hip(0, &nalgebra::Vector3::from(robot.stand_q_rad))
+            .z;
+        let ground_friction = playable
+            .as_deref()
+            .map_or(crate::planner::task::DEFAULT_GROUND_FRICTION, |p| {
+                p.ground_friction()
+            });
+        let qp = ForceQp::new(cfg.friction_fraction * ground_friction, FZ_MIN_N).map_err(|e| {
+            ControllerError::Config {
+                field: "friction_fraction",
+                reason: e.to_string(),
+            }
+        })?;
         Ok(Self {
+            qp,
             fixed: Fixed {
-                kin: LegKinematics::new(robot),
+                kin,
+                mass_kg: robot.srb.mass_kg,
+                inertia_body_kg_m2: Matrix3::from_diagonal(&nalgebra::Vector3::from(
+                    robot.srb_inertia_body_diag_kg_m2(),
+                )),
+                stand_height_m,
                 weight_per_foot_n: robot.srb.mass_kg * 9.81 / NUM_LEGS as f64,
                 pivots_body_m: std::array::from_fn(|leg| robot.abad_pivot_body_m(leg)),
                 foot_radius_m: robot.legs.foot_radius_m,
@@ -414,8 +514,8 @@ impl Controller {
                 State::StandUp(s) => s.run(&ctx, &inp, &mut cmd),
                 State::Stand(s) => s.run(&ctx, &inp, &mut cmd),
                 State::Crouch(s) => s.run(&ctx, &inp, &mut cmd),
-                State::Jump(s) => s.run(&ctx, &inp, &mut cmd),
-                State::Landing(s) => s.run(&ctx, &inp, &mut cmd),
+                State::Jump(s) => s.run(&ctx, &inp, &mut cmd, &mut self.qp),
+                State::Landing(s) => s.run(&ctx, &inp, &mut cmd, &mut self.qp),
                 State::Fault(s) => s.run(&ctx, &inp, &mut cmd),
             };
             detail = step.detail;
@@ -532,16 +632,30 @@ impl Controller {
             )),
             (StateId::Jump, _) => State::Jump(Jump::enter(&ctx, inp)),
             (StateId::Landing, prev) => {
-                let (t0, heading, by_contact, feet) = match prev {
-                    State::Jump(j) => (j.t0_s, j.heading, j.by_contact, j.feet_down),
+                let (t0, heading, by_contact, feet, ground, balance) = match prev {
+                    State::Jump(j) => (
+                        j.t0_s,
+                        j.heading,
+                        j.by_contact,
+                        j.feet_down,
+                        j.landing_ground_z_m(&ctx),
+                        j.anchor_world_m.is_some(),
+                    ),
                     _ => (
                         inp.t_s,
                         Rotation3::identity(),
                         false,
-                        Jump::feet_down(&ctx, inp),
+                        super::contact::feet_down(&ctx, inp, 0.0),
+                        0.0,
+                        false,
                     ),
                 };
-                State::Landing(Landing::enter(&ctx, inp, t0, heading, by_contact, feet))
+                let landing = Landing::enter(&ctx, inp, t0, heading, by_contact, feet, ground);
+                State::Landing(if balance {
+                    landing
+                } else {
+                    landing.filter_only()
+                })
             }
             (StateId::Fault, _) => State::Fault(Fault::enter(
                 inp,

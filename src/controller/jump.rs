@@ -1,14 +1,23 @@
 //! Jump: playback of the trajectory. Every tick samples it at the time since entry (linear
 //! interpolation between frames, so any control rate works) and sends joint PD plus the
-//! trajectory's feed-forward torque. Leaves to landing at the trajectory's end, or earlier when a
-//! touchdown is detected: after at least `min_flight_s` of planned flight (no planned contact), at
-//! least `contact_min_feet` feet within `contact_height_m` of the ground (foot height from the state
-//! estimate and the leg kinematics). The safety checks stay on: the body attitude is compared with
-//! the planned one, turned to the heading measured at entry.
+//! trajectory's feed-forward torque. While the plan has feet on the ground and carries its body
+//! motion (the planner's trajectories), the stance feedback (`stance_control`) adds the torques of
+//! the foot forces that correct the trunk towards the plan's CoM and attitude: the feedback wrench
+//! plus the planned one, distributed over the stance feet by the force QP, minus the planned forces
+//! the feed-forward already holds. Leaves to landing at the trajectory's end, or earlier on
+//! touchdown: after at least `min_flight_s` of planned flight, at least `contact_min_feet` feet
+//! down (`contact::feet_down`: near the landing ground and loaded). The safety checks stay on: the
+//! body attitude is compared with the planned one, turned to the heading measured at entry.
+use super::body_control::{
+    add_foot_force_torques, distribute, feedback_wrench, wrench_of, BodyState, BodyTarget,
+};
+use super::contact;
+use super::force_qp::ForceQp;
 use super::fsm::{Ctx, Step};
 use super::playable::PlaybackSample;
 use super::safety::AttitudeRef;
 use super::{Detail, LegCommand, StateId, TickInput};
+use crate::robot::NUM_LEGS;
 use nalgebra::{Rotation3, Vector3};
 
 #[derive(Clone, Copy, Debug)]
@@ -16,13 +25,18 @@ pub struct Jump {
     pub t0_s: f64,
     /// Turns the plan's start frame to the measured heading.
     pub heading: Rotation3<f64>,
+    /// The plan's start frame's origin in the world: the measured trunk at entry minus the plan's
+    /// first CoM position (turned to the heading); None for a plan without its body motion.
+    pub anchor_world_m: Option<Vector3<f64>>,
     flight_s: f64,
     t_prev_s: f64,
     pub sample: PlaybackSample,
     pub t_play_s: f64,
     /// Set when leaving: touchdown detected (else the trajectory ended) and the feet down then.
     pub by_contact: bool,
-    pub feet_down: u8,
+    pub feet_down: [bool; NUM_LEGS],
+    /// Ticks of stance feedback whose QP did not solve (the plan's forces were kept).
+    pub qp_failures: u32,
 }
 
 impl Jump {
@@ -39,35 +53,36 @@ impl Jump {
             &Vector3::z_axis(),
             yaw(&ctx.rot) - yaw(&sample.rot_world_body),
         );
+        let anchor_world_m = sample
+            .body
+            .map(|b| Vector3::from(input.est.pos_world_m) - heading * b.com_pos_world_m);
         Self {
             t0_s: input.t_s,
             heading,
+            anchor_world_m,
             flight_s: 0.0,
             t_prev_s: input.t_s,
             sample,
             t_play_s: 0.0,
             by_contact: false,
-            feet_down: 0,
+            feet_down: [false; NUM_LEGS],
+            qp_failures: 0,
         }
     }
 
-    /// Feet within `contact_height_m` (plus the foot radius) of the ground, z = 0.
-    pub(crate) fn feet_down(ctx: &Ctx, input: &TickInput) -> u8 {
-        let mut n = 0;
-        for leg in 0..4 {
-            let o = leg * 3;
-            let p = &input.leg.foot_pos_hip_m;
-            let piv = &ctx.pivots_body_m[leg];
-            let p_body = Vector3::new(piv[0] + p[o], piv[1] + p[o + 1], piv[2] + p[o + 2]);
-            let z = input.est.pos_world_m[2] + (ctx.rot * p_body).z;
-            if z <= ctx.cfg.contact_height_m + ctx.foot_radius_m {
-                n += 1;
-            }
-        }
-        n
+    /// Height of the ground the plan lands on, world, m.
+    pub(crate) fn landing_ground_z_m(&self, ctx: &Ctx) -> f64 {
+        self.anchor_world_m.map_or(0.0, |a| a.z)
+            + ctx.playable.map_or(0.0, |p| p.landing_ground_m())
     }
 
-    pub(crate) fn run(&mut self, ctx: &Ctx, input: &TickInput, cmd: &mut LegCommand) -> Step {
+    pub(crate) fn run(
+        &mut self,
+        ctx: &Ctx,
+        input: &TickInput,
+        cmd: &mut LegCommand,
+        qp: &mut ForceQp,
+    ) -> Step {
         *cmd = LegCommand::zero_torque();
         let Some(p) = ctx.playable else {
             // Not reachable: requests are refused without a trajectory. Land in place.
@@ -81,6 +96,7 @@ impl Jump {
         cmd.qd_des_rad_s = j.qd_rad_s;
         cmd.tau_ff_n_m = j.tau_n_m;
         ctx.cfg.jump_gains.apply(cmd);
+        self.stance_feedback(ctx, input, cmd, qp);
 
         let dt = (input.t_s - self.t_prev_s).max(0.0);
         self.t_prev_s = input.t_s;
@@ -89,8 +105,10 @@ impl Jump {
         } else {
             self.flight_s += dt;
         }
-        self.feet_down = Self::feet_down(ctx, input);
-        if self.flight_s >= ctx.cfg.min_flight_s && self.feet_down >= ctx.cfg.contact_min_feet {
+        self.feet_down = contact::feet_down(ctx, input, self.landing_ground_z_m(ctx));
+        if self.flight_s >= ctx.cfg.min_flight_s
+            && contact::count(&self.feet_down) >= ctx.cfg.contact_min_feet
+        {
             self.by_contact = true;
             return Step::go(StateId::Landing);
         }
@@ -101,6 +119,48 @@ impl Jump {
             t_s: self.t_play_s,
             duration_s: duration,
         })
+    }
+
+    /// The body feedback of the stance phases (see the module's text).
+    fn stance_feedback(
+        &mut self,
+        ctx: &Ctx,
+        input: &TickInput,
+        cmd: &mut LegCommand,
+        qp: &mut ForceQp,
+    ) {
+        let gains = &ctx.cfg.stance_control;
+        let contact = self.sample.contact;
+        let (Some(body), Some(anchor)) = (self.sample.body, self.anchor_world_m) else {
+            return;
+        };
+        if !gains.enabled || !ctx.inputs_fresh || !contact.iter().any(|&c| c) {
+            return;
+        }
+        let state = BodyState::of_tick(ctx, input);
+        let rot = self.heading * self.sample.rot_world_body;
+        let target = BodyTarget {
+            pos_world_m: anchor + self.heading * body.com_pos_world_m,
+            vel_world_m_s: self.heading * body.com_vel_world_m_s,
+            rot_world_body: rot,
+            omega_world_rad_s: rot * body.omega_body_rad_s,
+        };
+        let planned: [Vector3<f64>; NUM_LEGS] = std::array::from_fn(|leg| {
+            if contact[leg] {
+                self.heading * body.grf_world_n[leg]
+            } else {
+                Vector3::zeros()
+            }
+        });
+        let wrench = wrench_of(&state, &planned)
+            + feedback_wrench(gains, ctx.mass_kg, &ctx.inertia_body_kg_m2, &target, &state);
+        let mut forces = [Vector3::zeros(); NUM_LEGS];
+        if !distribute(qp, gains, &state, contact, &wrench, &planned, &mut forces) {
+            self.qp_failures = self.qp_failures.saturating_add(1);
+            return;
+        }
+        let delta: [Vector3<f64>; NUM_LEGS] = std::array::from_fn(|l| forces[l] - planned[l]);
+        add_foot_force_torques(ctx.kin, &input.leg, &ctx.rot, contact, &delta, cmd);
     }
 
     /// Planned attitude of this tick in the measured heading.

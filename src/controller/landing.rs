@@ -1,14 +1,24 @@
 //! Landing: a soft landing by a first-order low-pass filter on the joint targets, from the joint
 //! angles measured at entry towards the trajectory's landing posture, with the (softer) landing
-//! gains and no feed-forward. The filter is the exact discretisation of tau y' + y = x,
+//! gains and no feed-forward; with the balance controller on (`landing_control`, for plans that
+//! carry their body motion), every leg whose foot has come down (`contact::feet_down`) is
+//! force-controlled instead: the force QP's ground forces for a body brought to rest, level, at the
+//! stand height over the feet that are down, with a soft joint PD besides. The filter is the exact discretisation of tau y' + y = x,
 //! `y_k = x + (y_{k-1} - x) exp(-dt / tau)` with the measured dt, so its step response is
 //! `x + (y_0 - x) exp(-t / tau)` at every tick whatever the rate; qd_des is its derivative
 //! `(x - y) / tau`. Leaves to stand after `landing_s`. The attitude must stay near the plan's
 //! (continued past the playback, the body may still be turning in the air) or near upright.
+use super::body_control::{
+    add_foot_force_torques, distribute, feedback_wrench, BodyState, BodyTarget,
+};
+use super::contact;
+use super::force_qp::ForceQp;
 use super::fsm::{Ctx, Step};
 use super::safety::AttitudeRef;
 use super::{Detail, LegCommand, StateId, TickInput, NUM_JOINTS};
-use nalgebra::Rotation3;
+use crate::planner::model::GRAVITY_M_S2;
+use crate::robot::NUM_LEGS;
+use nalgebra::{Rotation3, Vector3, Vector6};
 
 /// A first-order low-pass filter per joint.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -64,7 +74,17 @@ pub struct Landing {
     plan_t0_s: f64,
     heading: Rotation3<f64>,
     by_contact: bool,
-    feet_down: u8,
+    /// Feet that have come down since the landing began (once down, held by force control).
+    pub feet_down: [bool; NUM_LEGS],
+    /// Height of the ground landed on, world, m.
+    ground_z_m: f64,
+    /// Heading at entry: the balance controller levels the body about it.
+    yaw_rad: f64,
+    /// Ticks whose balance QP did not solve (the legs kept the filter's joint targets).
+    pub qp_failures: u32,
+    /// The balance controller may run (plans that carry their body motion; upstream's `.dat`
+    /// plans land as upstream lands them, by the filter alone).
+    balance: bool,
 }
 
 impl Landing {
@@ -74,9 +94,11 @@ impl Landing {
         plan_t0_s: f64,
         heading: Rotation3<f64>,
         by_contact: bool,
-        feet_down: u8,
+        feet_down: [bool; NUM_LEGS],
+        ground_z_m: f64,
     ) -> Self {
         let target_rad = ctx.playable.map_or(ctx.stand_q_rad, |p| p.landing_q_rad());
+        let x = ctx.rot * Vector3::x();
         Self {
             filter: LowPass::new(
                 ctx.bounds.clamp_q(&input.leg.q_rad),
@@ -90,23 +112,103 @@ impl Landing {
             heading,
             by_contact,
             feet_down,
+            ground_z_m,
+            yaw_rad: x.y.atan2(x.x),
+            qp_failures: 0,
+            balance: true,
         }
     }
 
-    pub(crate) fn run(&mut self, ctx: &Ctx, input: &TickInput, cmd: &mut LegCommand) -> Step {
+    /// The landing by the low-pass filter alone, whatever `landing_control` says.
+    pub(crate) fn filter_only(mut self) -> Self {
+        self.balance = false;
+        self
+    }
+
+    pub(crate) fn run(
+        &mut self,
+        ctx: &Ctx,
+        input: &TickInput,
+        cmd: &mut LegCommand,
+        qp: &mut ForceQp,
+    ) -> Step {
         *cmd = LegCommand::zero_torque();
         self.t_now_s = input.t_s;
         self.filter.update(&self.target_rad, input.t_s);
         cmd.q_des_rad = self.filter.y;
         self.filter.rate(&self.target_rad, &mut cmd.qd_des_rad_s);
         ctx.cfg.landing_gains.apply(cmd);
+        if self.balance && ctx.cfg.landing_control.enabled && ctx.inputs_fresh {
+            self.balance(ctx, input, cmd, qp);
+        }
         if input.t_s - self.t0_s >= ctx.cfg.landing_s {
             return Step::go(StateId::Stand);
         }
         Step::stay(Detail::Landing {
             by_contact: self.by_contact,
-            feet_down: self.feet_down,
+            feet_down: contact::count(&self.feet_down),
         })
+    }
+
+    /// The balance controller: the feet that are down push with the QP's forces for a body at
+    /// rest over them, level at the stand height above them; their joints keep a soft PD towards
+    /// the filter's target.
+    fn balance(&mut self, ctx: &Ctx, input: &TickInput, cmd: &mut LegCommand, qp: &mut ForceQp) {
+        let now = contact::feet_down(ctx, input, self.ground_z_m);
+        for (held, down) in self.feet_down.iter_mut().zip(now) {
+            *held |= down;
+        }
+        let n = contact::count(&self.feet_down);
+        if n == 0 {
+            return;
+        }
+        let gains = &ctx.cfg.landing_control;
+        let state = BodyState::of_tick(ctx, input);
+        let mut support = Vector3::zeros();
+        for leg in (0..NUM_LEGS).filter(|&l| self.feet_down[l]) {
+            support += state.pos_world_m + state.foot_rel_world_m[leg];
+        }
+        support /= f64::from(n);
+        let target = BodyTarget {
+            pos_world_m: Vector3::new(support.x, support.y, support.z + ctx.stand_height_m),
+            vel_world_m_s: Vector3::zeros(),
+            rot_world_body: Rotation3::from_axis_angle(&Vector3::z_axis(), self.yaw_rad),
+            omega_world_rad_s: Vector3::zeros(),
+        };
+        let weight = ctx.mass_kg * GRAVITY_M_S2;
+        let share = Vector3::new(0.0, 0.0, weight / f64::from(n));
+        let f_ref: [Vector3<f64>; NUM_LEGS] = std::array::from_fn(|l| {
+            if self.feet_down[l] {
+                share
+            } else {
+                Vector3::zeros()
+            }
+        });
+        let wrench = Vector6::new(0.0, 0.0, weight, 0.0, 0.0, 0.0)
+            + feedback_wrench(gains, ctx.mass_kg, &ctx.inertia_body_kg_m2, &target, &state);
+        let mut forces = [Vector3::zeros(); NUM_LEGS];
+        if !distribute(
+            qp,
+            gains,
+            &state,
+            self.feet_down,
+            &wrench,
+            &f_ref,
+            &mut forces,
+        ) {
+            self.qp_failures = self.qp_failures.saturating_add(1);
+            return;
+        }
+        for leg in (0..NUM_LEGS).filter(|&l| self.feet_down[l]) {
+            for j in 0..3 {
+                let i = leg * 3 + j;
+                cmd.tau_ff_n_m[i] = 0.0;
+                cmd.kp_joint_n_m_rad[i] = ctx.cfg.landing_stance_kp[j];
+                cmd.kd_joint_n_m_s_rad[i] = ctx.cfg.landing_stance_kd[j];
+                cmd.qd_des_rad_s[i] = 0.0;
+            }
+        }
+        add_foot_force_torques(ctx.kin, &input.leg, &ctx.rot, self.feet_down, &forces, cmd);
     }
 
     pub(crate) fn attitude_reference(&self, ctx: &Ctx) -> AttitudeRef {

@@ -3,9 +3,12 @@
 //! leg command and a status. The `cheetah-jump` node (src/main.rs) maps LCM messages to these types
 //! at its edge. One FSM state per file, as in Cheetah-Software's `FSM_States`; the design and the
 //! differences from upstream are in `docs/controller.md`.
+pub mod body_control;
 pub mod compensation;
+pub mod contact;
 pub mod crouch;
 pub mod fault;
+pub mod force_qp;
 pub mod fsm;
 pub mod jump;
 pub mod landing;
@@ -42,6 +45,9 @@ pub struct LegData {
     pub foot_pos_hip_m: [f64; NUM_JOINTS],
     /// Foot velocity relative to the body, hip frame, m/s.
     pub foot_vel_hip_m_s: [f64; NUM_JOINTS],
+    /// Joint torque the drives report (`leg_control_data.tau_est`), N m: what the contact
+    /// estimate reads the ground force from.
+    pub tau_est_n_m: [f64; NUM_JOINTS],
 }
 
 /// `state_estimator` as the controller sees it.

@@ -8,6 +8,18 @@ use crate::robot::NUM_LEGS;
 use crate::trajectory::Trajectory;
 use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 
+/// The planned motion of the body at one instant, in the trajectory's start frame: what the stance
+/// feedback tracks.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlannedBody {
+    /// The planner's CoM, which is the trunk origin the estimator reports, world, m.
+    pub com_pos_world_m: Vector3<f64>,
+    pub com_vel_world_m_s: Vector3<f64>,
+    pub omega_body_rad_s: Vector3<f64>,
+    /// Planned ground force on each foot (from the ground), world, N.
+    pub grf_world_n: [Vector3<f64>; NUM_LEGS],
+}
+
 /// One instant of a trajectory.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlaybackSample {
@@ -17,6 +29,9 @@ pub struct PlaybackSample {
     pub rot_world_body: Rotation3<f64>,
     /// Planned ground contact per leg.
     pub contact: [bool; NUM_LEGS],
+    /// The planned body motion and forces (None: the plan has none to track, as upstream's `.dat`
+    /// files, which are played open loop).
+    pub body: Option<PlannedBody>,
 }
 
 impl Default for PlaybackSample {
@@ -25,6 +40,7 @@ impl Default for PlaybackSample {
             joints: JointTargets::default(),
             rot_world_body: Rotation3::identity(),
             contact: [true; NUM_LEGS],
+            body: None,
         }
     }
 }
@@ -47,6 +63,14 @@ pub trait Playable: Send {
         let mut s = PlaybackSample::default();
         self.sample(t_s, &mut s);
         s.rot_world_body
+    }
+    /// Coulomb friction coefficient of the ground the plan is for. Default: the default world's.
+    fn ground_friction(&self) -> f64 {
+        crate::planner::task::DEFAULT_GROUND_FRICTION
+    }
+    /// Height of the ground the robot lands on above the ground it starts from, m.
+    fn landing_ground_m(&self) -> f64 {
+        0.0
     }
 }
 
@@ -230,10 +254,34 @@ impl Playable for Trajectory {
             qa.to_rotation_matrix()
         };
         out.contact = if w < 0.5 { a.contact } else { b.contact };
+        let lerp3 = |x: &[f64; 3], y: &[f64; 3]| {
+            Vector3::from(*x) + (Vector3::from(*y) - Vector3::from(*x)) * w
+        };
+        out.body = Some(PlannedBody {
+            com_pos_world_m: lerp3(&a.com_pos_world_m, &b.com_pos_world_m),
+            com_vel_world_m_s: lerp3(&a.com_vel_world_m_s, &b.com_vel_world_m_s),
+            omega_body_rad_s: lerp3(&a.omega_body_rad_s, &b.omega_body_rad_s),
+            // The forces of the frame whose contacts are played (a lift-off is a step in both).
+            grf_world_n: std::array::from_fn(|leg| {
+                Vector3::from(if w < 0.5 {
+                    a.grf_world_n[leg]
+                } else {
+                    b.grf_world_n[leg]
+                })
+            }),
+        });
     }
 
     fn motion(&self) -> Option<RequestMotion> {
         request_motion_of(self.task.motion)
+    }
+
+    fn ground_friction(&self) -> f64 {
+        self.task.ground_friction
+    }
+
+    fn landing_ground_m(&self) -> f64 {
+        self.task.dz_m
     }
 
     fn landing_q_rad(&self) -> [f64; NUM_JOINTS] {

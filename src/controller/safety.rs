@@ -66,6 +66,7 @@ pub fn non_finite_input(input: &TickInput) -> Option<Detail> {
         .or_else(|| first_bad(&l.qd_rad_s, "leg_control_data.qd"))
         .or_else(|| first_bad(&l.foot_pos_hip_m, "leg_control_data.p"))
         .or_else(|| first_bad(&l.foot_vel_hip_m_s, "leg_control_data.v"))
+        .or_else(|| first_bad(&l.tau_est_n_m, "leg_control_data.tau_est"))
         .or_else(|| first_bad(&e.pos_world_m, "state_estimator.p"))
         .or_else(|| first_bad(&e.vel_world_m_s, "state_estimator.vWorld"))
         .or_else(|| first_bad(&e.rpy_rad, "state_estimator.rpy"))

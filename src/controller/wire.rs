@@ -21,6 +21,7 @@ pub fn leg_from_lcm(m: &LegControlDataLcmt) -> LegData {
         qd_rad_s: f64s(&m.qd),
         foot_pos_hip_m: f64s(&m.p),
         foot_vel_hip_m_s: f64s(&m.v),
+        tau_est_n_m: f64s(&m.tau_est),
     }
 }
 

@@ -152,7 +152,7 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
     let task = &traj.task;
     let jl = &robot.joints;
     let m = robot.srb.mass_kg;
-    let inertia = Matrix3::from_diagonal(&Vector3::from(robot.srb.inertia_body_diag_kg_m2));
+    let inertia = Matrix3::from_diagonal(&Vector3::from(robot.srb_inertia_body_diag_kg_m2()));
     let dt = traj.dt_s;
     let mut contact = Tracker::new("contact force f_z >= 1 N", "N", 0.0);
     // The planner's cone: the task's ground friction with the planning margin.

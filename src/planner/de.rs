@@ -174,6 +174,18 @@ pub struct DeSettings {
     /// Latin-hypercube initial population instead of independent uniform samples.
     pub latin_hypercube: bool,
     pub fitness: FitnessKind,
+    /// Start near a known design instead of across the bounds (refinement, replanning): the
+    /// first individual is the centre, the others are spread around it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warm_start: Option<WarmStart>,
+}
+
+/// A warm start of DE: a design and how far around it the initial population spreads.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WarmStart {
+    pub centre: Vec<f64>,
+    /// Half-width of the initial box around the centre as a fraction of each variable's range.
+    pub spread: f64,
 }
 
 impl Default for DeSettings {
@@ -189,6 +201,7 @@ impl Default for DeSettings {
             seed: 1,
             latin_hypercube: true,
             fitness: FitnessKind::PriorityCumulative,
+            warm_start: None,
         }
     }
 }
@@ -499,6 +512,19 @@ fn initial_population(
 ) {
     let dim = lower.len();
     let mut perm: Vec<usize> = (0..np).collect();
+    // A warm start shrinks each variable's box to the spread around the centre (inside the bounds).
+    let warm = settings
+        .warm_start
+        .as_ref()
+        .filter(|w| w.centre.len() == dim && w.spread.is_finite() && w.spread >= 0.0);
+    let bounds = |j: usize| match warm {
+        Some(w) => {
+            let half = w.spread * (upper[j] - lower[j]);
+            let c = w.centre[j].clamp(lower[j], upper[j]);
+            ((c - half).max(lower[j]), (c + half).min(upper[j]))
+        }
+        None => (lower[j], upper[j]),
+    };
     for j in 0..dim {
         let mut rng = StreamRng::new(settings.seed, TAG_INIT, j as u64);
         if settings.latin_hypercube {
@@ -509,14 +535,20 @@ fn initial_population(
                 perm.swap(k, rng.below(k + 1));
             }
         }
-        let span = upper[j] - lower[j];
+        let (lo, hi) = bounds(j);
+        let span = hi - lo;
         for i in 0..np {
             let unit = if settings.latin_hypercube {
                 (perm[i] as f64 + rng.uniform()) / np as f64
             } else {
                 rng.uniform()
             };
-            pop[i * dim + j] = lower[j] + unit * span;
+            pop[i * dim + j] = lo + unit * span;
+        }
+    }
+    if let Some(w) = warm {
+        for j in 0..dim {
+            pop[j] = w.centre[j].clamp(lower[j], upper[j]);
         }
     }
 }

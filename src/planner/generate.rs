@@ -16,10 +16,16 @@ impl JumpProblem {
         }
     }
 
-    /// Target CoM at touchdown, world, m.
+    /// Where the plan's CoM touches down, world, m: the task's target plus the aim along the
+    /// travel axis.
     pub fn landing_com_world(&self) -> [f64; 3] {
         let z = self.land_height_m + self.task.dz_m;
-        [self.task.dx_m, self.task.dy_m, z]
+        let a = self.aim.travel_m;
+        match self.plane {
+            MotionPlane::Sagittal => [self.task.dx_m + a, self.task.dy_m, z],
+            MotionPlane::Lateral => [self.task.dx_m, self.task.dy_m + a, z],
+            MotionPlane::Yaw => [self.task.dx_m, self.task.dy_m, z],
+        }
     }
 
     /// The trajectory of design `x`, or None if `x` does not decode to a touchdown.
@@ -93,6 +99,7 @@ impl JumpProblem {
             energy_j,
             landing_com_world_m: land,
             landing_rotation_rad: self.theta_target_rad,
+            aim: (!self.aim.is_zero()).then_some(self.aim),
             frames,
         })
     }

@@ -361,9 +361,12 @@ pub struct JumpProblem {
     pub start_height_range_m: (f64, f64),
     /// CoM height above the landing ground at touchdown (the stand posture), m.
     pub land_height_m: f64,
-    /// Target along the travel axis, m, and target planar angle, rad.
+    /// Where the plan lands along the travel axis, m, and at which planar angle, rad: the task's
+    /// target plus `aim`.
     pub s_target_m: f64,
     pub theta_target_rad: f64,
+    /// How far from the task's target the plan aims (refinement against the closed loop).
+    pub aim: Aim,
     pub q_start: [Vector3<f64>; NUM_LEGS],
     pub q_land: [Vector3<f64>; NUM_LEGS],
     pub q_tuck: [Vector3<f64>; NUM_LEGS],
@@ -379,6 +382,23 @@ pub struct JumpProblem {
     pub upper: Vec<f64>,
     pub names: &'static [&'static str],
     pub dt_s: f64,
+}
+
+/// An offset of the point a plan lands on from the task's target: the closed loop's error turned
+/// back (`jump-library plan` refines a plan by aiming it where the robot then lands on the target).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Aim {
+    /// Along the motion's travel axis, m (0 for the spin).
+    pub travel_m: f64,
+    /// About the motion's rotation axis, rad, in the planar angle's sense.
+    pub rotation_rad: f64,
+}
+
+impl Aim {
+    pub fn is_zero(&self) -> bool {
+        self.travel_m == 0.0 && self.rotation_rad == 0.0
+    }
 }
 
 fn rot_about(plane: MotionPlane, theta: f64) -> Rotation3<f64> {
@@ -402,7 +422,7 @@ impl JumpProblem {
         let m = task.motion;
         let plane = m.plane();
         let mass = robot.srb.mass_kg;
-        let inertia = robot.srb.inertia_body_diag_kg_m2;
+        let inertia = robot.srb_inertia_body_diag_kg_m2();
         let inertia_axis = match plane {
             MotionPlane::Sagittal => inertia[1],
             MotionPlane::Lateral => inertia[0],
@@ -535,6 +555,7 @@ impl JumpProblem {
             land_height_m: land_height,
             s_target_m: travel,
             theta_target_rad: theta_target,
+            aim: Aim::default(),
             q_start,
             q_land,
             q_tuck,
@@ -548,6 +569,24 @@ impl JumpProblem {
         };
         p.set_bounds(dir);
         Ok(p)
+    }
+
+    /// The same problem aiming at the task's target plus `aim` (the design vector and its bounds
+    /// are unchanged).
+    pub fn with_aim(&self, aim: Aim) -> JumpProblem {
+        let mut p = self.clone();
+        let travel = if self.plane == MotionPlane::Yaw {
+            0.0
+        } else {
+            aim.travel_m
+        };
+        p.s_target_m = self.s_target_m - self.aim.travel_m + travel;
+        p.theta_target_rad = self.theta_target_rad - self.aim.rotation_rad + aim.rotation_rad;
+        p.aim = Aim {
+            travel_m: travel,
+            rotation_rad: aim.rotation_rad,
+        };
+        p
     }
 
     /// Bounds of every design variable from the robot and the motion (see docs/formulation.md).

@@ -35,45 +35,83 @@ fn rot_y_t(q: f64) -> Matrix3<f64> {
     Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
 }
 
+/// One rigid body of a leg in the trunk frame: mass, kg; CoM position, m; orientation (trunk from
+/// body); inertia about its CoM in its own axes, kg m^2.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LegBody {
+    pub mass_kg: f64,
+    pub com_body_m: Vector3<f64>,
+    pub rot_body_link: Matrix3<f64>,
+    pub inertia_com_kg_m2: Matrix3<f64>,
+}
+
+/// A link's inertia about its CoM in its own axes, mirrored in y for right legs.
+fn link_inertia(link: &LinkInertia, leg: usize) -> Matrix3<f64> {
+    let flip = Matrix3::from_diagonal(&Vector3::new(1.0, side_sign(leg), 1.0));
+    flip * Matrix3::from_fn(|r, c| link.inertia_com_kg_m2[r][c]) * flip
+}
+
+/// The rigid bodies of one leg: its three links and its three rotors (the ab/ad rotor rides on the
+/// trunk, so it does not move with the joints; a rotor's inertia is the description's with the
+/// spin axis along z turned onto its joint's axis).
+pub fn leg_bodies_body(robot: &RobotDescription, leg: usize, q: &Vector3<f64>) -> [LegBody; 6] {
+    let g = &robot.legs;
+    let m_rot = robot.rotors.mass_kg;
+    let d = robot.rotors.inertia_diag_kg_m2;
+    let rotor_x = Matrix3::from_diagonal(&Vector3::new(d[2], d[1], d[0]));
+    let rotor_y = Matrix3::from_diagonal(&Vector3::new(d[0], d[2], d[1]));
+    let pivot = Vector3::from(robot.abad_pivot_body_m(leg));
+    // Ab/ad link coordinates to trunk coordinates.
+    let r_abad = rot_x_t(q[0]);
+    // Thigh coordinates to ab/ad coordinates: the half turn about z, then the hip joint.
+    let half_turn = Matrix3::from_diagonal(&Vector3::new(-1.0, -1.0, 1.0));
+    let r_thigh = r_abad * half_turn * rot_y_t(q[1]);
+    let thigh_origin = pivot + r_abad * with_leg_signs([0.0, g.abad_link_m, 0.0], leg);
+    // Shank coordinates to thigh coordinates.
+    let r_shank = r_thigh * rot_y_t(q[2]);
+    let shank_origin = thigh_origin + r_thigh * with_leg_signs([0.0, 0.0, -g.hip_link_m], leg);
+    let link = |l: &LinkInertia, origin: Vector3<f64>, rot: Matrix3<f64>| LegBody {
+        mass_kg: l.mass_kg,
+        com_body_m: origin + rot * link_com(l, leg),
+        rot_body_link: rot,
+        inertia_com_kg_m2: link_inertia(l, leg),
+    };
+    let rotor = |pos: Vector3<f64>, rot: Matrix3<f64>, inertia: Matrix3<f64>| LegBody {
+        mass_kg: m_rot,
+        com_body_m: pos,
+        rot_body_link: rot,
+        inertia_com_kg_m2: inertia,
+    };
+    [
+        link(&robot.abad_link, pivot, r_abad),
+        link(&robot.hip_link, thigh_origin, r_thigh),
+        link(&robot.knee_link, shank_origin, r_shank),
+        rotor(
+            with_leg_signs(g.abad_rotor_body_m, leg),
+            Matrix3::identity(),
+            rotor_x,
+        ),
+        rotor(
+            pivot + r_abad * with_leg_signs(g.hip_rotor_abad_m, leg),
+            r_abad * half_turn,
+            rotor_y,
+        ),
+        rotor(
+            thigh_origin + r_thigh * with_leg_signs(g.knee_rotor_thigh_m, leg),
+            r_thigh,
+            rotor_y,
+        ),
+    ]
+}
+
 /// The point masses of one leg, (kg, trunk-frame position m): its three links at their CoMs and
-/// its three rotors (the ab/ad rotor rides on the trunk, so it does not move with the joints).
+/// its three rotors.
 pub fn leg_mass_points_body(
     robot: &RobotDescription,
     leg: usize,
     q: &Vector3<f64>,
 ) -> [(f64, Vector3<f64>); 6] {
-    let g = &robot.legs;
-    let m_rot = robot.rotors.mass_kg;
-    let pivot = Vector3::from(robot.abad_pivot_body_m(leg));
-    // Ab/ad link coordinates to trunk coordinates.
-    let r_abad = rot_x_t(q[0]);
-    let abad = |p: Vector3<f64>| pivot + r_abad * p;
-    // Thigh coordinates to ab/ad coordinates: the half turn about z, then the hip joint.
-    let half_turn = Matrix3::from_diagonal(&Vector3::new(-1.0, -1.0, 1.0));
-    let r_thigh = half_turn * rot_y_t(q[1]);
-    let thigh_origin = with_leg_signs([0.0, g.abad_link_m, 0.0], leg);
-    let thigh = |p: Vector3<f64>| abad(thigh_origin + r_thigh * p);
-    // Shank coordinates to thigh coordinates.
-    let r_shank = rot_y_t(q[2]);
-    let shank_origin = with_leg_signs([0.0, 0.0, -g.hip_link_m], leg);
-    let shank = |p: Vector3<f64>| thigh(shank_origin + r_shank * p);
-    [
-        (
-            robot.abad_link.mass_kg,
-            abad(link_com(&robot.abad_link, leg)),
-        ),
-        (
-            robot.hip_link.mass_kg,
-            thigh(link_com(&robot.hip_link, leg)),
-        ),
-        (
-            robot.knee_link.mass_kg,
-            shank(link_com(&robot.knee_link, leg)),
-        ),
-        (m_rot, with_leg_signs(g.abad_rotor_body_m, leg)),
-        (m_rot, abad(with_leg_signs(g.hip_rotor_abad_m, leg))),
-        (m_rot, thigh(with_leg_signs(g.knee_rotor_thigh_m, leg))),
-    ]
+    leg_bodies_body(robot, leg, q).map(|b| (b.mass_kg, b.com_body_m))
 }
 
 /// Mass (kg) and first mass moment (kg m, trunk frame about the trunk origin) of one leg.
@@ -102,6 +140,39 @@ pub fn com_body_m(robot: &RobotDescription, q: &[f64; 12]) -> Vector3<f64> {
         moment += mm;
     }
     moment / mass
+}
+
+/// The whole robot as one rigid body with its joints locked at `q` (index leg * 3 + joint): mass,
+/// kg; CoM relative to the trunk origin, trunk frame, m; inertia about that CoM in trunk axes,
+/// kg m^2. This is the inertia the single-rigid-body model has at that posture.
+pub fn composite_inertia_body(
+    robot: &RobotDescription,
+    q: &[f64; 12],
+) -> (f64, Vector3<f64>, Matrix3<f64>) {
+    let b = &robot.body;
+    let trunk = LegBody {
+        mass_kg: b.mass_kg,
+        com_body_m: Vector3::from(b.com_link_m),
+        rot_body_link: Matrix3::identity(),
+        inertia_com_kg_m2: Matrix3::from_fn(|r, c| b.inertia_com_kg_m2[r][c]),
+    };
+    let mut bodies = vec![trunk];
+    for leg in 0..NUM_LEGS {
+        let ql = Vector3::new(q[leg * 3], q[leg * 3 + 1], q[leg * 3 + 2]);
+        bodies.extend(leg_bodies_body(robot, leg, &ql));
+    }
+    let mass: f64 = bodies.iter().map(|b| b.mass_kg).sum();
+    let com = bodies
+        .iter()
+        .fold(Vector3::zeros(), |acc, b| acc + b.com_body_m * b.mass_kg)
+        / mass;
+    let mut inertia = Matrix3::zeros();
+    for b in &bodies {
+        let r = b.com_body_m - com;
+        inertia += b.rot_body_link * b.inertia_com_kg_m2 * b.rot_body_link.transpose()
+            + b.mass_kg * (Matrix3::identity() * r.dot(&r) - r * r.transpose());
+    }
+    (mass, com, inertia)
 }
 
 #[cfg(test)]

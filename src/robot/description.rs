@@ -55,8 +55,11 @@ pub struct LinkInertia {
 pub struct SrbParams {
     /// Total mass of the robot, kg.
     pub mass_kg: f64,
-    /// Diagonal of the body-frame inertia about the CoM, kg m^2 (Ixx, Iyy, Izz).
-    pub inertia_body_diag_kg_m2: [f64; 3],
+    /// Diagonal of the body-frame inertia about the CoM, kg m^2 (Ixx, Iyy, Izz), to use instead
+    /// of the multibody's composite inertia at the stand posture
+    /// (`RobotDescription::srb_inertia_body_diag_kg_m2`); absent in the built-in robots.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inertia_body_diag_kg_m2: Option<[f64; 3]>,
 }
 
 /// Leg geometry, for the front-left leg; the others follow by the side and front signs.
@@ -215,6 +218,19 @@ impl RobotDescription {
         }
     }
 
+    /// The single rigid body's inertia, body frame about the CoM, diagonal (Ixx, Iyy, Izz),
+    /// kg m^2: the multibody's with its joints locked at the stand posture
+    /// (`com::composite_inertia_body`), unless the description gives its own.
+    pub fn srb_inertia_body_diag_kg_m2(&self) -> [f64; 3] {
+        if let Some(d) = self.srb.inertia_body_diag_kg_m2 {
+            return d;
+        }
+        // Every leg at the stand posture, as the controller stands.
+        let q = std::array::from_fn(|i| self.stand_q_rad[i % 3]);
+        let (_, _, i) = super::com::composite_inertia_body(self, &q);
+        [i[(0, 0)], i[(1, 1)], i[(2, 2)]]
+    }
+
     /// Total mass of the multibody model (trunk, links and rotors of four legs), kg.
     pub fn multibody_mass_kg(&self) -> f64 {
         self.body.mass_kg
@@ -263,7 +279,13 @@ impl RobotDescription {
             return Err(bad("name", "must not be empty".into()));
         }
         positive("srb.mass_kg", self.srb.mass_kg)?;
-        for (i, v) in self.srb.inertia_body_diag_kg_m2.iter().enumerate() {
+        for (i, v) in self
+            .srb
+            .inertia_body_diag_kg_m2
+            .iter()
+            .flatten()
+            .enumerate()
+        {
             positive(&format!("srb.inertia_body_diag_kg_m2[{i}]"), *v)?;
         }
         for (name, link) in [

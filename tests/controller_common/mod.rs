@@ -35,7 +35,7 @@ pub struct Rig {
     pub robot: RobotDescription,
     pub dt_s: f64,
     /// Reference copy of the loaded plan (to make the attitude follow it).
-    pub plan: Option<DatPlayback>,
+    pub plan: Option<Box<dyn Playable>>,
     pub jump_start_s: Option<f64>,
     /// Attitude override (None: upright, or the plan during the jump).
     pub attitude: Option<Rotation3<f64>>,
@@ -48,10 +48,11 @@ pub struct Rig {
 }
 
 impl Rig {
-    pub fn new(cfg: ControllerConfig, plan: Option<DatPlayback>) -> Self {
+    pub fn new<P: Playable + Clone + 'static>(cfg: ControllerConfig, plan: Option<P>) -> Self {
         let robot = robot();
         let playable: Option<Box<dyn Playable>> =
             plan.clone().map(|p| Box::new(p) as Box<dyn Playable>);
+        let plan = plan.map(|p| Box::new(p) as Box<dyn Playable>);
         let dt_s = cfg.dt_s;
         let ctrl = Controller::new(&robot, cfg, playable).unwrap();
         let mut input = TickInput::default();
@@ -111,7 +112,8 @@ impl Rig {
             .or(planned)
             .unwrap_or_else(Rotation3::identity);
         let mut lowest = f64::INFINITY;
-        for leg in 0..4 {
+        let mut foot_z = [0.0; 4];
+        for (leg, z) in foot_z.iter_mut().enumerate() {
             let o = leg * 3;
             let q = Vector3::new(
                 self.input.leg.q_rad[o],
@@ -124,9 +126,35 @@ impl Rig {
             }
             let piv = self.robot.abad_pivot_body_m(leg);
             let pb = Vector3::new(piv[0] + p[0], piv[1] + p[1], piv[2] + p[2]);
-            lowest = lowest.min((rot * pb).z);
+            *z = (rot * pb).z;
+            lowest = lowest.min(*z);
         }
         let airborne = self.float_in_flight && self.out.status.wire_state == WireState::Flight;
+        // The drives report the torque that holds the weight on the feet that stand (within 5 mm
+        // of the lowest), an equal share each; nothing in the air.
+        let standing: Vec<usize> = (0..4)
+            .filter(|&l| !airborne && foot_z[l] <= lowest + 0.005)
+            .collect();
+        self.input.leg.tau_est_n_m = [0.0; 12];
+        for &leg in &standing {
+            let o = leg * 3;
+            let q = Vector3::new(
+                self.input.leg.q_rad[o],
+                self.input.leg.q_rad[o + 1],
+                self.input.leg.q_rad[o + 2],
+            );
+            let grf = Vector3::new(
+                0.0,
+                0.0,
+                self.robot.srb.mass_kg * 9.81 / standing.len() as f64,
+            );
+            let tau = self
+                .kin
+                .joint_torque_from_foot_force(leg, &q, &-(rot.inverse() * grf));
+            for j in 0..3 {
+                self.input.leg.tau_est_n_m[o + j] = tau[j];
+            }
+        }
         let z = self
             .body_z_m
             .unwrap_or(-lowest + if airborne { 0.3 } else { 0.0 });
@@ -196,6 +224,13 @@ pub fn multicast_route() -> bool {
 pub fn sim_binary() -> Option<PathBuf> {
     let me = PathBuf::from(env!("CARGO_BIN_EXE_cheetah-jump"));
     let p = me.parent()?.join("cheetah-sim");
+    p.is_file().then_some(p)
+}
+
+/// `jump-library`, built next to `cheetah-jump` (scripts/test builds the whole workspace first).
+pub fn jump_library_binary() -> Option<PathBuf> {
+    let me = PathBuf::from(env!("CARGO_BIN_EXE_cheetah-jump"));
+    let p = me.parent()?.join("jump-library");
     p.is_file().then_some(p)
 }
 

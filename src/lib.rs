@@ -1,6 +1,7 @@
 //! cheetah-jump: the domain core. Robot description and kinematics, single-rigid-body dynamics, the
 //! jump planner (differential evolution), trajectories, the pre-motion library and its selector, and
 //! the jump state machine. Processes, files and LCM URLs live in the binaries and node modules only.
+pub mod cli;
 pub mod controller;
 pub mod dat;
 pub mod judge;

@@ -7,7 +7,9 @@
 //! channels included, is `cheetah_jump::controller::wire` (the in-process closed loop of
 //! `jump-library verify` uses it too).
 use anyhow::{bail, Context, Result};
+use cheetah_jump::cli::{node_exit, signal_exit_status, signal_name, stop_note, FloatRange, Stop};
 use cheetah_jump::controller::compensation::{compensate_leg_weight, compensate_unmodelled_torque};
+use cheetah_jump::controller::request::RequestSlot;
 use cheetah_jump::controller::wire::{
     command_to_lcm, control_request_from_lcm, control_response_to_lcm, est_from_lcm, leg_from_lcm,
     reply_to_lcm, request_from_lcm, status_to_lcm,
@@ -20,8 +22,8 @@ use cheetah_jump::dat::DatPlan;
 use cheetah_jump::robot::RobotDescription;
 use cheetah_jump::trajectory::Trajectory;
 use cheetah_lcm::{
-    ControlParameterRequestLcmt, JumpRequestLcmt, JumpStatusLcmt, Lcm, LegControlCommandLcmt,
-    LegControlDataLcmt, StateEstimatorLcmt,
+    ControlParameterRequestLcmt, JumpRequestLcmt, JumpStatusLcmt, Lcm, LcmError,
+    LegControlCommandLcmt, LegControlDataLcmt, StateEstimatorLcmt,
 };
 use clap::Parser;
 use std::cell::RefCell;
@@ -37,6 +39,16 @@ const CH_STATUS: &str = "jump_status";
 const CH_INTERFACE_REQUEST: &str = "interface_request";
 const CH_INTERFACE_RESPONSE: &str = "interface_response";
 
+/// The ranges of the float flags (`cheetah_jump::cli::FloatRange`, the check every binary uses).
+const RATE_HZ: FloatRange = FloatRange::closed(100.0, 10_000.0, "Hz");
+const FALLBACK_MS: FloatRange = FloatRange::above(0.0, 10_000.0, "ms");
+const AUTO_JUMP_DELAY_S: FloatRange = FloatRange::closed(0.0, 3600.0, "s");
+const DURATION_S: FloatRange = FloatRange::above(0.0, 1e7, "s");
+/// Messages handled at most between two ticks; a flood beyond it waits in liblcm's queue.
+const MAX_MESSAGES_PER_TICK: usize = 4096;
+/// liblcm's queue for each request channel (its default, 30, would drop a burst without a count).
+const REQUEST_QUEUE: usize = 4096;
+
 #[derive(Parser, Debug)]
 #[command(
     name = "cheetah-jump",
@@ -45,7 +57,9 @@ const CH_INTERFACE_RESPONSE: &str = "interface_response";
              leg_control_data, state_estimator, jump_request and upstream's interface_request \
              (control_mode 0 passive, 1/3/6 stand, 9 back flip, 11 front jump; answered on \
              interface_response); publishes leg_control_command, \
-             jump_status (see docs/controller.md, docs/lcm.md)."
+             jump_status (see docs/controller.md, docs/lcm.md).",
+    after_help = "Exit status: 0 at --duration, 1 on an error, 128 + the signal when stopped by \
+                  SIGINT (130) or SIGTERM (143), after the summary; a second signal ends it at once."
 )]
 struct Args {
     /// Robot: a built-in name (mini-cheetah, mini-cheetah-paper) or a description file (YAML).
@@ -58,7 +72,7 @@ struct Args {
     /// with the stock timeline (back flip: frames 0..600; front jump: 0..610).
     #[arg(long, value_name = "FILE", conflicts_with = "trajectory")]
     dat: Option<PathBuf>,
-    /// Play a .dat up to this frame instead of the stock hand-over frame.
+    /// Play a .dat up to this frame instead of the stock hand-over frame (a frame of the file).
     #[arg(long, value_name = "FRAME", requires = "dat")]
     dat_end_frame: Option<usize>,
     /// Planner trajectory file (JSON, docs/task-format.md) to play.
@@ -70,14 +84,15 @@ struct Args {
     /// with the trunk against gravity (added to stance joints by default; N m).
     #[arg(long, requires = "trajectory")]
     no_ff_compensation: bool,
-    /// Control rate, Hz: the controller clock advances 1/rate per tick.
-    #[arg(long, value_name = "HZ", default_value_t = 500.0)]
+    /// Control rate, Hz, 100 to 10000: the controller clock advances 1/rate per tick.
+    #[arg(long, value_name = "HZ", default_value_t = 500.0, value_parser = RATE_HZ, allow_negative_numbers = true)]
     rate: f64,
-    /// Wall-clock fallback: tick anyway after this long without leg_control_data, ms (this is
-    /// what lets the watchdog fire when the robot goes silent).
-    #[arg(long, value_name = "MS", default_value_t = 50.0)]
+    /// Wall-clock fallback: tick anyway after this long without leg_control_data, ms, above 0 up
+    /// to 10000 (this is what lets the watchdog fire when the robot goes silent).
+    #[arg(long, value_name = "MS", default_value_t = 50.0, value_parser = FALLBACK_MS, allow_negative_numbers = true)]
     fallback_ms: f64,
-    /// Controller configuration (YAML, every field of ControllerConfig; see --print-config).
+    /// Controller configuration (YAML, every field of ControllerConfig; see --print-config; its
+    /// dt_s must be 1 / --rate). Unknown fields and values out of range are refused.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Print the effective configuration as YAML and exit.
@@ -86,11 +101,12 @@ struct Args {
     /// Jump once by itself after standing for --auto-jump-delay seconds (no jump_request needed).
     #[arg(long)]
     auto_jump: bool,
-    /// Standing time before the automatic jump, s.
-    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    /// Standing time before the automatic jump, s, 0 to 3600.
+    #[arg(long, value_name = "S", default_value_t = 1.0, value_parser = AUTO_JUMP_DELAY_S, allow_negative_numbers = true)]
     auto_jump_delay: f64,
-    /// Stop after this much controller time, s (default: run until killed).
-    #[arg(long, value_name = "S")]
+    /// Stop after this much controller time, s, above 0 up to 1e7 (default: run until SIGINT or
+    /// SIGTERM).
+    #[arg(long, value_name = "S", value_parser = DURATION_S, allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Machine-readable output: one JSON object per line on stdout.
     #[arg(long)]
@@ -129,15 +145,21 @@ struct Inbox {
     leg_new: bool,
     est: Option<StateEstimatorLcmt>,
     est_new: bool,
-    /// Requests of both channels in the order they arrived.
-    requests: Vec<Incoming>,
+    /// This period's requests of both channels, reduced to the one the next tick acts on (the
+    /// rest counted); the tag is the index of an `interface_request` in `interface`.
+    requests: RequestSlot<Option<usize>>,
+    /// This period's `interface_request`s: each is answered on `interface_response` at the tick,
+    /// acted on or not, as upstream's robot program answers every one.
+    interface: Vec<ControlParameterRequestLcmt>,
 }
 
-/// A request as it came off the wire.
-enum Incoming {
-    Jump(JumpRequestLcmt),
-    /// Upstream's control-parameter request: answered on `interface_response` once handled.
-    Interface(ControlParameterRequestLcmt),
+/// `handle_timeout`, except that a wait interrupted by SIGINT or SIGTERM (liblcm's select fails
+/// then) counts as "nothing handled", so that the loop sees the stop and ends cleanly.
+fn handle(lcm: &Lcm, timeout: Duration, stop: &Stop) -> Result<bool> {
+    match lcm.handle_timeout(timeout) {
+        Err(LcmError::HandleFailed { .. }) if stop.signal().is_some() => Ok(false),
+        r => Ok(r?),
+    }
 }
 
 fn load_playable(
@@ -148,6 +170,14 @@ fn load_playable(
         let plan = DatPlan::load(p).with_context(|| format!("--dat {}", p.display()))?;
         let mut pb = DatPlayback::stock(plan);
         if let Some(k) = args.dat_end_frame {
+            let n = pb.plan().len();
+            if k >= n {
+                bail!(
+                    "--dat-end-frame {k}: {} has frames 0 to {}",
+                    p.display(),
+                    n.saturating_sub(1)
+                );
+            }
             pb = pb.with_end_frame(k);
         }
         let name = p
@@ -169,32 +199,42 @@ fn load_playable(
     Ok((None, String::new()))
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
+    node_exit("cheetah-jump", run())
+}
+
+/// The node; returns the signal that stopped it, if one did.
+fn run() -> Result<Option<i32>> {
     let args = Args::parse();
     let out = Out { json: args.json };
-    if !(args.rate.is_finite() && args.rate > 0.0 && args.rate <= 10_000.0) {
-        bail!("--rate {}: must be in (0, 10000] Hz", args.rate);
-    }
-    if !(args.fallback_ms.is_finite() && args.fallback_ms > 0.0) {
-        bail!("--fallback-ms {}: must be > 0", args.fallback_ms);
-    }
-    if !(args.auto_jump_delay.is_finite() && args.auto_jump_delay >= 0.0) {
-        bail!("--auto-jump-delay {}: must be >= 0 s", args.auto_jump_delay);
-    }
     let period_s = 1.0 / args.rate;
-    let mut cfg = match &args.config {
-        Some(p) => cheetah_jump::yaml::load::<ControllerConfig>(p)
-            .with_context(|| format!("--config {}", p.display()))?,
-        None => ControllerConfig::default(),
+    let cfg = match &args.config {
+        Some(p) => {
+            let cfg =
+                ControllerConfig::load(p).with_context(|| format!("--config {}", p.display()))?;
+            if (cfg.dt_s - period_s).abs() > 1e-12 {
+                bail!(
+                    "--config {}: field `dt_s` is {} s but --rate {} Hz ticks every {period_s} s (set dt_s to 1 / rate)",
+                    p.display(),
+                    cfg.dt_s,
+                    args.rate
+                );
+            }
+            cfg
+        }
+        None => ControllerConfig {
+            dt_s: period_s,
+            ..ControllerConfig::default()
+        },
     };
-    cfg.dt_s = period_s;
     if args.print_config {
         print!(
             "{}",
             cheetah_jump::yaml::to_string(&cfg, std::path::Path::new("<config>"))?
         );
-        return Ok(());
+        return Ok(None);
     }
+    let stop = Stop::install().context("installing the SIGINT and SIGTERM handlers")?;
     let robot = RobotDescription::resolve(&args.robot)
         .with_context(|| format!("--robot {}", args.robot))?;
     let (playable, traj_name) = load_playable(&args, &robot)?;
@@ -217,15 +257,21 @@ fn main() -> Result<()> {
     })?;
     let ib = Rc::clone(&inbox);
     let sub_req = lcm.subscribe(CH_REQUEST, move |_, m: JumpRequestLcmt, _| {
-        ib.borrow_mut().requests.push(Incoming::Jump(m));
+        ib.borrow_mut().requests.offer(request_from_lcm(&m), None);
     })?;
     let ib = Rc::clone(&inbox);
     let sub_iface = lcm.subscribe(
         CH_INTERFACE_REQUEST,
         move |_, m: ControlParameterRequestLcmt, _| {
-            ib.borrow_mut().requests.push(Incoming::Interface(m));
+            let mut b = ib.borrow_mut();
+            let k = b.interface.len();
+            b.requests.offer(control_request_from_lcm(&m), Some(k));
+            b.interface.push(m);
         },
     )?;
+    for sub in [&sub_req, &sub_iface] {
+        lcm.set_queue_capacity(sub, REQUEST_QUEUE)?;
+    }
     out.event(
         "start",
         &format!(
@@ -261,11 +307,10 @@ fn main() -> Result<()> {
     let mut fallback_ticks: u64 = 0;
     let mut stand_since: Option<f64> = None;
     let mut auto_sent = false;
-    let mut last_number: i64 = 0;
-    // Requests waiting for their tick, with the interface_request to answer (if from there).
-    let mut pending: Vec<(JumpRequest, Option<ControlParameterRequestLcmt>)> = Vec::new();
+    let (mut replies, mut repeats) = (0_u64, 0_u64);
+    let mut interface: Vec<ControlParameterRequestLcmt> = Vec::new();
     loop {
-        if args.duration.is_some_and(|d| t_s >= d - 1e-9) {
+        if args.duration.is_some_and(|d| t_s >= d - 1e-9) || stop.signal().is_some() {
             break;
         }
         // Wait for leg data (and, in the same period, the state estimate), or the fallback.
@@ -278,15 +323,22 @@ fn main() -> Result<()> {
                 // briefly for it so that both are of the same period.
                 let wait_until = now + Duration::from_millis(2);
                 while !inbox.borrow().est_new && Instant::now() < wait_until {
-                    lcm.handle_timeout(wait_until - Instant::now())?;
+                    handle(&lcm, wait_until - Instant::now(), &stop)?;
                 }
                 data_tick = true;
                 break;
             }
-            if now >= deadline {
+            if now >= deadline || stop.signal().is_some() {
                 break;
             }
-            lcm.handle_timeout(deadline - now)?;
+            handle(&lcm, deadline - now, &stop)?;
+        }
+        // Everything that has arrived is handled before the tick, so that a request flood
+        // neither queues behind this period nor holds back the leg data of the next one.
+        for _ in 0..MAX_MESSAGES_PER_TICK {
+            if !handle(&lcm, Duration::ZERO, &stop)? {
+                break;
+            }
         }
         // The controller clock: one period per data tick, the wall time on a fallback tick.
         let wall = last_tick.elapsed().as_secs_f64();
@@ -319,36 +371,29 @@ fn main() -> Result<()> {
             if let Some(m) = &b.est {
                 input.est = est_from_lcm(m);
             }
-            for r in b.requests.drain(..) {
-                pending.push(match r {
-                    Incoming::Jump(m) => (request_from_lcm(&m), None),
-                    Incoming::Interface(m) => (control_request_from_lcm(&m), Some(m)),
-                });
-            }
+            // Kept for this tick's answers; the inbox starts the next period empty.
+            std::mem::swap(&mut interface, &mut b.interface);
+            b.interface.clear();
         }
         input.leg_age_s = t_s - leg_t_s;
         input.est_age_s = t_s - est_t_s;
-        // Automatic jump: once, after standing for the delay.
+        // Automatic jump: once, after standing for the delay, numbered after the last request
+        // the controller acted on (an out-of-range number it refused is not one).
         if ctrl.state() == StateId::Stand {
             let since = *stand_since.get_or_insert(t_s);
             if args.auto_jump && !auto_sent && t_s - since >= args.auto_jump_delay {
                 auto_sent = true;
-                pending.push((
-                    JumpRequest::new(last_number + 1, RequestMotion::Loaded),
-                    None,
-                ));
+                let n = ctrl.last_request_number().unwrap_or(0).saturating_add(1);
+                let auto = JumpRequest::new(n, RequestMotion::Loaded);
+                inbox.borrow_mut().requests.offer(auto, None);
             }
         } else {
             stand_since = None;
         }
-        // One request per tick, oldest first.
-        let mut answer = None;
-        if !pending.is_empty() {
-            let (r, iface) = pending.remove(0);
-            last_number = last_number.max(r.request_number);
-            input.request = Some(r);
-            answer = iface;
-        }
+        // One request per tick: the period's newest that stops or holds, else its newest.
+        let taken = inbox.borrow_mut().requests.take();
+        input.request = taken.map(|(r, _)| r);
+        let answer = taken.and_then(|(_, k)| k);
         let t_compute = Instant::now();
         ctrl.tick(&input, &mut output);
         let tick_s = t_compute.elapsed().as_secs_f64();
@@ -359,6 +404,13 @@ fn main() -> Result<()> {
         lcm.publish(CH_COMMAND, &cmd_msg)?;
 
         let st = &output.status;
+        if input.request.is_some() {
+            if output.reply.is_some() {
+                replies += 1;
+            } else {
+                repeats += 1;
+            }
+        }
         if let Some(reply) = &output.reply {
             reply_to_lcm(reply, st, now_us(), &mut status_msg);
             lcm.publish(CH_STATUS, &status_msg)?;
@@ -371,17 +423,22 @@ fn main() -> Result<()> {
             );
         }
         // Every interface_request is answered, as upstream's robot program does, once the
-        // controller has handled it (a repeated number is answered again but not acted on).
-        if let Some(m) = &answer {
+        // controller has handled it: the one acted on (a repeated number is answered again but not
+        // acted on) and those its period dropped (counted; no line on stdout for them, so that a
+        // flood does not flood the output).
+        for (k, m) in interface.iter().enumerate() {
             lcm.publish(CH_INTERFACE_RESPONSE, &control_response_to_lcm(m))?;
-            out.event(
-                "interface_response",
-                &format!("interface_request {} answered", m.request_number),
-                serde_json::json!({"t_s": t_s, "request_number": m.request_number,
-                                   "acted_on": output.reply.is_some(),
-                                   "accepted": output.reply.as_ref().is_some_and(|r| r.accepted)}),
-            );
+            if answer == Some(k) {
+                out.event(
+                    "interface_response",
+                    &format!("interface_request {} answered", m.request_number),
+                    serde_json::json!({"t_s": t_s, "request_number": m.request_number,
+                                       "acted_on": output.reply.is_some(),
+                                       "accepted": output.reply.as_ref().is_some_and(|r| r.accepted)}),
+                );
+            }
         }
+        interface.clear();
         // On a change of state or of wire state (takeoff and flight are both the jump state), and
         // at 10 Hz.
         let wire_changed = st.wire_state as i8 != status_msg.state;
@@ -403,24 +460,38 @@ fn main() -> Result<()> {
         }
     }
     let st = &output.status;
+    let slot = inbox.borrow().requests;
+    let decode_errors = sub_data.decode_errors()
+        + sub_est.decode_errors()
+        + sub_req.decode_errors()
+        + sub_iface.decode_errors();
+    let signal = stop.signal();
+    let stopped = stop_note(signal);
     out.event(
         "end",
         &format!(
-            "{ticks} ticks ({fallback_ticks} on the fallback clock), {:.3} s, tick compute mean {:.2} us max {:.2} us, final state {}, {} faults, {} ticks with clamped feed-forward, data decode errors {}",
+            "{ticks} ticks ({fallback_ticks} on the fallback clock), {:.3} s, tick compute mean {:.2} us max {:.2} us, final state {}, {} faults, {} ticks with clamped feed-forward, data decode errors {decode_errors}; requests: {} received, {replies} answered, {} dropped for a newer one of the same period, {repeats} repeats ignored, {} unhandled at the end{stopped}",
             t_s,
             1e6 * tick_total_s / ticks.max(1) as f64,
             1e6 * tick_max_s,
             st.state.name(),
             st.faults,
             st.torque_clamps,
-            sub_data.decode_errors() + sub_est.decode_errors() + sub_req.decode_errors() + sub_iface.decode_errors()
+            slot.offered,
+            slot.superseded,
+            slot.pending(),
         ),
         serde_json::json!({"ticks": ticks, "fallback_ticks": fallback_ticks, "t_s": t_s,
                            "tick_compute_mean_us": 1e6 * tick_total_s / ticks.max(1) as f64,
                            "tick_compute_max_us": 1e6 * tick_max_s,
                            "state": st.state.name(), "faults": st.faults,
                            "torque_clamp_ticks": st.torque_clamps,
-                           "decode_errors": sub_data.decode_errors() + sub_est.decode_errors() + sub_req.decode_errors() + sub_iface.decode_errors()}),
+                           "decode_errors": decode_errors,
+                           "requests_received": slot.offered, "requests_answered": replies,
+                           "requests_superseded": slot.superseded, "requests_repeated": repeats,
+                           "requests_pending": slot.pending(),
+                           "stopped_by": signal.map(signal_name),
+                           "exit_status": signal.map_or(0, signal_exit_status)}),
     );
-    Ok(())
+    Ok(signal)
 }

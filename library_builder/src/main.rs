@@ -11,6 +11,7 @@ mod survey;
 mod verify;
 
 use anyhow::{bail, Context};
+use cheetah_jump::cli::FloatRange;
 use cheetah_jump::controller::StateId;
 use cheetah_jump::library::{Library, LoadedSpec, Outcome, Progress, Query};
 use cheetah_jump::planner::constraints::{planner_de_settings, JumpScratch};
@@ -23,6 +24,23 @@ use clap::{Args, Parser, Subcommand};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
+
+/// Any finite number: the task's validation (`Task::resolve`) checks the range and names the flag.
+const FINITE_M: FloatRange = FloatRange::finite("m");
+const FINITE_DEG: FloatRange = FloatRange::finite("deg");
+/// The planner's wall-clock budget.
+const TIME_BUDGET_S: FloatRange = FloatRange::above(0.0, 86_400.0, "s");
+/// DE needs four individuals (a target and three distinct donors); beyond 10000 the initial
+/// population alone outlasts any time budget.
+const POPULATION: std::ops::RangeInclusive<u64> = 4..=10_000;
+const GENERATIONS: std::ops::RangeInclusive<u64> = 0..=1_000_000;
+const THREADS: std::ops::RangeInclusive<u64> = 1..=1024;
+const SEEDS: std::ops::RangeInclusive<u64> = 1..=10_000;
+
+/// A clap parser for an integer flag within `range`: the error names the flag and the range.
+fn int_in(range: std::ops::RangeInclusive<u64>) -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::<usize>::new().range(range)
+}
 
 /// Offline builder of the cheetah-jump pre-motion library.
 #[derive(Parser)]
@@ -187,13 +205,9 @@ fn survey_cmd(a: SurveyArgs) -> anyhow::Result<i32> {
 /// The controller configuration of `--config FILE`, or the node's defaults.
 fn load_config(path: Option<&Path>) -> anyhow::Result<cheetah_jump::controller::ControllerConfig> {
     match path {
-        Some(p) => {
-            let c: cheetah_jump::controller::ControllerConfig =
-                cheetah_jump::yaml::load(p).with_context(|| format!("--config {}", p.display()))?;
-            c.validate()
-                .with_context(|| format!("--config {}", p.display()))?;
-            Ok(c)
-        }
+        // Unknown fields and values out of range are refused naming the file and the field.
+        Some(p) => cheetah_jump::controller::ControllerConfig::load(p)
+            .with_context(|| format!("--config {}", p.display())),
         None => Ok(cheetah_jump::controller::ControllerConfig::default()),
     }
 }
@@ -486,8 +500,8 @@ struct BuildArgs {
     /// resumed.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
-    /// Tasks planned at once (each on one thread) [default: one per core].
-    #[arg(long, value_name = "N")]
+    /// Tasks planned at once (each on one thread), 1 to 1024 [default: one per core].
+    #[arg(long, value_name = "N", value_parser = int_in(THREADS))]
     threads: Option<usize>,
     /// Print a JSON summary on stdout (progress stays on stderr).
     #[arg(long)]
@@ -511,16 +525,16 @@ struct SelectArgs {
     #[arg(long, value_name = "KIND")]
     motion: MotionKind,
     /// Requested CoM displacement along x at touchdown, m [default: 0; flips: -0.2 back, +0.2 front].
-    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = FINITE_M)]
     dx: Option<f64>,
     /// Requested CoM displacement along y (left is +y), m [default: 0; flips: +0.2 left, -0.2 right].
-    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = FINITE_M)]
     dy: Option<f64>,
     /// Requested landing ground height, m [default: 0].
-    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = FINITE_M)]
     dz: Option<f64>,
     /// Requested rotation about the motion's axis, deg [default: 360 flips, 180 yaw-spin, 0 jumps].
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true, value_parser = FINITE_DEG)]
     rotation: Option<f64>,
     /// A box the jump must clear, repeatable: start=M,end=M,height=M[,margin=M] (margin default
     /// 0.02 m); only entries planned over a box covering it qualify.
@@ -544,9 +558,6 @@ struct SelectArgs {
 
 fn build(a: BuildArgs) -> anyhow::Result<i32> {
     let spec = LoadedSpec::load(&a.spec).with_context(|| format!("--spec {}", a.spec.display()))?;
-    if a.threads == Some(0) {
-        bail!("--threads must be at least 1");
-    }
     if a.dry_run {
         let tasks = spec.expand()?;
         if a.json {
@@ -664,25 +675,27 @@ fn build(a: BuildArgs) -> anyhow::Result<i32> {
 
 fn select(a: SelectArgs) -> anyhow::Result<i32> {
     let library = Library::load(&a.library)?;
-    let mut q = Query::new(a.motion);
-    for (flag, v) in [
-        ("--dx", a.dx),
-        ("--dy", a.dy),
-        ("--dz", a.dz),
-        ("--rotation", a.rotation),
-    ] {
-        if v.is_some_and(|v| !v.is_finite()) {
-            bail!("{flag} must be finite");
-        }
-    }
-    q.dx_m = a.dx.unwrap_or(q.dx_m);
-    q.dy_m = a.dy.unwrap_or(q.dy_m);
-    q.dz_m = a.dz.unwrap_or(q.dz_m);
-    q.rotation_deg = a.rotation.unwrap_or(q.rotation_deg);
+    // A request is a task: the planner's validation checks it (ranges, direction, obstacles) and
+    // names the flag, so that nothing is selected for a request no plan could have been made for.
+    let robot = RobotDescription::resolve(&library.index.robot)
+        .with_context(|| format!("{}: robot `{}`", a.library.display(), library.index.robot))?;
+    let kin = cheetah_jump::robot::LegKinematics::new(&robot);
+    let t = Task::with_targets(
+        a.motion,
+        [a.dx, a.dy, a.dz, a.rotation],
+        &a.ground_obstacles,
+        &a.aerial_obstacles,
+    )
+    .resolve(kin.l2_m + kin.l3_m)
+    .map_err(|e| anyhow::anyhow!("invalid request ({}): {e}", field_flag(&e.field)))?;
     let q = Query {
+        dx_m: t.dx_m,
+        dy_m: t.dy_m,
+        dz_m: t.dz_m,
+        rotation_deg: t.rotation_deg,
         ground_obstacles: &a.ground_obstacles,
         aerial_obstacles: &a.aerial_obstacles,
-        ..q
+        ..Query::new(a.motion)
     };
     let Some((e, d)) = library.select_with_distance(&q) else {
         let same_motion = library
@@ -744,24 +757,24 @@ struct PlanArgs {
     #[arg(long, value_name = "KIND")]
     motion: Option<MotionKind>,
     /// Target CoM displacement along x at touchdown, m [default: 0; flips: -0.2 back, +0.2 front].
-    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = FINITE_M)]
     dx: Option<f64>,
     /// Target CoM displacement along y (left is +y), m [default: 0; flips: +0.2 left, -0.2 right].
-    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = FINITE_M)]
     dy: Option<f64>,
     /// Landing ground height relative to the start ground (a desk: > 0), m [default: 0].
-    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = FINITE_M)]
     dz: Option<f64>,
     /// Rotation about the motion's axis at touchdown, deg, in the motion's own sense
     /// [default: 360 for flips, 180 for yaw-spin, 0 for jumps].
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true, value_parser = FINITE_DEG)]
     rotation: Option<f64>,
     /// Where the landing platform (dz != 0) begins along the travel axis, m [default: half way].
-    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = FINITE_M)]
     platform_edge: Option<f64>,
     /// CoM height of the start crouch, m [default: chosen by the planner within 0.4 to 0.7 of the
     /// leg length l2 + l3].
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", value_parser = FINITE_M)]
     start_height: Option<f64>,
     /// Which feet push until takeoff: last-pair (the paper's four-feet then two-feet phases) or
     /// all-feet (one four-feet push, pitch or roll controlled to the takeoff) [default for the
@@ -799,9 +812,9 @@ struct PlanArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Seeds to try, from --seed on, until a plan is feasible, passes the checker and (with
-    /// --verify) lands in the closed loop.
-    #[arg(long, value_name = "N", default_value_t = 1)]
-    seeds: u64,
+    /// --verify) lands in the closed loop; 1 to 10000.
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = int_in(SEEDS))]
+    seeds: usize,
     /// Prove the plan in the closed loop before accepting it (`jump-library verify`, in process:
     /// controller and simulator in lock-step); a plan that does not land exits with status 5.
     #[arg(long)]
@@ -817,14 +830,14 @@ struct PlanArgs {
     /// DE strategy: rand1bin, best1bin, current-to-best1bin, jde.
     #[arg(long, default_value = "jde")]
     strategy: Strategy,
-    /// DE population size.
-    #[arg(long, default_value_t = 112)]
+    /// DE population size, 4 to 10000.
+    #[arg(long, value_name = "N", default_value_t = 112, value_parser = int_in(POPULATION))]
     population: usize,
-    /// Generation limit.
-    #[arg(long, default_value_t = 500)]
+    /// Generation limit, 0 to 1000000.
+    #[arg(long, value_name = "N", default_value_t = 500, value_parser = int_in(GENERATIONS))]
     generations: usize,
-    /// Wall-clock budget, s (none by default).
-    #[arg(long, value_name = "S")]
+    /// Wall-clock budget, s, above 0 up to 86400 (none by default).
+    #[arg(long, value_name = "S", value_parser = TIME_BUDGET_S)]
     time_budget: Option<f64>,
     /// Trajectory file to write (JSON) [default: <motion>.traj.json].
     #[arg(long, value_name = "FILE")]
@@ -874,17 +887,16 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
             let Some(motion) = a.motion else {
                 bail!("give --motion KIND or --task FILE");
             };
-            let mut t = Task::new(motion);
-            t.dx_m = a.dx;
-            t.dy_m = a.dy;
-            t.dz_m = a.dz;
-            t.rotation_deg = a.rotation;
+            let mut t = Task::with_targets(
+                motion,
+                [a.dx, a.dy, a.dz, a.rotation],
+                &a.ground_obstacles,
+                &a.aerial_obstacles,
+            );
             t.platform_edge_m = a.platform_edge;
             t.start_height_m = a.start_height;
             t.takeoff = a.takeoff;
             t.ground_friction = a.friction;
-            t.ground_obstacles = a.ground_obstacles.clone();
-            t.aerial_obstacles = a.aerial_obstacles.clone();
             (t, false)
         }
     };
@@ -895,14 +907,11 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
     if task.ground_friction.is_none() && a.world.is_some() {
         task.ground_friction = Some(world.ground_friction);
     }
-    if a.seeds == 0 {
-        bail!("--seeds 0: give at least 1");
-    }
     // Seeds a.seed, a.seed + 1, ...: the first plan that is feasible, confirmed by the checker and
     // (with --verify) lands in the closed loop is kept; if none is, the last one tried.
     let mut tried = Vec::new();
     let mut chosen = None;
-    for seed in (0..a.seeds).map(|k| a.seed.wrapping_add(k)) {
+    for seed in (0..a.seeds as u64).map(|k| a.seed.wrapping_add(k)) {
         let settings = DeSettings {
             strategy: a.strategy,
             seed,

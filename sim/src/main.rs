@@ -3,12 +3,14 @@
 //! Cheetah bridge. Lock-step (one control period per command, deterministic) or real time (wall
 //! clock, last command held, 50 ms watchdog). `--bench` runs headless without LCM.
 use anyhow::{bail, Context, Result};
+use cheetah_jump::cli::{node_exit, signal_exit_status, signal_name, stop_note, FloatRange, Stop};
 use cheetah_jump::robot::RobotDescription;
 use cheetah_lcm::log::LogWriter;
-use cheetah_lcm::LegControlCommandLcmt;
+use cheetah_lcm::{LcmError, LegControlCommandLcmt};
 use cheetah_sim::messages::{self, Noise, CH_COMMAND, CH_DATA, CH_ESTIMATOR, CH_SIMULATOR};
 use cheetah_sim::{LegCommand, Simulator, World};
 use clap::Parser;
+use std::cell::Cell;
 use std::cell::RefCell;
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -18,11 +20,19 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 /// Watchdog: with no valid command for this long the drives get zero torque.
 const WATCHDOG: Duration = Duration::from_millis(50);
 
+/// The ranges of the float flags (`cheetah_jump::cli::FloatRange`, the check every binary uses);
+/// the rate must also be a whole number of the world's physics steps.
+const RATE_HZ: FloatRange = FloatRange::closed(100.0, 10_000.0, "Hz");
+const DURATION_S: FloatRange = FloatRange::above(0.0, 1e7, "s");
+
 #[derive(Parser, Debug)]
 #[command(
     name = "cheetah-sim",
     about = "Mini Cheetah simulator on the Mini Cheetah LCM channels (leg_control_command in; \
-             leg_control_data, state_estimator, simulator_state out)"
+             leg_control_data, state_estimator, simulator_state out)",
+    after_help = "Exit status: 0 at --duration, 1 on an error, 128 + the signal when stopped by \
+                  SIGINT (130) or SIGTERM (143), after the log is closed and the summary printed; \
+                  a second signal ends it at once."
 )]
 struct Args {
     /// World file (YAML, see sim/worlds/); default: flat ground, friction 0.5, robot standing.
@@ -40,14 +50,16 @@ struct Args {
     /// Step on the wall clock and hold the last command (the default).
     #[arg(long)]
     realtime: bool,
-    /// Control rate, Hz (the publish rate; must be a whole number of physics steps).
-    #[arg(long, value_name = "HZ", default_value_t = 500.0)]
+    /// Control rate, Hz, 100 to 10000 (the publish rate; its period must be a whole number of
+    /// the world's physics steps).
+    #[arg(long, value_name = "HZ", default_value_t = 500.0, value_parser = RATE_HZ)]
     rate: f64,
     /// Write every message of the run (in and out) to this LCM log file.
     #[arg(long, value_name = "FILE")]
     log: Option<PathBuf>,
-    /// Stop after this much simulated time, s (default: run until killed).
-    #[arg(long, value_name = "S")]
+    /// Stop after this much simulated time, s, above 0 up to 1e7 (default: run until SIGINT or
+    /// SIGTERM).
+    #[arg(long, value_name = "S", value_parser = DURATION_S)]
     duration: Option<f64>,
     /// Headless benchmark: simulate --duration seconds (default 20) standing under joint PD at
     /// --rate, no LCM, and print simulated seconds per wall second.
@@ -73,6 +85,8 @@ struct Stats {
     commands: u64,
     rejected: u64,
     decode_errors: u64,
+    /// Periods in which a drive clamped the commanded torque (absurd but finite commands land here).
+    clamped_periods: u64,
     watchdog_trips: u64,
     collisions: u64,
     periods: u64,
@@ -110,16 +124,11 @@ fn stand_command(robot: &RobotDescription) -> LegCommand {
 }
 
 fn main() -> std::process::ExitCode {
-    match run() {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("cheetah-sim: error: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    node_exit("cheetah-sim", run())
 }
 
-fn run() -> Result<()> {
+/// The simulator; returns the signal that stopped it, if one did.
+fn run() -> Result<Option<i32>> {
     let args = Args::parse();
     let out = Out { json: args.json };
     let robot = RobotDescription::resolve(&args.robot)
@@ -131,9 +140,6 @@ fn run() -> Result<()> {
     if args.fixed_step {
         world.step = cheetah_sim::world::StepMode::Fixed;
     }
-    if !(args.rate.is_finite() && args.rate > 0.0) {
-        bail!("--rate {}: must be a positive number of Hz", args.rate);
-    }
     let period = 1.0 / args.rate;
     let steps = period / world.physics_dt_s;
     if (steps - steps.round()).abs() > 1e-9 || steps.round() < 1.0 {
@@ -143,22 +149,28 @@ fn run() -> Result<()> {
             world.physics_dt_s
         );
     }
-    if let Some(d) = args.duration {
-        if !(d.is_finite() && d > 0.0) {
-            bail!("--duration {d}: must be a positive number of seconds");
-        }
-    }
     let mut sim = Simulator::new(&robot, &world)?;
     if args.bench {
-        return bench(
+        bench(
             &mut sim,
             &robot,
             period,
             args.duration.unwrap_or(20.0),
             &out,
-        );
+        )?;
+        return Ok(None);
     }
-    run_node(&args, &out, &mut sim, &world, period)
+    let stop = Stop::install().context("installing the SIGINT and SIGTERM handlers")?;
+    run_node(&args, &out, &mut sim, &world, period, &stop)
+}
+
+/// `handle_timeout`, except that a wait interrupted by SIGINT or SIGTERM (liblcm's select fails
+/// then) counts as "nothing handled", so that the loop sees the stop and ends cleanly.
+fn handle(lcm: &cheetah_lcm::Lcm, timeout: Duration, stop: &Stop) -> Result<bool> {
+    match lcm.handle_timeout(timeout) {
+        Err(LcmError::HandleFailed { .. }) if stop.signal().is_some() => Ok(false),
+        r => Ok(r?),
+    }
 }
 
 fn bench(
@@ -199,20 +211,35 @@ fn bench(
     Ok(())
 }
 
-fn run_node(args: &Args, out: &Out, sim: &mut Simulator, world: &World, period: f64) -> Result<()> {
+fn run_node(
+    args: &Args,
+    out: &Out,
+    sim: &mut Simulator,
+    world: &World,
+    period: f64,
+    stop: &Stop,
+) -> Result<Option<i32>> {
     let lcm = cheetah_lcm::Lcm::new(args.lcm_url.as_deref()).context("--lcm-url")?;
     let inbox: Rc<RefCell<VecDeque<LegControlCommandLcmt>>> =
         Rc::new(RefCell::new(VecDeque::with_capacity(64)));
     let raw_log: Rc<RefCell<Vec<RawEvent>>> = Rc::new(RefCell::new(Vec::new()));
     let logging = args.log.is_some();
-    let (ib, rl) = (Rc::clone(&inbox), Rc::clone(&raw_log));
+    let undecodable: Rc<Cell<u64>> = Rc::default();
+    let (ib, rl, ud) = (
+        Rc::clone(&inbox),
+        Rc::clone(&raw_log),
+        Rc::clone(&undecodable),
+    );
+    // Raw, so that the log keeps every message as received, decodable or not; those that do not
+    // decode (random bytes, another type's fingerprint, truncated) are counted here.
     let sub = lcm
         .subscribe_raw(CH_COMMAND, move |_, data, info| {
             if logging {
                 rl.borrow_mut().push((info.recv_utime, data.to_vec()));
             }
-            if let Ok(m) = LegControlCommandLcmt::decode(data) {
-                ib.borrow_mut().push_back(m);
+            match LegControlCommandLcmt::decode(data) {
+                Ok(m) => ib.borrow_mut().push_back(m),
+                Err(_) => ud.set(ud.get() + 1),
             }
         })
         .context("subscribe leg_control_command")?;
@@ -262,26 +289,27 @@ fn run_node(args: &Args, out: &Out, sim: &mut Simulator, world: &World, period: 
     let mut have_cmd = false;
     let mut next_tick = start + Duration::from_secs_f64(period);
     loop {
-        if let Some(d) = args.duration {
-            if sim.time_s >= d - 1e-9 {
-                break;
-            }
+        if args.duration.is_some_and(|d| sim.time_s >= d - 1e-9) || stop.signal().is_some() {
+            break;
         }
         // Wait for input: in lock-step until a command arrives, in real time until the tick.
         let mut got = false;
         if lockstep {
-            while inbox.borrow().is_empty() {
-                lcm.handle_timeout(Duration::from_millis(500))?;
+            while inbox.borrow().is_empty() && stop.signal().is_none() {
+                handle(&lcm, Duration::from_millis(100), stop)?;
             }
         } else {
             loop {
                 let now = Instant::now();
-                if now >= next_tick {
+                if now >= next_tick || stop.signal().is_some() {
                     break;
                 }
-                lcm.handle_timeout(next_tick - now)?;
+                handle(&lcm, next_tick - now, stop)?;
             }
             next_tick += Duration::from_secs_f64(period);
+        }
+        if stop.signal().is_some() {
+            break;
         }
         if let Some(l) = log.as_mut() {
             for (t, d) in raw_log.borrow_mut().drain(..) {
@@ -336,7 +364,9 @@ fn run_node(args: &Args, out: &Out, sim: &mut Simulator, world: &World, period: 
             );
         }
         let mut collisions = Vec::new();
+        sim.drive_clamped = false;
         sim.advance(period, |e| collisions.push(*e));
+        stats.clamped_periods += u64::from(sim.drive_clamped);
         for e in collisions {
             stats.collisions += 1;
             out.event(
@@ -355,8 +385,14 @@ fn run_node(args: &Args, out: &Out, sim: &mut Simulator, world: &World, period: 
         }
         publish(sim, timesteps, &mut log)?;
     }
-    stats.decode_errors = sub.decode_errors();
+    stats.decode_errors = undecodable.get();
     let _ = lcm.unsubscribe(&sub);
+    // What arrived after the last period still goes into the log.
+    if let Some(l) = log.as_mut() {
+        for (t, d) in raw_log.borrow_mut().drain(..) {
+            l.write_event(t, CH_COMMAND, &d)?;
+        }
+    }
     if let Some(l) = log {
         let p = l.finish()?;
         out.event(
@@ -365,25 +401,31 @@ fn run_node(args: &Args, out: &Out, sim: &mut Simulator, world: &World, period: 
             serde_json::json!({"path": p}),
         );
     }
+    let signal = stop.signal();
+    let stopped = stop_note(signal);
     out.event(
         "summary",
         &format!(
-            "simulated {:.3} s in {:.3} s wall: {} periods, {} commands ({} rejected, {} undecodable), {} watchdog trips, {} collisions",
+            "simulated {:.3} s in {:.3} s wall: {} periods, {} commands ({} rejected as not finite, {} undecodable), {} periods with a clamped drive torque, {} watchdog trips, {} collisions{stopped}",
             sim.time_s,
             start.elapsed().as_secs_f64(),
             stats.periods,
             stats.commands,
             stats.rejected,
             stats.decode_errors,
+            stats.clamped_periods,
             stats.watchdog_trips,
             stats.collisions
         ),
         serde_json::json!({
             "simulated_s": sim.time_s, "wall_s": start.elapsed().as_secs_f64(),
             "periods": stats.periods, "commands": stats.commands, "rejected": stats.rejected,
-            "decode_errors": stats.decode_errors, "watchdog_trips": stats.watchdog_trips,
+            "decode_errors": stats.decode_errors, "clamped_periods": stats.clamped_periods,
+            "watchdog_trips": stats.watchdog_trips,
             "collisions": stats.collisions, "trunk_height_m": sim.state.pos_world_m.z,
+            "stopped_by": signal.map(signal_name),
+            "exit_status": signal.map_or(0, signal_exit_status),
         }),
     );
-    Ok(())
+    Ok(signal)
 }

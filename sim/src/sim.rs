@@ -84,6 +84,9 @@ pub struct Simulator {
     pub drive: Drive,
     /// Torque of each drive after the torque-speed curve and the clamp (before joint losses), N m.
     pub tau_motor_n_m: JointVec,
+    /// A drive gave less than the commanded torque (the torque-speed curve or the joint's clamp)
+    /// at the start of a step since this was last cleared: the node counts such periods.
+    pub drive_clamped: bool,
     pub contacts: [PointContact; NUM_POINTS],
     contact_state: [ContactState; NUM_POINTS],
     events: [Option<CollisionEvent>; NUM_POINTS],
@@ -123,6 +126,7 @@ impl Simulator {
             time_s: 0.0,
             drive: Drive::ZeroTorque,
             tau_motor_n_m: JointVec::zeros(),
+            drive_clamped: false,
             contacts: [PointContact::default(); NUM_POINTS],
             contact_state: [ContactState {
                 surface: None,
@@ -525,6 +529,8 @@ impl Simulator {
                 };
                 if commit {
                     self.tau_motor_n_m[o + j] = m;
+                    // Unclamped, both drive laws give the command back up to rounding.
+                    self.drive_clamped |= (m - des[j]).abs() > 1e-9 * (1.0 + des[j].abs());
                 }
                 tau[o + j] = if LOSSES {
                     m - joint_losses(robot, qd[j])

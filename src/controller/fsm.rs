@@ -7,6 +7,7 @@ use super::jump::Jump;
 use super::landing::Landing;
 use super::passive::Passive;
 use super::playable::{Playable, PlaybackSample};
+use super::request::{self, NumberCheck, RequestLimits};
 use super::safety::{self, JointBounds};
 use super::stand::Stand;
 use super::stand_up::StandUp;
@@ -19,6 +20,7 @@ use nalgebra::Rotation3;
 
 /// Joint PD gains per joint kind (ab/ad, hip, knee).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Gains {
     /// N m / rad.
     pub kp: [f64; 3],
@@ -44,6 +46,7 @@ impl Gains {
 
 /// Every tunable of the controller. SI units; defaults in [`ControllerConfig::default`].
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ControllerConfig {
     /// Nominal control period, s (the first tick's dt).
     pub dt_s: f64,
@@ -132,9 +135,27 @@ pub enum ControllerError {
     Config { field: &'static str, reason: String },
     #[error("trajectory: {0}")]
     Trajectory(String),
+    #[error(transparent)]
+    File(#[from] crate::yaml::YamlError),
+    #[error("{path}: {source}")]
+    InFile {
+        path: std::path::PathBuf,
+        source: Box<ControllerError>,
+    },
 }
 
 impl ControllerConfig {
+    /// Reads a configuration file (YAML, every field) and checks it: an unknown or missing field
+    /// and a value out of range are refused, naming the file and the field.
+    pub fn load(path: &std::path::Path) -> Result<Self, ControllerError> {
+        let cfg: Self = crate::yaml::load(path)?;
+        cfg.validate().map_err(|e| ControllerError::InFile {
+            path: path.to_path_buf(),
+            source: Box::new(e),
+        })?;
+        Ok(cfg)
+    }
+
     pub fn validate(&self) -> Result<(), ControllerError> {
         let pos = |field: &'static str, v: f64| {
             if v.is_finite() && v > 0.0 {
@@ -268,6 +289,7 @@ struct Fixed {
     foot_radius_m: f64,
     playable: Option<Box<dyn Playable>>,
     first_frame_q_rad: [f64; NUM_JOINTS],
+    request_limits: RequestLimits,
 }
 
 impl Fixed {
@@ -332,6 +354,7 @@ impl Controller {
                 stand_q_rad,
                 playable,
                 first_frame_q_rad,
+                request_limits: RequestLimits::default(),
                 cfg,
             },
             state: State::Passive(Passive::enter()),
@@ -359,6 +382,12 @@ impl Controller {
 
     pub fn playable(&self) -> Option<&dyn Playable> {
         self.fixed.playable.as_deref()
+    }
+
+    /// The last request number acted on (None before any): the node's `--auto-jump` sends the
+    /// next one.
+    pub fn last_request_number(&self) -> Option<i64> {
+        self.last_request_number
     }
 
     /// One control tick: no allocation, no panic on any input.
@@ -560,14 +589,6 @@ impl Controller {
         inp: &TickInput,
         rot: Rotation3<f64>,
     ) -> Option<Reply> {
-        if self
-            .last_request_number
-            .is_some_and(|n| req.request_number <= n)
-        {
-            // Acted on once: a repeated or older number is ignored without a reply.
-            return None;
-        }
-        self.last_request_number = Some(req.request_number);
         let reply = |accepted, code, detail| {
             Some(Reply {
                 request_number: req.request_number,
@@ -576,6 +597,18 @@ impl Controller {
                 detail,
             })
         };
+        match request::check_number(req.request_number, self.last_request_number) {
+            // Acted on once: the same number again is ignored without a reply.
+            NumberCheck::Repeat => return None,
+            // Not recorded, so that no number can lock later requests out.
+            NumberCheck::Refused => {
+                let last = self.last_request_number.unwrap_or(0);
+                let number = req.request_number;
+                let detail = Detail::RequestNumberRefused { number, last };
+                return reply(false, FaultCode::BadRequest, detail);
+            }
+            NumberCheck::New => self.last_request_number = Some(req.request_number),
+        }
         let state = self.state.id();
         match req.motion {
             RequestMotion::Unknown(code) => {
@@ -607,29 +640,7 @@ impl Controller {
             }
             _ => {}
         }
-        let targets = [
-            ("target_dx_m", req.target_dx_m),
-            ("target_dy_m", req.target_dy_m),
-            ("target_dz_m", req.target_dz_m),
-            ("target_yaw_rad", req.target_yaw_rad),
-            ("target_pitch_rad", req.target_pitch_rad),
-        ];
-        if let Some((field, _)) = targets.iter().find(|(_, v)| !v.is_finite()) {
-            return reply(
-                false,
-                FaultCode::BadRequest,
-                Detail::NonFiniteTarget { field },
-            );
-        }
-        if !req.obstacles_valid {
-            return reply(
-                false,
-                FaultCode::BadRequest,
-                Detail::NonFiniteTarget {
-                    field: "obstacle_*",
-                },
-            );
-        }
+        // Stand and cancel start nothing: their targets are not read.
         if req.motion == RequestMotion::Stand {
             return match state {
                 StateId::Passive => {
@@ -655,6 +666,9 @@ impl Controller {
                 return reply(true, FaultCode::None, Detail::Cancelled);
             }
             return reply(false, FaultCode::None, Detail::NothingToCancel { state });
+        }
+        if let Some(detail) = self.fixed.request_limits.check(req) {
+            return reply(false, FaultCode::BadRequest, detail);
         }
         if state != StateId::Stand {
             return reply(false, FaultCode::Busy, Detail::NotReady { state });

@@ -11,6 +11,7 @@ pub mod jump;
 pub mod landing;
 pub mod passive;
 pub mod playable;
+pub mod request;
 pub mod safety;
 pub mod stand;
 pub mod stand_up;
@@ -140,9 +141,12 @@ pub struct JumpRequest {
     pub target_dz_m: f64,
     pub target_yaw_rad: f64,
     pub target_pitch_rad: f64,
-    /// Every obstacle number was finite and the sizes non-negative (checked at the edge, where the
-    /// variable-length arrays live).
+    /// Every obstacle array had `num_obstacles` entries and the sizes were non-negative (checked
+    /// at the edge, where the variable-length arrays live).
     pub obstacles_valid: bool,
+    /// The largest |x|, |y|, length, width and height over the obstacles, m (NaN if any value
+    /// was not finite; zeros without obstacles), for the range check of `request::RequestLimits`.
+    pub obstacle_extent_m: [f64; 5],
 }
 
 impl JumpRequest {
@@ -157,6 +161,7 @@ impl JumpRequest {
             target_yaw_rad: 0.0,
             target_pitch_rad: 0.0,
             obstacles_valid: true,
+            obstacle_extent_m: [0.0; 5],
         }
     }
 }
@@ -357,6 +362,15 @@ pub enum Detail {
     NonFiniteTarget {
         field: &'static str,
     },
+    TargetOutOfRange {
+        field: &'static str,
+        value: f64,
+        max: f64,
+    },
+    RequestNumberRefused {
+        number: i64,
+        last: i64,
+    },
     NoTrajectoryLoaded,
     MotionMismatch {
         requested: RequestMotion,
@@ -441,6 +455,17 @@ impl fmt::Display for Detail {
             Accepted { motion } => write!(f, "request accepted: {}", motion.name()),
             UnknownMotion { code } => write!(f, "unknown motion code {code} (known: 0..4)"),
             NonFiniteTarget { field } => write!(f, "request field {field} is not finite or out of range"),
+            TargetOutOfRange { field, value, max } => write!(
+                f,
+                "request field {field} = {value} is outside [-{max}, {max}] (the planner's reach)"
+            ),
+            RequestNumberRefused { number, last } => write!(
+                f,
+                "request_number {number} refused: send {} to {} (the last one acted on plus 1 up to plus {})",
+                last.saturating_add(1),
+                last.saturating_add(request::REQUEST_NUMBER_WINDOW),
+                request::REQUEST_NUMBER_WINDOW
+            ),
             NoTrajectoryLoaded => write!(f, "no trajectory loaded (start with --dat or --trajectory)"),
             MotionMismatch { requested, loaded } => match loaded {
                 Some(l) => write!(

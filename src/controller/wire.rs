@@ -73,8 +73,9 @@ pub fn reply_to_lcm(reply: &Reply, st: &Status, utime_us: i64, msg: &mut JumpSta
     let _ = write!(msg.reason, "{}", reply.detail);
 }
 
-/// `jump_request` as the controller's request. The variable-length obstacle arrays are checked
-/// here, where they live (every number finite, sizes non-negative, lengths `num_obstacles`).
+/// `jump_request` as the controller's request. The variable-length obstacle arrays stay here:
+/// they are reduced to whether their lengths agree with `num_obstacles` (and the sizes are not
+/// negative) and to their largest magnitudes, which the controller checks against its ranges.
 pub fn request_from_lcm(m: &JumpRequestLcmt) -> JumpRequest {
     let n = m.num_obstacles;
     let arrays = [
@@ -86,8 +87,18 @@ pub fn request_from_lcm(m: &JumpRequestLcmt) -> JumpRequest {
     ];
     let obstacles_valid = n >= 0
         && arrays.iter().all(|a| a.len() == n as usize)
-        && arrays.iter().all(|a| a.iter().all(|v| v.is_finite()))
         && arrays[2..].iter().all(|a| a.iter().all(|v| *v >= 0.0));
+    // NaN wins over any number, so that a non-finite value is never hidden by a larger one.
+    let extent = |a: &Vec<f32>| {
+        a.iter().fold(0.0_f64, |acc, v| {
+            let v = (*v as f64).abs();
+            if v.is_nan() || acc.is_nan() {
+                f64::NAN
+            } else {
+                acc.max(v)
+            }
+        })
+    };
     JumpRequest {
         request_number: m.request_number,
         motion: RequestMotion::from_code(m.motion),
@@ -97,6 +108,7 @@ pub fn request_from_lcm(m: &JumpRequestLcmt) -> JumpRequest {
         target_yaw_rad: m.target_yaw_rad as f64,
         target_pitch_rad: m.target_pitch_rad as f64,
         obstacles_valid,
+        obstacle_extent_m: arrays.map(extent),
     }
 }
 

@@ -313,13 +313,8 @@ impl LoadedSpec {
                         for &rot in &rots {
                             for (gi, g) in grounds.iter().enumerate() {
                                 for (ai, a) in aerials.iter().enumerate() {
-                                    let mut task = Task::new(fam.motion);
-                                    task.dx_m = dx;
-                                    task.dy_m = dy;
-                                    task.dz_m = dz;
-                                    task.rotation_deg = rot;
-                                    task.ground_obstacles = g.clone();
-                                    task.aerial_obstacles = a.clone();
+                                    let task =
+                                        Task::with_targets(fam.motion, [dx, dy, dz, rot], g, a);
                                     let problem = JumpProblem::new(&self.robot, &task).map_err(
                                         |e| match e {
                                             crate::planner::model::SetupError::Task(te) => {

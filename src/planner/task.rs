@@ -231,10 +231,10 @@ impl FromStr for Obstacle {
             let (k, v) = part
                 .split_once('=')
                 .ok_or_else(|| bad(format!("`{part}` is not key=value")))?;
-            let v: f64 = v
-                .trim()
-                .parse()
-                .map_err(|_| bad(format!("`{v}` is not a number")))?;
+            let v: f64 = match v.trim().parse() {
+                Ok(x) if f64::is_finite(x) => x,
+                _ => return Err(bad(format!("`{v}` is not a finite number"))),
+            };
             let slot = match k.trim() {
                 "start" => &mut start,
                 "end" => &mut end,
@@ -331,6 +331,10 @@ pub const GROUND_FRICTION_RANGE: (f64, f64) = (0.1, 2.0);
 fn default_ground_friction() -> f64 {
     DEFAULT_GROUND_FRICTION
 }
+/// Largest rotation about the motion's axis, deg.
+pub const MAX_ROTATION_DEG: f64 = 400.0;
+/// Tallest ground obstacle, m.
+pub const MAX_GROUND_OBSTACLE_M: f64 = 0.4;
 
 /// A validated task with every default filled in.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -386,6 +390,25 @@ impl Task {
             ground_friction: None,
             ground_obstacles: Vec::new(),
             aerial_obstacles: Vec::new(),
+        }
+    }
+
+    /// A task of `motion` with these targets (`[dx_m, dy_m, dz_m, rotation_deg]`, None: the
+    /// default) and obstacles, every other field at its default.
+    pub fn with_targets(
+        motion: MotionKind,
+        [dx_m, dy_m, dz_m, rotation_deg]: [Option<f64>; 4],
+        ground_obstacles: &[Obstacle],
+        aerial_obstacles: &[Obstacle],
+    ) -> Self {
+        Task {
+            dx_m,
+            dy_m,
+            dz_m,
+            rotation_deg,
+            ground_obstacles: ground_obstacles.to_vec(),
+            aerial_obstacles: aerial_obstacles.to_vec(),
+            ..Task::new(motion)
         }
     }
 
@@ -520,10 +543,10 @@ impl Task {
                 format!("a flip must turn by a positive angle, got {rot}"),
             ));
         }
-        if rot.abs() > 400.0 {
+        if rot.abs() > MAX_ROTATION_DEG {
             return Err(task_err(
                 "rotation_deg",
-                format!("|rotation| must be at most 400 deg, got {rot}"),
+                format!("|rotation| must be at most {MAX_ROTATION_DEG} deg, got {rot}"),
             ));
         }
         if m == MotionKind::YawSpin && rot.abs() < 1.0 {
@@ -602,11 +625,11 @@ impl Task {
                             ),
                         ));
                     }
-                } else if o.height_m <= 0.0 || o.height_m > 0.4 {
+                } else if o.height_m <= 0.0 || o.height_m > MAX_GROUND_OBSTACLE_M {
                     return Err(task_err(
                         &f("height_m"),
                         format!(
-                            "a ground obstacle must be in (0, 0.4] m high, got {}",
+                            "a ground obstacle must be in (0, {MAX_GROUND_OBSTACLE_M}] m high, got {}",
                             o.height_m
                         ),
                     ));
@@ -692,7 +715,11 @@ mod tests {
         let e = "start=0.1,end=0.2".parse::<Obstacle>().unwrap_err();
         assert!(e.to_string().contains("height"), "{e}");
         let e = "start=0.1,end=x,height=1".parse::<Obstacle>().unwrap_err();
-        assert!(e.to_string().contains("not a number"), "{e}");
+        assert!(e.to_string().contains("not a finite number"), "{e}");
+        for bad in ["start=nan,end=0.2,height=0.1", "start=0,end=inf,height=0.1"] {
+            let e = bad.parse::<Obstacle>().unwrap_err();
+            assert!(e.to_string().contains("not a finite number"), "{e}");
+        }
     }
 
     #[test]

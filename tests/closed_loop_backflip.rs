@@ -36,6 +36,16 @@ struct Run {
     statuses: Vec<JumpStatusLcmt>,
 }
 
+/// A `jump_status` sent on a state change or the 10 Hz beat (its reason begins with the state's
+/// name), not as a reply.
+fn is_state_status(m: &JumpStatusLcmt) -> bool {
+    [
+        "passive", "stand_up", "stand", "crouch", "jump", "landing", "fault",
+    ]
+    .iter()
+    .any(|s| m.reason.starts_with(&format!("{s}: ")))
+}
+
 /// Handles messages until the node exits. A lock-step simulator cannot finish without commands:
 /// it is stopped once the node is done (its own --duration is longer).
 /// `on_standing` runs once, when the node first reports standing.
@@ -86,10 +96,28 @@ fn run_with_requests(
     node_args: &[&str],
     requests: &[JumpRequestLcmt],
 ) -> Run {
+    // One at a time, the next after the reply to the previous one (or 300 ms without one, for a
+    // request that gets none): the node acts on one request per period and drops (and counts)
+    // the others of the same period.
     let mut send = |lcm: &Lcm| {
+        let answered: Rc<std::cell::Cell<i64>> = Rc::default();
+        let a = Rc::clone(&answered);
+        let sub = lcm
+            .subscribe("jump_status", move |_, m: JumpStatusLcmt, _| {
+                if !is_state_status(&m) {
+                    a.set(m.request_number);
+                }
+            })
+            .unwrap();
         for r in requests {
+            answered.set(i64::MIN);
             lcm.publish("jump_request", r).unwrap();
+            let t0 = Instant::now();
+            while answered.get() != r.request_number && t0.elapsed() < Duration::from_millis(300) {
+                lcm.handle_timeout(Duration::from_millis(5)).unwrap();
+            }
         }
+        lcm.unsubscribe(&sub).unwrap();
     };
     run_with(url, sim_s, node_s, node_args, Some(&mut send))
 }
@@ -463,24 +491,29 @@ fn bad_requests_over_lcm_get_fault_replies() {
         req(1, 9),
         nan,
         req(3, JumpRequestLcmt::MOTION_FRONT_JUMP),
-        obstacle,
+        obstacle.clone(),
         // Acted on once: the same number again gets no second reply.
+        obstacle,
+        // An older number is refused (not acted on again), with a reply that says which to send.
         req(3, JumpRequestLcmt::MOTION_FRONT_JUMP),
     ];
     let dat = upstream_data().join("mc_flip.dat");
     let r = run_with_requests(
         &url(2),
-        5.0,
-        4.0,
+        11.0,
+        10.0,
         &["--dat", dat.to_str().unwrap()],
         &requests,
     );
-    let reply = |n: i64| {
-        let v: Vec<&JumpStatusLcmt> = r
-            .statuses
+    let replies = |n: i64| -> Vec<JumpStatusLcmt> {
+        r.statuses
             .iter()
             .filter(|m| m.request_number == n && m.fault_code != JumpStatusLcmt::FAULT_NONE)
-            .collect();
+            .cloned()
+            .collect()
+    };
+    let reply = |n: i64| {
+        let v = replies(n);
         assert_eq!(v.len(), 1, "request {n}: {v:?}");
         v[0].clone()
     };
@@ -490,9 +523,16 @@ fn bad_requests_over_lcm_get_fault_replies() {
     let r2 = reply(2);
     assert_eq!(r2.fault_code, JumpStatusLcmt::FAULT_BAD_REQUEST);
     assert!(r2.reason.contains("target_pitch_rad"), "{}", r2.reason);
-    let r3 = reply(3);
-    assert_eq!(r3.fault_code, JumpStatusLcmt::FAULT_NO_TRAJECTORY);
-    assert!(r3.reason.contains("back flip"), "{}", r3.reason);
+    let r3 = replies(3);
+    assert_eq!(r3.len(), 2, "{r3:?}");
+    assert_eq!(r3[0].fault_code, JumpStatusLcmt::FAULT_NO_TRAJECTORY);
+    assert!(r3[0].reason.contains("back flip"), "{}", r3[0].reason);
+    assert_eq!(r3[1].fault_code, JumpStatusLcmt::FAULT_BAD_REQUEST);
+    assert!(
+        r3[1].reason.contains("request_number 3 refused: send 5"),
+        "{}",
+        r3[1].reason
+    );
     assert_eq!(reply(4).fault_code, JumpStatusLcmt::FAULT_BAD_REQUEST);
     // None of it moved the robot: still standing, no fault.
     assert_eq!(states(&r), ["stand_up", "stand"]);

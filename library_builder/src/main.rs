@@ -837,7 +837,7 @@ struct PlanArgs {
     #[arg(long, value_name = "N", default_value_t = 500, value_parser = int_in(GENERATIONS))]
     generations: usize,
     /// Wall-clock budget, s, above 0 up to 86400 (none by default).
-    #[arg(long, value_name = "S", value_parser = TIME_BUDGET_S)]
+    #[arg(long, value_name = "S", value_parser = TIME_BUDGET_S, allow_negative_numbers = true)]
     time_budget: Option<f64>,
     /// Trajectory file to write (JSON) [default: <motion>.traj.json].
     #[arg(long, value_name = "FILE")]

@@ -52,14 +52,14 @@ struct Args {
     realtime: bool,
     /// Control rate, Hz, 100 to 10000 (the publish rate; its period must be a whole number of
     /// the world's physics steps).
-    #[arg(long, value_name = "HZ", default_value_t = 500.0, value_parser = RATE_HZ)]
+    #[arg(long, value_name = "HZ", default_value_t = 500.0, value_parser = RATE_HZ, allow_negative_numbers = true)]
     rate: f64,
     /// Write every message of the run (in and out) to this LCM log file.
     #[arg(long, value_name = "FILE")]
     log: Option<PathBuf>,
     /// Stop after this much simulated time, s, above 0 up to 1e7 (default: run until SIGINT or
     /// SIGTERM).
-    #[arg(long, value_name = "S", value_parser = DURATION_S)]
+    #[arg(long, value_name = "S", value_parser = DURATION_S, allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Headless benchmark: simulate --duration seconds (default 20) standing under joint PD at
     /// --rate, no LCM, and print simulated seconds per wall second.

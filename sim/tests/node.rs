@@ -1,7 +1,8 @@
 //! `cheetah-sim` as a separate process in lock-step over udpm on the loopback, driven by a small
 //! test client: the initial state arrives first, every command is answered by exactly one period
 //! of data, a NaN command is rejected and counted while the simulation keeps running, and the
-//! log file holds the run. Needs a multicast route (scripts/test runs the tests inside a network
+//! log file holds the run; undecodable commands are counted, absurd finite ones counted as
+//! clamped; SIGTERM and SIGINT close the log and print the summary; bad float flags are refused. Needs a multicast route (scripts/test runs the tests inside a network
 //! namespace that has one, or use scripts/lcm-sandbox).
 use cheetah_lcm::log::LogReader;
 use cheetah_lcm::{Lcm, LegControlDataLcmt, StateEstimatorLcmt};
@@ -128,6 +129,8 @@ fn lockstep_over_udpm_with_a_test_client() {
     assert_eq!(summary["commands"], periods as u64);
     assert_eq!(summary["rejected"], 1);
     assert_eq!(summary["periods"], periods as u64);
+    // Standing under PD needs no more torque than the drives have.
+    assert_eq!(summary["clamped_periods"], 0);
     // Standing under PD: the published joint angles stay near the command, the estimator is
     // consistent with a standing robot.
     let last = data.borrow().last().unwrap().clone();
@@ -210,4 +213,183 @@ fn realtime_watchdog_zeroes_the_torque_once_commands_stop() {
     assert_eq!(summary["watchdog_trips"], 1);
     assert!(summary["commands"].as_u64().unwrap() > 10);
     println!("{summary}");
+}
+
+/// A port of our own for each test (parallel runs in one namespace must not cross).
+fn own_url(base: u32) -> String {
+    format!(
+        "udpm://239.255.76.67:{}?ttl=0",
+        base + std::process::id() % 90
+    )
+}
+
+#[test]
+fn undecodable_commands_are_counted_and_absurd_ones_clamped() {
+    if !lcm_available() {
+        return;
+    }
+    let url = own_url(8100);
+    let lcm = Lcm::new(Some(&url)).unwrap();
+    let data: Rc<RefCell<Vec<LegControlDataLcmt>>> = Rc::default();
+    let d = Rc::clone(&data);
+    lcm.subscribe(CH_DATA, move |_, m: LegControlDataLcmt, _| {
+        d.borrow_mut().push(m)
+    })
+    .unwrap();
+    let periods = 90usize;
+    let child = Command::new(env!("CARGO_BIN_EXE_cheetah-sim"))
+        .args(["--lockstep", "--json", "--lcm-url", &url])
+        .args(["--duration", &format!("{}", periods as f64 / 500.0)])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let good = command_to_lcm(&LegCommand::joint_pd(stand_q(), 80.0, 2.0));
+    let mut absurd = good.clone();
+    absurd.tau_ff = [1e30; 12];
+    absurd.kp_joint = [3.4e38; 12];
+    let good_bytes = good.encode_to_vec().unwrap();
+    // Three kinds of junk: random bytes, another type's message (wrong fingerprint), truncated.
+    let junk = |k: usize| -> Vec<u8> {
+        match k % 3 {
+            0 => (0..97).map(|i| (i * 31 + k * 7) as u8).collect(),
+            1 => LegControlDataLcmt::default().encode_to_vec().unwrap(),
+            _ => good_bytes[..good_bytes.len() - 1 - k % 40].to_vec(),
+        }
+    };
+    let wait_for = |n: usize| {
+        let t0 = Instant::now();
+        while data.borrow().len() < n {
+            assert!(t0.elapsed() < Duration::from_secs(20), "no reply {n}");
+            lcm.handle_timeout(Duration::from_millis(100)).unwrap();
+        }
+    };
+    wait_for(1);
+    let (mut n_junk, mut n_absurd) = (0u64, 0u64);
+    for k in 0..periods {
+        // A few junk messages before every command: none of them may advance the simulation.
+        for j in 0..3 {
+            lcm.publish_raw(CH_COMMAND, &junk(k * 3 + j)).unwrap();
+            n_junk += 1;
+        }
+        let cmd = if (30..50).contains(&k) {
+            n_absurd += 1;
+            &absurd
+        } else {
+            &good
+        };
+        lcm.publish(CH_COMMAND, cmd).unwrap();
+        wait_for(k + 2);
+        assert_eq!(
+            data.borrow().len(),
+            k + 2,
+            "one reply per decodable command"
+        );
+    }
+    let output = child.wait_with_output().unwrap();
+    assert!(output.status.success(), "{:?}", output.status);
+    let summary = json_lines(&output.stdout)
+        .into_iter()
+        .find(|v| v["event"] == "summary")
+        .unwrap();
+    println!("{summary}");
+    assert_eq!(summary["decode_errors"], n_junk);
+    assert_eq!(summary["commands"], periods as u64);
+    assert_eq!(summary["rejected"], 0, "finite commands are applied");
+    let clamped = summary["clamped_periods"].as_u64().unwrap();
+    assert!(
+        clamped >= n_absurd && clamped < periods as u64,
+        "{clamped} periods clamped, {n_absurd} absurd commands"
+    );
+    assert!(summary["trunk_height_m"].as_f64().unwrap().is_finite());
+}
+
+#[test]
+fn sigterm_closes_the_log_and_prints_the_summary() {
+    if !lcm_available() {
+        return;
+    }
+    let url = own_url(8200);
+    let lcm = Lcm::new(Some(&url)).unwrap();
+    let data: Rc<RefCell<Vec<LegControlDataLcmt>>> = Rc::default();
+    let d = Rc::clone(&data);
+    lcm.subscribe(CH_DATA, move |_, m: LegControlDataLcmt, _| {
+        d.borrow_mut().push(m)
+    })
+    .unwrap();
+    let dir = std::env::temp_dir().join(format!("cheetah-sim-term-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (signal, code) in [("TERM", 143), ("INT", 130)] {
+        let log = dir.join(format!("{signal}.lcmlog"));
+        data.borrow_mut().clear();
+        // No --duration: a signal is the only way this run ends.
+        let child = Command::new(env!("CARGO_BIN_EXE_cheetah-sim"))
+            .args(["--lockstep", "--json", "--lcm-url", &url, "--log"])
+            .arg(&log)
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let cmd = command_to_lcm(&LegCommand::joint_pd(stand_q(), 80.0, 2.0));
+        let t0 = Instant::now();
+        let mut sent = 0;
+        while sent < 20 {
+            assert!(t0.elapsed() < Duration::from_secs(20), "no reply");
+            lcm.handle_timeout(Duration::from_millis(50)).unwrap();
+            if data.borrow().len() > sent {
+                lcm.publish(CH_COMMAND, &cmd).unwrap();
+                sent += 1;
+            }
+        }
+        while data.borrow().len() <= sent {
+            lcm.handle_timeout(Duration::from_millis(50)).unwrap();
+        }
+        let st = Command::new("kill")
+            .args(["-s", signal, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(st.success());
+        let output = child.wait_with_output().unwrap();
+        assert_eq!(output.status.code(), Some(code), "{signal}");
+        let lines = json_lines(&output.stdout);
+        let summary = lines.iter().find(|v| v["event"] == "summary").unwrap();
+        assert_eq!(summary["stopped_by"], format!("SIG{signal}"));
+        assert_eq!(summary["exit_status"], code);
+        assert_eq!(summary["commands"], 20);
+        // The log was closed and renamed: no .tmp left, and it holds the whole run.
+        let mut tmp = log.clone().into_os_string();
+        tmp.push(".tmp");
+        assert!(!std::path::Path::new(&tmp).exists(), "{tmp:?} left behind");
+        let mut reader = LogReader::open(&log).unwrap();
+        let (mut n_cmd, mut n_data) = (0, 0);
+        while let Some(ev) = reader.next_event().unwrap() {
+            match ev.channel.as_str() {
+                CH_COMMAND => n_cmd += 1,
+                CH_DATA => n_data += 1,
+                _ => {}
+            }
+        }
+        assert_eq!((n_cmd, n_data), (20, 21), "{signal}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn float_flags_out_of_range_are_refused_naming_the_flag() {
+    for (args, what) in [
+        (&["--duration", "nan"][..], "--duration"),
+        (&["--duration", "-1"], "--duration"),
+        (&["--rate", "1e-9"], "--rate"),
+        (&["--rate", "inf"], "--rate"),
+    ] {
+        let o = Command::new(env!("CARGO_BIN_EXE_cheetah-sim"))
+            .args(["--bench"])
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(what) && err.contains("not a number in"),
+            "{err}"
+        );
+    }
 }

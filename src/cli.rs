@@ -20,7 +20,7 @@ pub struct FloatRange {
 
 /// A number flag's value was refused.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error("`{text}` is not a number in {range}")]
+#[error("`{text}` is not {range}")]
 pub struct RangeError {
     pub text: String,
     pub range: String,
@@ -76,10 +76,14 @@ impl FloatRange {
 impl fmt::Display for FloatRange {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if self.min == f64::MIN && self.max == f64::MAX {
-            return write!(f, "the finite numbers ({})", self.unit);
+            return write!(f, "a finite number ({})", self.unit);
         }
         let open = if self.min_open { '(' } else { '[' };
-        write!(f, "{open}{}, {}] {}", self.min, self.max, self.unit)
+        write!(
+            f,
+            "a number in {open}{}, {}] {}",
+            self.min, self.max, self.unit
+        )
     }
 }
 
@@ -196,7 +200,10 @@ mod tests {
             "",
         ] {
             let e = r.parse(bad).unwrap_err();
-            assert_eq!(e.range, "(0, 10] s", "{bad}");
+            assert_eq!(
+                e.to_string(),
+                format!("`{bad}` is not a number in (0, 10] s")
+            );
         }
         let c = FloatRange::closed(0.0, 1.0, "m");
         assert_eq!(c.parse("0"), Ok(0.0));

@@ -73,6 +73,46 @@ fn build_then_select() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no entry for back-flip"));
+
+    // A request no plan could have been made for is refused, naming the flag, before selection.
+    for (args, flag) in [
+        (&["--motion", "yaw-spin", "--dx", "1e308"][..], "--dx"),
+        (&["--motion", "front-jump", "--dx", "-5"], "--dx"),
+        (
+            &["--motion", "front-jump", "--dx", "0.3", "--dz", "1e30"],
+            "--dz",
+        ),
+        (&["--motion", "yaw-spin", "--rotation", "inf"], "--rotation"),
+        (
+            &[
+                "--motion",
+                "front-jump",
+                "--dx",
+                "0.5",
+                "--ground-obstacle",
+                "start=nan,end=0.3,height=0.1",
+            ],
+            "--ground-obstacle",
+        ),
+    ] {
+        let o = bin()
+            .arg("select")
+            .args(args)
+            .arg("--library")
+            .arg(&lib)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success(),
+            "{args:?} was answered: {}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+        assert!(
+            err.contains(flag) && !err.contains("no entry") && !err.contains("clears"),
+            "{args:?}: not a validation error: {err}"
+        );
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

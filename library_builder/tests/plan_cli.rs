@@ -104,3 +104,31 @@ fn task_file_in_yaml_is_read_and_bad_fields_are_named() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("dx_m") && err.contains("spin.yaml"), "{err}");
 }
+
+#[test]
+fn out_of_range_budgets_and_populations_are_refused_naming_the_flag() {
+    for (args, flag, range) in [
+        (
+            &["--time-budget", "nan"][..],
+            "--time-budget",
+            "(0, 86400] s",
+        ),
+        (&["--time-budget", "inf"], "--time-budget", "(0, 86400] s"),
+        (&["--time-budget", "1e30"], "--time-budget", "(0, 86400] s"),
+        (&["--time-budget", "-1"], "--time-budget", "(0, 86400] s"),
+        (&["--population", "0"], "--population", "4..=10000"),
+        (&["--population", "1000000000"], "--population", "4..=10000"),
+        (&["--seeds", "0"], "--seeds", "1..=10000"),
+        (&["--start-height", "nan"], "--start-height", "finite"),
+    ] {
+        let o = bin()
+            .args(["plan", "--motion", "front-jump", "--dx", "0.3"])
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        // Exit 2: clap's usage error, before anything is planned (not 101, a panic).
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(flag) && err.contains(range), "{args:?}: {err}");
+    }
+}

@@ -388,7 +388,7 @@ fn float_flags_out_of_range_are_refused_naming_the_flag() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert!(
-            err.contains(what) && err.contains("not a number in"),
+            err.contains(what) && err.contains("is not a number in"),
             "{err}"
         );
     }

@@ -11,6 +11,12 @@ use std::path::Path;
 pub const TRAJECTORY_FORMAT: &str = "cheetah-jump-trajectory";
 /// Current version of the format; readers refuse other versions.
 pub const TRAJECTORY_VERSION: u32 = 1;
+/// Largest step of a joint angle or of the rotation between two frames beyond what the frames'
+/// own rates explain, rad (the planner's files stay under 0.035: the swing rate steps at a
+/// lift-off).
+pub const MAX_FRAME_STEP_RAD: f64 = 0.1;
+/// Tolerance on the norm of a frame's quaternion and of the rotation axis.
+pub const UNIT_TOL: f64 = 1e-6;
 
 /// One frame.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -126,7 +132,10 @@ impl Trajectory {
     }
 
     /// Header and frames consistent: format and version, a positive rate, frames at k * dt, every
-    /// number finite (so no NaN reaches a motor command).
+    /// number finite (so no NaN reaches a motor command), and a content that agrees with itself:
+    /// phases in order with a flight and the end at the last frame, a non-negative energy, one
+    /// name per design value, unit quaternions and axis, no joint angle or rotation jumping
+    /// between frames by more than their rates explain.
     pub fn validate(&self, path: &str) -> Result<(), TrajectoryError> {
         let bad = |field: &str, reason: String| TrajectoryError::Invalid {
             path: path.to_string(),
@@ -178,6 +187,104 @@ impl Trajectory {
                     "holds a non-finite number".into(),
                 ));
             }
+            let norm = f.quat_wxyz.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if (norm - 1.0).abs() > UNIT_TOL {
+                return Err(bad(
+                    &format!("frames[{k}].quat_wxyz"),
+                    format!("is not a unit quaternion (norm {norm})"),
+                ));
+            }
+        }
+        for (k, w) in self.frames.windows(2).enumerate() {
+            let (a, b) = (&w[0], &w[1]);
+            for i in 0..a.q_rad.len() {
+                let step = (b.q_rad[i] - a.q_rad[i]).abs();
+                let rate = a.qd_rad_s[i].abs().max(b.qd_rad_s[i].abs());
+                if step > rate * self.dt_s + MAX_FRAME_STEP_RAD {
+                    return Err(bad(
+                        &format!("frames[{}].q_rad[{i}]", k + 1),
+                        format!(
+                            "jumps by {step:.3} rad from the frame before, at rates of at most {rate:.3} rad/s"
+                        ),
+                    ));
+                }
+            }
+            let omega = |f: &Frame| f.omega_body_rad_s.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let step = (b.rotation_rad - a.rotation_rad).abs();
+            if step > omega(a).max(omega(b)) * self.dt_s + MAX_FRAME_STEP_RAD {
+                return Err(bad(
+                    &format!("frames[{}].rotation_rad", k + 1),
+                    format!("jumps by {step:.3} rad from the frame before"),
+                ));
+            }
+        }
+        let axis = self.rotation_axis_world;
+        let axis_norm = axis.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if !((axis_norm - 1.0).abs() <= UNIT_TOL) {
+            return Err(bad(
+                "rotation_axis_world",
+                format!("must be a unit vector, norm {axis_norm}"),
+            ));
+        }
+        let pt = &self.phase_times;
+        let last_t = (self.frames.len() - 1) as f64 * self.dt_s;
+        let times = [
+            ("four_feet_end_s", pt.four_feet_end_s),
+            ("takeoff_s", pt.takeoff_s),
+            ("touchdown_s", pt.touchdown_s),
+            ("end_s", pt.end_s),
+        ];
+        if let Some((name, v)) = times.iter().find(|(_, v)| !(v.is_finite() && *v >= 0.0)) {
+            return Err(bad(
+                &format!("phase_times.{name}"),
+                format!("must be finite and >= 0, got {v}"),
+            ));
+        }
+        if !(pt.four_feet_end_s <= pt.takeoff_s && pt.takeoff_s < pt.touchdown_s) {
+            return Err(bad(
+                "phase_times",
+                format!(
+                    "four_feet_end_s <= takeoff_s < touchdown_s must hold, got {} {} {}",
+                    pt.four_feet_end_s, pt.takeoff_s, pt.touchdown_s
+                ),
+            ));
+        }
+        if pt.touchdown_s > pt.end_s || (pt.end_s - last_t).abs() > 0.5 * self.dt_s {
+            return Err(bad(
+                "phase_times.end_s",
+                format!(
+                    "must be the last frame's time {last_t} s (after touchdown_s {}), got {}",
+                    pt.touchdown_s, pt.end_s
+                ),
+            ));
+        }
+        if !(self.energy_j.is_finite() && self.energy_j >= 0.0) {
+            return Err(bad(
+                "energy_j",
+                format!("must be finite and >= 0, got {}", self.energy_j),
+            ));
+        }
+        if self.design.len() != self.design_names.len() {
+            return Err(bad(
+                "design",
+                format!(
+                    "{} values for {} names (design_names)",
+                    self.design.len(),
+                    self.design_names.len()
+                ),
+            ));
+        }
+        let header = self
+            .design
+            .iter()
+            .chain(&self.landing_com_world_m)
+            .chain(std::iter::once(&self.landing_rotation_rad));
+        if header.into_iter().any(|v| !v.is_finite()) {
+            return Err(bad(
+                "design",
+                "design, landing_com_world_m or landing_rotation_rad holds a non-finite number"
+                    .into(),
+            ));
         }
         Ok(())
     }

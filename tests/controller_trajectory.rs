@@ -37,7 +37,8 @@ fn synthetic(motion: MotionKind, n: usize) -> Trajectory {
                 com_vel_world_m_s: [0.0; 3],
                 quat_wxyz: [qv.w, qv.i, qv.j, qv.k],
                 rotation_rad: -std::f64::consts::PI * s,
-                omega_body_rad_s: [0.0; 3],
+                // The pitch rate that turns it by -pi over the file (the loader checks it).
+                omega_body_rad_s: [0.0, -std::f64::consts::PI / (n as f64 * DT), 0.0],
                 q_rad: std::array::from_fn(|i| crouch[i % 3] + s * (stand[i % 3] - crouch[i % 3])),
                 qd_rad_s: std::array::from_fn(|i| (stand[i % 3] - crouch[i % 3]) / (n as f64 * DT)),
                 tau_n_m: std::array::from_fn(|i| i as f64 * s),
@@ -264,4 +265,38 @@ fn leg_weight_compensation_is_j_transpose_of_the_effective_weight() {
     let mut t = before.clone();
     let rms = compensate_leg_weight(&mut t, &robot);
     assert!(rms < 1e-9, "{rms}");
+}
+
+#[test]
+fn a_file_whose_content_contradicts_itself_is_refused_naming_the_field() {
+    let dir = std::env::temp_dir().join(format!("traj-contradict-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = synthetic(MotionKind::BackFlip, 10);
+    good.validate("synthetic").unwrap();
+    type Edit = fn(&mut Trajectory);
+    let cases: [(&str, Edit); 9] = [
+        ("phase_times", |t| t.phase_times.touchdown_s = 0.01),
+        ("phase_times.end_s", |t| t.phase_times.end_s = 100.0),
+        ("energy_j", |t| t.energy_j = -5.0),
+        ("design", |t| t.design = vec![0.1, 0.2]),
+        ("frames[4].quat_wxyz", |t| t.frames[4].quat_wxyz = [0.0; 4]),
+        ("frames[4].quat_wxyz", |t| {
+            t.frames[4].quat_wxyz = [1.0, 0.5, 0.0, 0.0]
+        }),
+        ("frames[5].q_rad[4]", |t| t.frames[5].q_rad[4] += 2.0),
+        ("frames[5].rotation_rad", |t| {
+            t.frames[5].rotation_rad += 2.0
+        }),
+        ("rotation_axis_world", |t| t.rotation_axis_world = [0.0; 3]),
+    ];
+    for (field, edit) in cases {
+        let mut t = good.clone();
+        edit(&mut t);
+        // Through the file, as the node and `verify` read it.
+        let path = dir.join("t.json");
+        std::fs::write(&path, serde_json::to_string(&t).unwrap()).unwrap();
+        let e = Trajectory::load(&path).unwrap_err().to_string();
+        assert!(e.contains(&format!("field `{field}`")), "{field}: {e}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -145,6 +145,13 @@ pub struct RobotDescription {
     pub stand_q_rad: [f64; 3],
 }
 
+/// Largest mass of the whole robot, kg: far beyond any legged robot this project models, and
+/// below the magnitudes where the dynamics' products lose their precision.
+pub const MAX_ROBOT_MASS_KG: f64 = 1000.0;
+/// How far the lumped model's mass may differ from the multibody model's total, kg: both describe
+/// the same robot, so the planner plans for the mass the simulator moves.
+pub const SRB_MASS_TOL_KG: f64 = 1e-3;
+
 /// A robot description was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum RobotError {
@@ -266,6 +273,9 @@ impl RobotDescription {
         for (i, v) in self.srb.inertia_body_diag_kg_m2.iter().enumerate() {
             positive(&format!("srb.inertia_body_diag_kg_m2[{i}]"), *v)?;
         }
+        let [ixx, iyy, izz] = self.srb.inertia_body_diag_kg_m2;
+        check_triangle([ixx, iyy, izz])
+            .map_err(|reason| bad("srb.inertia_body_diag_kg_m2", reason))?;
         for (name, link) in [
             ("body", &self.body),
             ("abad_link", &self.abad_link),
@@ -276,6 +286,30 @@ impl RobotDescription {
             finite3(&format!("{name}.com_link_m"), &link.com_link_m)?;
             check_inertia(&link.inertia_com_kg_m2)
                 .map_err(|reason| bad(&format!("{name}.inertia_com_kg_m2"), reason))?;
+        }
+        // The trunk is one rigid body: its principal moments obey the triangle inequality (the
+        // leg links are exempt, see check_inertia).
+        let trunk = nalgebra::Matrix3::from_fn(|r, c| self.body.inertia_com_kg_m2[r][c]);
+        let principal = trunk.symmetric_eigenvalues();
+        check_triangle([principal[0], principal[1], principal[2]])
+            .map_err(|reason| bad("body.inertia_com_kg_m2", reason))?;
+        let total = self.multibody_mass_kg();
+        if total > MAX_ROBOT_MASS_KG {
+            return Err(bad(
+                "body.mass_kg",
+                format!(
+                    "the robot's links and rotors add up to {total} kg, more than {MAX_ROBOT_MASS_KG} kg"
+                ),
+            ));
+        }
+        if (self.srb.mass_kg - total).abs() > SRB_MASS_TOL_KG {
+            return Err(bad(
+                "srb.mass_kg",
+                format!(
+                    "{} kg, but the multibody model (body, links and rotors) weighs {total} kg: they describe one robot",
+                    self.srb.mass_kg
+                ),
+            ));
         }
         for (i, v) in self.body_size_m.iter().enumerate() {
             positive(&format!("body_size_m[{i}]"), *v)?;
@@ -342,6 +376,20 @@ impl RobotDescription {
         }
         Ok(())
     }
+}
+
+/// The principal moments of a rigid body: each at most the sum of the other two (relative slack
+/// 1e-9 for rounding).
+fn check_triangle(m: [f64; 3]) -> Result<(), String> {
+    for k in 0..3 {
+        let (a, b, c) = (m[k], m[(k + 1) % 3], m[(k + 2) % 3]);
+        if a > (b + c) * (1.0 + 1e-9) {
+            return Err(format!(
+                "principal moments {m:?} break the triangle inequality ({a} > {b} + {c}): no rigid body has them"
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// A rotational inertia must be symmetric and positive definite (Sylvester's criterion). The
@@ -474,6 +522,26 @@ mod tests {
                 proptest::prop_assert!(r.validate(Path::new("x.yaml")).is_ok());
             }
         }
+    }
+
+    #[test]
+    fn impossible_masses_and_inertias_are_refused_with_field() {
+        let refused = |edit: fn(&mut RobotDescription), field: &str| {
+            let mut r = RobotDescription::builtin("mini-cheetah").unwrap();
+            edit(&mut r);
+            let msg = r.validate(Path::new("r.yaml")).unwrap_err().to_string();
+            assert!(msg.contains(&format!("field `{field}`")), "{field}: {msg}");
+        };
+        refused(|r| r.body.mass_kg = 1e300, "body.mass_kg");
+        refused(|r| r.srb.mass_kg = 5.0, "srb.mass_kg");
+        refused(
+            |r| r.srb.inertia_body_diag_kg_m2 = [0.01, 0.02, 0.5],
+            "srb.inertia_body_diag_kg_m2",
+        );
+        refused(
+            |r| r.body.inertia_com_kg_m2 = [[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, 0.0, 0.5]],
+            "body.inertia_com_kg_m2",
+        );
     }
 
     #[test]

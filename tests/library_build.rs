@@ -203,3 +203,56 @@ fn failures_are_retried_only_when_their_run_would_change() {
     assert_eq!(fourth.reused_failures, 0);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A build killed (here: a panic in its progress report) after its first planned tasks resumes
+/// with everything those tasks found: the failure is not planned again, and the trajectory keeps
+/// the seed and evaluations that found it (before, the index was written every 25 tasks only, and
+/// a smaller build killed early resumed with neither).
+#[test]
+fn a_build_killed_early_forgets_nothing() {
+    let dir = temp_dir("killed");
+    let spec_path = dir.join("spec.yaml");
+    // The failing task first, so that it is among the tasks finished before the kill.
+    std::fs::write(
+        &spec_path,
+        "robot: mini-cheetah-paper\nbase_seed: 1\nseeds_per_task: 1\nmax_generations: 60\nfamilies:\n  - motion: left-jump\n    dy_m: 0.8\n  - motion: yaw-spin\n    rotation_deg: [60, 90]\n",
+    )
+    .unwrap();
+    let spec = LoadedSpec::load(&spec_path).unwrap();
+    let out = dir.join("lib");
+    let kill_at_third = |p: &Progress<'_>| {
+        if let Progress::Planned { done: 3, .. } = p {
+            panic!("killed");
+        }
+    };
+    let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        build(&spec, &out, Some(1), &kill_at_third)
+    }));
+    assert!(killed.is_err(), "the build was to be killed");
+    let on_disk = load_index(&out);
+    assert_eq!(on_disk.failed.len(), 1, "the failure was recorded at once");
+    assert_eq!(on_disk.entries.len(), 1);
+    let found = on_disk.entries[0].clone();
+    assert!(
+        found.seed.is_some() && found.evaluations.is_some(),
+        "{found:?}"
+    );
+    let resumed = build(&spec, &out, Some(1), &quiet).unwrap();
+    assert_eq!(
+        resumed.reused_failures, 1,
+        "the failure is not planned again"
+    );
+    // The recorded trajectory, and the one whose file was written when the build was killed
+    // (before the index could record it: reused without its run figures).
+    assert_eq!(resumed.reused, 2);
+    assert_eq!(resumed.planned, 0);
+    let kept = resumed
+        .index
+        .entries
+        .iter()
+        .find(|e| e.name == found.name)
+        .unwrap();
+    assert_eq!(kept.seed, found.seed);
+    assert_eq!(kept.evaluations, found.evaluations);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -23,8 +23,10 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 /// The index is rewritten (atomically) after this many planned tasks, so that an interrupted
-/// build keeps its failures too.
-pub const CHECKPOINT_EVERY: usize = 25;
+/// build keeps its failures and the run figures (seed, evaluations, time) of its trajectories:
+/// after every one, since a build killed before a checkpoint would forget them (a rewrite takes
+/// milliseconds against the seconds a task plans).
+pub const CHECKPOINT_EVERY: usize = 1;
 /// Level number reported when the planner's design was feasible but the independent checker
 /// disagreed.
 pub const CHECKER_LEVEL: usize = N_LEVELS;

@@ -34,6 +34,7 @@ fn entry(name: &str, motion: MotionKind, dx: f64, dy: f64, rot: f64, energy: f64
         plan_time_s: Some(0.5),
         design: vec![0.1, 0.2],
         design_names: vec!["a".into(), "b".into()],
+        checksum: None,
     }
 }
 

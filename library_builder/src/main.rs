@@ -373,9 +373,7 @@ fn verify_library(
     let mut per_motion: std::collections::BTreeMap<&str, (usize, usize)> = Default::default();
     let mut rows = Vec::new();
     for e in &lib.index.entries {
-        let path = lib.dir.join(&e.file);
-        let traj = cheetah_jump::trajectory::Trajectory::load(&path)
-            .with_context(|| format!("{}: entry `{}`", path.display(), e.name))?;
+        let traj = lib.trajectory(e)?;
         let r = verify::verify(
             &traj,
             &robot,
@@ -721,6 +719,8 @@ fn select(a: SelectArgs) -> anyhow::Result<i32> {
         return Ok(2);
     };
     let path = library.file_path(e);
+    // The chosen file is read and checked against the index before it is handed out.
+    library.trajectory(e)?;
     if a.json {
         let obj = serde_json::json!({
             "name": e.name,

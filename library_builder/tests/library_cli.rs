@@ -113,7 +113,87 @@ fn build_then_select() {
             "{args:?}: not a validation error: {err}"
         );
     }
+    checked_on_use(&lib);
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `select --motion yaw-spin --rotation 100` on the two-spin library `lib` (90 and 180 deg): the
+/// chosen entry's file is checked against the index before it is handed out.
+fn checked_on_use(lib: &std::path::Path) {
+    use cheetah_jump::library::Index;
+    let index_path = lib.join("index.yaml");
+    let original: Index = cheetah_jump::yaml::load(&index_path).unwrap();
+    let select = || {
+        bin()
+            .args([
+                "select",
+                "--motion",
+                "yaw-spin",
+                "--rotation",
+                "100",
+                "--library",
+            ])
+            .arg(lib)
+            .output()
+            .unwrap()
+    };
+    let refused = |what: &str| {
+        let o = select();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success(),
+            "{what}: handed out: {}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+        err.to_string()
+    };
+    assert!(select().status.success());
+    let e90 = original
+        .entries
+        .iter()
+        .find(|e| e.name == "yaw-spin_rot90.0")
+        .unwrap();
+    let e180 = original
+        .entries
+        .iter()
+        .find(|e| e.name != e90.name)
+        .unwrap();
+    let f90 = lib.join(&e90.file);
+    let bytes90 = std::fs::read(&f90).unwrap();
+    // The file replaced by random bytes.
+    std::fs::write(
+        &f90,
+        (0..5000)
+            .map(|i| (i * 7919 % 251) as u8)
+            .collect::<Vec<_>>(),
+    )
+    .unwrap();
+    let err = refused("random bytes");
+    assert!(
+        err.contains("checksum") && err.contains("yaw-spin_rot90.0"),
+        "{err}"
+    );
+    // The file replaced by another entry's (a valid trajectory of another task).
+    std::fs::copy(lib.join(&e180.file), &f90).unwrap();
+    assert!(refused("another entry's file").contains("checksum"));
+    // The same, with an index that recorded no checksum: the file's own task gives it away.
+    let mut no_sums = original.clone();
+    no_sums.entries.iter_mut().for_each(|e| e.checksum = None);
+    cheetah_jump::yaml::save(&no_sums, &index_path).unwrap();
+    let err = refused("another entry's file, no checksum");
+    assert!(err.contains("rotation_deg"), "{err}");
+    // The right file, with the entry relabelled to another target in the index.
+    std::fs::write(&f90, &bytes90).unwrap();
+    let mut relabelled = no_sums.clone();
+    relabelled
+        .entries
+        .iter_mut()
+        .filter(|e| e.name == e90.name)
+        .for_each(|e| e.rotation_deg = 100.0);
+    cheetah_jump::yaml::save(&relabelled, &index_path).unwrap();
+    assert!(refused("relabelled entry").contains("rotation_deg"));
+    cheetah_jump::yaml::save(&original, &index_path).unwrap();
+    assert!(select().status.success());
 }
 
 #[test]

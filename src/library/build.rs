@@ -5,7 +5,8 @@
 //! recorded by the previous index for the same robot, task, seeds and generation limit is not
 //! retried.
 use super::index::{
-    Entry, Failure, Index, INDEX_FILE, INDEX_FORMAT, INDEX_VERSION, TRAJECTORY_DIR,
+    close, file_checksum, same_obstacles, Entry, Failure, Index, INDEX_FILE, INDEX_FORMAT,
+    INDEX_VERSION, TRAJECTORY_DIR,
 };
 use super::spec::{LibraryTask, LoadedSpec};
 use super::LibraryError;
@@ -14,7 +15,7 @@ use crate::planner::constraints::{planner_de_settings, JumpScratch};
 use crate::planner::de::{optimize, Evaluation};
 use crate::planner::model::{JumpProblem, LEVELS, N_LEVELS};
 use crate::planner::plan::{takeoffs_to_try, with_takeoff};
-use crate::planner::task::{Obstacle, ResolvedTask, Task};
+use crate::planner::task::{ResolvedTask, Task};
 use crate::trajectory::Trajectory;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -83,20 +84,6 @@ pub fn trajectory_file(name: &str) -> String {
     format!("{TRAJECTORY_DIR}/{name}.traj.json")
 }
 
-fn close(a: f64, b: f64) -> bool {
-    (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()))
-}
-
-fn same_obstacles(a: &[Obstacle], b: &[Obstacle]) -> bool {
-    a.len() == b.len()
-        && a.iter().zip(b).all(|(x, y)| {
-            close(x.start_m, y.start_m)
-                && close(x.end_m, y.end_m)
-                && close(x.height_m, y.height_m)
-                && close(x.margin_m, y.margin_m)
-        })
-}
-
 /// The trajectory's task is the library task (to 1e-9; the crouch height only if the task fixed
 /// it, since a trajectory records the one the planner chose).
 fn same_task(traj: &ResolvedTask, want: &ResolvedTask, request: &Task) -> bool {
@@ -145,10 +132,11 @@ fn seeds_of(spec: &LoadedSpec) -> Vec<u64> {
         .collect()
 }
 
-/// An index entry from a trajectory.
+/// An index entry from a trajectory and its file's checksum.
 pub fn entry_from_trajectory(
     name: &str,
     traj: &Trajectory,
+    checksum: String,
     seed: Option<u64>,
     evaluations: Option<u64>,
     plan_time_s: Option<f64>,
@@ -177,6 +165,7 @@ pub fn entry_from_trajectory(
         plan_time_s,
         design: traj.design.clone(),
         design_names: traj.design_names.clone(),
+        checksum: Some(checksum),
     }
 }
 
@@ -268,6 +257,7 @@ pub fn plan_task(
         return Ok(Outcome::Feasible(entry_from_trajectory(
             &task.name,
             &traj,
+            file_checksum(&path)?,
             Some(seed),
             Some(result.evaluations),
             Some(result.wall_time.as_secs_f64()),
@@ -374,6 +364,7 @@ pub fn build(
                     entries.push(entry_from_trajectory(
                         &t.name,
                         &traj,
+                        file_checksum(&path)?,
                         prev.and_then(|e| e.seed),
                         prev.and_then(|e| e.evaluations),
                         prev.and_then(|e| e.plan_time_s),

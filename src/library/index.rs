@@ -5,6 +5,7 @@
 use super::spec::LibrarySpec;
 use super::LibraryError;
 use crate::planner::task::{MotionKind, Obstacle};
+use crate::trajectory::Trajectory;
 use serde::{Deserialize, Serialize};
 use std::path::{Component, Path, PathBuf};
 
@@ -72,6 +73,10 @@ pub struct Entry {
     /// The design vector and the names of its components.
     pub design: Vec<f64>,
     pub design_names: Vec<String>,
+    /// FNV-1a 64 (hex) of the trajectory file's bytes, checked when the file is read for use
+    /// ([`Library::trajectory`]); absent in indexes written before it was recorded.
+    #[serde(default)]
+    pub checksum: Option<String>,
 }
 
 /// A task the build could not plan.
@@ -279,6 +284,101 @@ impl Library {
     pub fn file_path(&self, entry: &Entry) -> PathBuf {
         self.dir.join(&entry.file)
     }
+
+    /// Reads an entry's trajectory for use, and checks it against the index: the file's checksum
+    /// (when the index has one), and that the file holds the entry's task (motion, targets,
+    /// obstacles, takeoff), energy and design, so that a replaced, corrupted or relabelled file
+    /// is refused naming the entry and the field instead of being played.
+    pub fn trajectory(&self, entry: &Entry) -> Result<Trajectory, LibraryError> {
+        let path = self.file_path(entry);
+        let index_path = self.dir.join(INDEX_FILE);
+        let bad = |field: &str, reason: String| LibraryError::Index {
+            path: index_path.clone(),
+            field: format!("entry `{}`: {field}", entry.name),
+            reason,
+        };
+        if let Some(want) = &entry.checksum {
+            let got = file_checksum(&path)?;
+            if &got != want {
+                return Err(bad(
+                    "checksum",
+                    format!(
+                        "{} has checksum {got}, the index recorded {want}: the file was changed after the build",
+                        path.display()
+                    ),
+                ));
+            }
+        }
+        let traj = Trajectory::load(&path)?;
+        let t = &traj.task;
+        if t.motion != entry.motion {
+            return Err(bad(
+                "motion",
+                format!(
+                    "the index says {}, {} holds a {}",
+                    entry.motion,
+                    path.display(),
+                    t.motion
+                ),
+            ));
+        }
+        for (field, file, index) in [
+            ("dx_m", t.dx_m, entry.dx_m),
+            ("dy_m", t.dy_m, entry.dy_m),
+            ("dz_m", t.dz_m, entry.dz_m),
+            ("rotation_deg", t.rotation_deg, entry.rotation_deg),
+            ("platform_edge_m", t.platform_edge_m, entry.platform_edge_m),
+            ("energy_j", traj.energy_j, entry.energy_j),
+        ] {
+            if !close(file, index) {
+                return Err(bad(
+                    field,
+                    format!("the index says {index}, {} holds {file}", path.display()),
+                ));
+            }
+        }
+        let same = t.takeoff == entry.takeoff
+            && same_obstacles(&t.ground_obstacles, &entry.ground_obstacles)
+            && same_obstacles(&t.aerial_obstacles, &entry.aerial_obstacles)
+            && traj.design.len() == entry.design.len()
+            && traj
+                .design
+                .iter()
+                .zip(&entry.design)
+                .all(|(a, b)| close(*a, *b));
+        if !same {
+            return Err(bad(
+                "takeoff, obstacles or design",
+                format!("{} does not hold the entry's", path.display()),
+            ));
+        }
+        Ok(traj)
+    }
+}
+
+/// FNV-1a 64 (hex) of a file's bytes: the checksum of an index entry's trajectory file.
+pub fn file_checksum(path: &Path) -> Result<String, LibraryError> {
+    let bytes = std::fs::read(path).map_err(|source| LibraryError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok(format!("{:016x}", super::spec::fnv1a64(&bytes)))
+}
+
+/// Equal to 1e-9 relative (values read back from YAML may differ in the last bit).
+pub(crate) fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()))
+}
+
+/// The same obstacles, each number to 1e-9.
+pub(crate) fn same_obstacles(a: &[Obstacle], b: &[Obstacle]) -> bool {
+    a.len() == b.len()
+        && a.iter().zip(b).all(|(x, y)| {
+            close(x.start_m, y.start_m)
+                && close(x.end_m, y.end_m)
+                && close(x.height_m, y.height_m)
+                && close(x.margin_m, y.margin_m)
+        })
 }
 
 impl Library {
@@ -316,6 +416,7 @@ impl Library {
                     seed: None,
                     evaluations: None,
                     plan_time_s: None,
+                    checksum: None,
                     design: Vec::new(),
                     design_names: Vec::new(),
                 }

@@ -27,6 +27,7 @@ use cheetah_lcm::{
 };
 use clap::Parser;
 use std::cell::RefCell;
+use std::io::Write as _;
 use std::path::PathBuf;
 use std::rc::Rc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -131,9 +132,10 @@ impl Out {
             if let (Some(o), serde_json::Value::Object(f)) = (v.as_object_mut(), fields) {
                 o.extend(f);
             }
-            println!("{v}");
+            // A closed stdout (the reader went away) must not stop or panic the node.
+            let _ = writeln!(std::io::stdout().lock(), "{v}");
         } else {
-            println!("[{kind}] {text}");
+            let _ = writeln!(std::io::stdout().lock(), "[{kind}] {text}");
         }
     }
 }

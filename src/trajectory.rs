@@ -220,7 +220,8 @@ impl Trajectory {
         }
         let axis = self.rotation_axis_world;
         let axis_norm = axis.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if !((axis_norm - 1.0).abs() <= UNIT_TOL) {
+        let unit = (axis_norm - 1.0).abs() <= UNIT_TOL;
+        if !unit {
             return Err(bad(
                 "rotation_axis_world",
                 format!("must be a unit vector, norm {axis_norm}"),

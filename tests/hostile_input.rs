@@ -12,7 +12,7 @@ use cheetah_lcm::{JumpRequestLcmt, JumpStatusLcmt, Lcm};
 use controller_common::{sim_binary, unavailable, upstream_data};
 use std::cell::RefCell;
 use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::rc::Rc;
 use std::time::{Duration, Instant};
 
@@ -52,6 +52,8 @@ struct Session {
     statuses: Rc<RefCell<Vec<JumpStatusLcmt>>>,
     sim: Child,
     node: Child,
+    /// The node's stdout, read as it comes (a full pipe would block the node).
+    stdout: std::thread::JoinHandle<Vec<String>>,
 }
 
 impl Session {
@@ -69,17 +71,20 @@ impl Session {
             .stdout(Stdio::null())
             .spawn()
             .unwrap();
-        let node = node()
+        let mut node = node()
             .args(["--json", "--lcm-url", url])
             .args(node_args)
             .stdout(Stdio::piped())
             .spawn()
             .unwrap();
+        let out = BufReader::new(node.stdout.take().unwrap());
+        let stdout = std::thread::spawn(move || out.lines().map_while(Result::ok).collect());
         Self {
             lcm,
             statuses,
             sim,
             node,
+            stdout,
         }
     }
 
@@ -119,8 +124,17 @@ impl Session {
         .unwrap_or_else(|| panic!("no reply to request {n}"))
     }
 
-    /// Waits for the node to end by its --duration; stops the simulator; the node's JSON events.
-    fn finish(mut self) -> Vec<serde_json::Value> {
+    /// Waits for the node to end by its --duration (or, given a signal, sends it and expects the
+    /// exit status 128 + the signal); stops the simulator; the node's JSON events.
+    fn finish(mut self, signal: Option<(&str, i32)>) -> Vec<serde_json::Value> {
+        if let Some((name, _)) = signal {
+            let pid = self.node.id().to_string();
+            let st = Command::new("kill")
+                .args(["-s", name, &pid])
+                .status()
+                .unwrap();
+            assert!(st.success());
+        }
         let t0 = Instant::now();
         while self.node.try_wait().unwrap().is_none() {
             assert!(
@@ -131,21 +145,15 @@ impl Session {
         }
         let _ = self.sim.kill();
         let _ = self.sim.wait();
-        let out = self.node.wait_with_output().unwrap();
-        assert!(
-            out.status.success(),
-            "cheetah-jump failed: {:?}",
-            out.status
-        );
-        json_lines(&out)
+        let status = self.node.wait().unwrap();
+        let want = signal.map_or(0, |s| s.1);
+        assert_eq!(status.code(), Some(want), "cheetah-jump: {status:?}");
+        let lines = self.stdout.join().unwrap();
+        lines
+            .iter()
+            .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+            .collect()
     }
-}
-
-fn json_lines(out: &Output) -> Vec<serde_json::Value> {
-    String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
-        .collect()
 }
 
 fn request(n: i64, motion: i8) -> JumpRequestLcmt {
@@ -183,12 +191,13 @@ fn a_request_flood_does_not_delay_a_cancel() {
     if unavailable().is_some() {
         return;
     }
-    // A crouch of 3 s: the flood below (5000 requests, one per tick would be 10 s) fits in it.
+    // A crouch of 4 s: the flood below (about 1 s; its 5000 requests one per tick would take
+    // 10 s) fits in it.
     let dir = std::env::temp_dir().join(format!("hostile-flood-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let cfg_path = dir.join("crouch.yaml");
     let cfg = ControllerConfig {
-        crouch_s: 3.0,
+        crouch_s: 4.0,
         ..ControllerConfig::default()
     };
     cheetah_jump::yaml::save(&cfg, &cfg_path).unwrap();
@@ -200,7 +209,7 @@ fn a_request_flood_does_not_delay_a_cancel() {
             "--dat",
             &flip(),
             "--duration",
-            "12",
+            "120",
             "--config",
             cfg_path.to_str().unwrap(),
         ],
@@ -238,7 +247,7 @@ fn a_request_flood_does_not_delay_a_cancel() {
         "the cancel must reach the crouch: {}",
         cancel.reason
     );
-    let events = s.finish();
+    let events = s.finish(Some(("TERM", 143)));
     let end = end_event(&events);
     println!("{end}");
     assert_requests_accounted(end);
@@ -280,7 +289,7 @@ fn request_number_i64_max_is_refused_and_locks_nothing_out() {
         r.reason
     );
     assert!(r.reason.contains("request_number"), "{}", r.reason);
-    let events = s.finish();
+    let events = s.finish(None);
     // The automatic jump came after it, numbered 1, and was played.
     let auto = events
         .iter()
@@ -348,7 +357,7 @@ fn absurd_targets_get_bad_request_with_the_range() {
     // A plain back flip is still accepted.
     let ok = s.ask(&request(5, JumpRequestLcmt::MOTION_BACK_FLIP));
     assert!(ok.reason.contains("accepted"), "{}", ok.reason);
-    let events = s.finish();
+    let events = s.finish(None);
     assert_requests_accounted(end_event(&events));
 }
 

@@ -13,6 +13,7 @@ use clap::Parser;
 use std::cell::Cell;
 use std::cell::RefCell;
 use std::collections::VecDeque;
+use std::io::Write as _;
 use std::path::PathBuf;
 use std::rc::Rc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -101,9 +102,10 @@ impl Out {
         if self.json {
             let mut v = fields;
             v["event"] = serde_json::Value::from(kind);
-            println!("{v}");
+            // A closed stdout (the reader went away) must not stop or panic the node.
+            let _ = writeln!(std::io::stdout().lock(), "{v}");
         } else {
-            eprintln!("cheetah-sim: {text}");
+            let _ = writeln!(std::io::stderr().lock(), "cheetah-sim: {text}");
         }
     }
 }

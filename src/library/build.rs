@@ -23,11 +23,6 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-/// The index is rewritten (atomically) after this many planned tasks, so that an interrupted
-/// build keeps its failures and the run figures (seed, evaluations, time) of its trajectories:
-/// after every one, since a build killed before a checkpoint would forget them (a rewrite takes
-/// milliseconds against the seconds a task plans).
-pub const CHECKPOINT_EVERY: usize = 1;
 /// Level number reported when the planner's design was feasible but the independent checker
 /// disagreed.
 pub const CHECKER_LEVEL: usize = N_LEVELS;
@@ -444,7 +439,10 @@ pub fn build(
                     Outcome::Feasible(e) => s.entries.push(e),
                     Outcome::Failed(f) => s.failed.push((ti, f)),
                 }
-                if s.done % CHECKPOINT_EVERY == 0 && s.done < n_plan {
+                // The index is rewritten (atomically) after every planned task, so that a build
+                // killed at any point keeps its failures and its trajectories' run figures (seed,
+                // evaluations, time); a rewrite takes milliseconds against a task's seconds.
+                if s.done < n_plan {
                     if let Err(e) = checkpoint(&s) {
                         s.error.get_or_insert(e);
                     }

@@ -75,7 +75,7 @@ pub struct Entry {
     pub design_names: Vec<String>,
     /// FNV-1a 64 (hex) of the trajectory file's bytes, checked when the file is read for use
     /// ([`Library::trajectory`]); absent in indexes written before it was recorded.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub checksum: Option<String>,
 }
 

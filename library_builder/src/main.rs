@@ -30,6 +30,12 @@ const FINITE_M: FloatRange = FloatRange::finite("m");
 const FINITE_DEG: FloatRange = FloatRange::finite("deg");
 /// The planner's wall-clock budget.
 const TIME_BUDGET_S: FloatRange = FloatRange::above(0.0, 86_400.0, "s");
+/// A task's ground friction coefficient (`planner::task::GROUND_FRICTION_RANGE`).
+const FRICTION: FloatRange = FloatRange::closed(
+    cheetah_jump::planner::task::GROUND_FRICTION_RANGE.0,
+    cheetah_jump::planner::task::GROUND_FRICTION_RANGE.1,
+    "(Coulomb coefficient)",
+);
 /// DE needs four individuals (a target and three distinct donors); beyond 10000 the initial
 /// population alone outlasts any time budget.
 const POPULATION: std::ops::RangeInclusive<u64> = 4..=10_000;
@@ -119,9 +125,9 @@ struct SurveyArgs {
     /// Motion, repeatable [default: all nine].
     #[arg(long = "motion", value_name = "KIND")]
     motions: Vec<MotionKind>,
-    /// Seeds 1..=N of DE per robot and motion.
-    #[arg(long, value_name = "N", default_value_t = 10)]
-    seeds: u64,
+    /// Seeds 1..=N of DE per robot and motion, 1 to 10000.
+    #[arg(long, value_name = "N", default_value_t = 10, value_parser = int_in(SEEDS))]
+    seeds: usize,
     /// Simulator world (YAML, sim/worlds/); its ground friction is the plans' [default: flat
     /// ground, friction 0.5].
     #[arg(long, value_name = "FILE")]
@@ -199,7 +205,14 @@ fn survey_cmd(a: SurveyArgs) -> anyhow::Result<i32> {
     };
     let world = load_world(a.world.as_deref())?;
     let config = load_config(a.config.as_deref())?;
-    survey::survey(&robots, &motions, 1..=a.seeds, &world, &config, a.json)
+    survey::survey(
+        &robots,
+        &motions,
+        1..=a.seeds as u64,
+        &world,
+        &config,
+        a.json,
+    )
 }
 
 /// The controller configuration of `--config FILE`, or the node's defaults.
@@ -784,7 +797,7 @@ struct PlanArgs {
     takeoff: Option<Takeoff>,
     /// Coulomb friction coefficient of the ground the jump is for; the contact forces stay inside
     /// 0.8 of it [default: the --world's ground friction, else 0.5].
-    #[arg(long, value_name = "MU")]
+    #[arg(long, value_name = "MU", value_parser = FRICTION)]
     friction: Option<f64>,
     /// A box on the ground, repeatable: start=M,end=M,height=M[,margin=M] (along the travel axis
     /// from the start CoM; margin default 0.02 m).

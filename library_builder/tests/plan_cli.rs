@@ -120,6 +120,8 @@ fn out_of_range_budgets_and_populations_are_refused_naming_the_flag() {
         (&["--population", "1000000000"], "--population", "4..=10000"),
         (&["--seeds", "0"], "--seeds", "1..=10000"),
         (&["--start-height", "nan"], "--start-height", "finite"),
+        (&["--friction", "nan"], "--friction", "[0.1, 2]"),
+        (&["--friction", "1e30"], "--friction", "[0.1, 2]"),
     ] {
         let o = bin()
             .args(["plan", "--motion", "front-jump", "--dx", "0.3"])

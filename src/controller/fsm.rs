@@ -354,7 +354,7 @@ impl Controller {
                 stand_q_rad,
                 playable,
                 first_frame_q_rad,
-                request_limits: RequestLimits::default(),
+                request_limits: RequestLimits::for_robot(robot),
                 cfg,
             },
             state: State::Passive(Passive::enter()),

@@ -457,7 +457,7 @@ impl fmt::Display for Detail {
             NonFiniteTarget { field } => write!(f, "request field {field} is not finite or out of range"),
             TargetOutOfRange { field, value, max } => write!(
                 f,
-                "request field {field} = {value} is outside [-{max}, {max}] (the planner's reach)"
+                "request field {field} = {value} is outside [-{max}, {max}] (the reach of the robot and the planner)"
             ),
             RequestNumberRefused { number, last } => write!(
                 f,

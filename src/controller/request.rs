@@ -6,7 +6,11 @@
 //! lie in. Nothing here allocates: the node calls [`RequestSlot::offer`] from its LCM handler and
 //! [`RequestSlot::take`] once per tick.
 use super::{Detail, JumpRequest, RequestMotion};
-use crate::planner::task::{MAX_DZ_M, MAX_GROUND_OBSTACLE_M, MAX_ROTATION_DEG, MAX_TRAVEL_M};
+use crate::planner::model::{JumpProblem, GRAVITY_M_S2};
+use crate::planner::task::{
+    MotionKind, Task, MAX_DZ_M, MAX_GROUND_OBSTACLE_M, MAX_ROTATION_DEG, MAX_TRAVEL_M,
+};
+use crate::robot::RobotDescription;
 
 /// How far past the last number acted on a new request number may jump. A number beyond it is
 /// refused (BAD_REQUEST) and not recorded, so that no single request, `i64::MAX` included, can
@@ -37,9 +41,10 @@ pub fn check_number(n: i64, last: Option<i64>) -> NumberCheck {
     }
 }
 
-/// What a request may ask for. These are the planner's task bounds
-/// (`planner::task::MAX_TRAVEL_M`, ...): every library `jump-library` builds lies inside them, so
-/// a target beyond them cannot be served by any trajectory this project can produce.
+/// What a request may ask for: the planner's task bounds (`planner::task::MAX_TRAVEL_M`, ...),
+/// inside which every library `jump-library` builds lies, narrowed to the robot's ballistic reach
+/// ([`RequestLimits::for_robot`]). A target beyond them cannot be served by any trajectory this
+/// project can produce for the robot.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RequestLimits {
     /// |target_dx_m|, |target_dy_m| and the obstacles' |x|, |y| and length, m.
@@ -52,8 +57,9 @@ pub struct RequestLimits {
     pub obstacle_height_m: f64,
 }
 
-impl Default for RequestLimits {
-    fn default() -> Self {
+impl RequestLimits {
+    /// The planner's task bounds alone.
+    pub fn planner() -> Self {
         Self {
             travel_m: MAX_TRAVEL_M,
             dz_m: MAX_DZ_M,
@@ -61,9 +67,25 @@ impl Default for RequestLimits {
             obstacle_height_m: MAX_GROUND_OBSTACLE_M,
         }
     }
-}
 
-impl RequestLimits {
+    /// The planner's bounds narrowed to how far and how high `robot` can jump at all: the
+    /// planner's bound on the takeoff speed `v` (four legs at their torque limit over their
+    /// stroke, `JumpProblem::v_max_m_s`) carries the CoM at most `v^2 / g` along flat ground and
+    /// `v^2 / (2 g)` up. A robot whose legs cannot lift it reaches nowhere. (For `mini-cheetah`
+    /// 1.96 m and 0.98 m, for `mini-cheetah-paper` 1.48 m and 0.74 m: the planner's 1.2 m and
+    /// 0.5 m are the tighter bounds for both.)
+    pub fn for_robot(robot: &RobotDescription) -> Self {
+        let v = JumpProblem::new(robot, &Task::reference(MotionKind::FrontJump))
+            .map_or(0.0, |p| p.v_max_m_s);
+        let reach = v * v / GRAVITY_M_S2;
+        let planner = Self::planner();
+        Self {
+            travel_m: planner.travel_m.min(reach),
+            dz_m: planner.dz_m.min(0.5 * reach),
+            ..planner
+        }
+    }
+
     /// The first target outside its range, as the reply's detail (non-finite values first).
     pub fn check(&self, req: &JumpRequest) -> Option<Detail> {
         let [ox, oy, olen, owidth, oheight] = req.obstacle_extent_m;
@@ -220,8 +242,32 @@ mod tests {
     }
 
     #[test]
+    fn a_weaker_robot_reaches_less() {
+        let robot = RobotDescription::builtin("mini-cheetah").unwrap();
+        assert_eq!(RequestLimits::for_robot(&robot), RequestLimits::planner());
+        let mut weak = robot.clone();
+        weak.joints.tau_max_n_m = weak.joints.tau_max_n_m.map(|t| 0.2 * t);
+        let l = RequestLimits::for_robot(&weak);
+        assert!(l.travel_m < 0.5 * MAX_TRAVEL_M, "{l:?}");
+        assert!((l.dz_m - 0.5 * l.travel_m).abs() < 1e-12);
+        let mut r = JumpRequest::new(1, RequestMotion::FrontJump);
+        r.target_dx_m = 0.9 * MAX_TRAVEL_M;
+        assert_eq!(RequestLimits::planner().check(&r), None);
+        assert!(matches!(
+            l.check(&r),
+            Some(Detail::TargetOutOfRange {
+                field: "target_dx_m",
+                ..
+            })
+        ));
+        let mut lame = robot;
+        lame.joints.tau_max_n_m = [1e-3; 3];
+        assert_eq!(RequestLimits::for_robot(&lame).travel_m, 0.0);
+    }
+
+    #[test]
     fn absurd_targets_are_out_of_range() {
-        let l = RequestLimits::default();
+        let l = RequestLimits::planner();
         let mut r = JumpRequest::new(1, RequestMotion::BackFlip);
         r.target_pitch_rad = -std::f64::consts::TAU;
         r.target_dx_m = -0.3;

@@ -431,6 +431,17 @@ fn float_flags_out_of_range_are_refused_naming_the_flag() {
     refused(&["--duration", "-1"], &["--duration"]);
     refused(&["--rate", "1e-9"], &["--rate", "[100, 10000] Hz"]);
     refused(&["--auto-jump-delay", "inf"], &["--auto-jump-delay"]);
+    // Refused when the file is read, before any LCM: a frame the file does not have.
+    let o = node()
+        .args(["--dat", &flip(), "--dat-end-frame", "1000000000"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("--dat-end-frame 1000000000") && err.contains("frames 0 to 759"),
+        "{err}"
+    );
     // The same flags in range are accepted (--print-config exits at once).
     let o = node()
         .args(["--rate", "1000", "--fallback-ms", "20", "--print-config"])

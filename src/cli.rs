@@ -130,6 +130,20 @@ impl Stop {
         Ok(Self { signal })
     }
 
+    /// `lcm.handle_timeout`, except that a wait interrupted by the signal (liblcm's select fails
+    /// with EINTR then) counts as "nothing handled", so that the loop sees the stop and ends
+    /// cleanly instead of failing.
+    pub fn handle(
+        &self,
+        lcm: &cheetah_lcm::Lcm,
+        timeout: std::time::Duration,
+    ) -> Result<bool, cheetah_lcm::LcmError> {
+        match lcm.handle_timeout(timeout) {
+            Err(cheetah_lcm::LcmError::HandleFailed { .. }) if self.signal().is_some() => Ok(false),
+            r => r,
+        }
+    }
+
     /// The signal received, if any.
     pub fn signal(&self) -> Option<i32> {
         match self.signal.load(Ordering::Relaxed) {

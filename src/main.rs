@@ -22,8 +22,8 @@ use cheetah_jump::dat::DatPlan;
 use cheetah_jump::robot::RobotDescription;
 use cheetah_jump::trajectory::Trajectory;
 use cheetah_lcm::{
-    ControlParameterRequestLcmt, JumpRequestLcmt, JumpStatusLcmt, Lcm, LcmError,
-    LegControlCommandLcmt, LegControlDataLcmt, StateEstimatorLcmt,
+    ControlParameterRequestLcmt, JumpRequestLcmt, JumpStatusLcmt, Lcm, LegControlCommandLcmt,
+    LegControlDataLcmt, StateEstimatorLcmt,
 };
 use clap::Parser;
 use std::cell::RefCell;
@@ -153,15 +153,6 @@ struct Inbox {
     /// This period's `interface_request`s: each is answered on `interface_response` at the tick,
     /// acted on or not, as upstream's robot program answers every one.
     interface: Vec<ControlParameterRequestLcmt>,
-}
-
-/// `handle_timeout`, except that a wait interrupted by SIGINT or SIGTERM (liblcm's select fails
-/// then) counts as "nothing handled", so that the loop sees the stop and ends cleanly.
-fn handle(lcm: &Lcm, timeout: Duration, stop: &Stop) -> Result<bool> {
-    match lcm.handle_timeout(timeout) {
-        Err(LcmError::HandleFailed { .. }) if stop.signal().is_some() => Ok(false),
-        r => Ok(r?),
-    }
 }
 
 fn load_playable(
@@ -325,7 +316,7 @@ fn run() -> Result<Option<i32>> {
                 // briefly for it so that both are of the same period.
                 let wait_until = now + Duration::from_millis(2);
                 while !inbox.borrow().est_new && Instant::now() < wait_until {
-                    handle(&lcm, wait_until - Instant::now(), &stop)?;
+                    stop.handle(&lcm, wait_until - Instant::now())?;
                 }
                 data_tick = true;
                 break;
@@ -333,12 +324,12 @@ fn run() -> Result<Option<i32>> {
             if now >= deadline || stop.signal().is_some() {
                 break;
             }
-            handle(&lcm, deadline - now, &stop)?;
+            stop.handle(&lcm, deadline - now)?;
         }
         // Everything that has arrived is handled before the tick, so that a request flood
         // neither queues behind this period nor holds back the leg data of the next one.
         for _ in 0..MAX_MESSAGES_PER_TICK {
-            if !handle(&lcm, Duration::ZERO, &stop)? {
+            if !stop.handle(&lcm, Duration::ZERO)? {
                 break;
             }
         }

@@ -6,7 +6,7 @@ use anyhow::{bail, Context, Result};
 use cheetah_jump::cli::{node_exit, signal_exit_status, signal_name, stop_note, FloatRange, Stop};
 use cheetah_jump::robot::RobotDescription;
 use cheetah_lcm::log::LogWriter;
-use cheetah_lcm::{LcmError, LegControlCommandLcmt};
+use cheetah_lcm::LegControlCommandLcmt;
 use cheetah_sim::messages::{self, Noise, CH_COMMAND, CH_DATA, CH_ESTIMATOR, CH_SIMULATOR};
 use cheetah_sim::{LegCommand, Simulator, World};
 use clap::Parser;
@@ -166,15 +166,6 @@ fn run() -> Result<Option<i32>> {
     run_node(&args, &out, &mut sim, &world, period, &stop)
 }
 
-/// `handle_timeout`, except that a wait interrupted by SIGINT or SIGTERM (liblcm's select fails
-/// then) counts as "nothing handled", so that the loop sees the stop and ends cleanly.
-fn handle(lcm: &cheetah_lcm::Lcm, timeout: Duration, stop: &Stop) -> Result<bool> {
-    match lcm.handle_timeout(timeout) {
-        Err(LcmError::HandleFailed { .. }) if stop.signal().is_some() => Ok(false),
-        r => Ok(r?),
-    }
-}
-
 fn bench(
     sim: &mut Simulator,
     robot: &RobotDescription,
@@ -298,7 +289,7 @@ fn run_node(
         let mut got = false;
         if lockstep {
             while inbox.borrow().is_empty() && stop.signal().is_none() {
-                handle(&lcm, Duration::from_millis(100), stop)?;
+                stop.handle(&lcm, Duration::from_millis(100))?;
             }
         } else {
             loop {
@@ -306,7 +297,7 @@ fn run_node(
                 if now >= next_tick || stop.signal().is_some() {
                     break;
                 }
-                handle(&lcm, next_tick - now, stop)?;
+                stop.handle(&lcm, next_tick - now)?;
             }
             next_tick += Duration::from_secs_f64(period);
         }

@@ -30,6 +30,8 @@ const FINITE_M: FloatRange = FloatRange::finite("m");
 const FINITE_DEG: FloatRange = FloatRange::finite("deg");
 /// The planner's wall-clock budget.
 const TIME_BUDGET_S: FloatRange = FloatRange::above(0.0, 86_400.0, "s");
+/// The animation's frame rate.
+const FPS_HZ: FloatRange = FloatRange::above(0.0, 100.0, "Hz");
 /// A task's ground friction coefficient (`planner::task::GROUND_FRICTION_RANGE`).
 const FRICTION: FloatRange = FloatRange::closed(
     cheetah_jump::planner::task::GROUND_FRICTION_RANGE.0,
@@ -175,7 +177,7 @@ struct PlotArgs {
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
     /// Animation frames per second of simulated time (played in real time).
-    #[arg(long, value_name = "HZ", default_value_t = plot::DEFAULT_FPS)]
+    #[arg(long, value_name = "HZ", default_value_t = plot::DEFAULT_FPS, value_parser = FPS_HZ, allow_negative_numbers = true)]
     fps: f64,
     /// No animation (plots only).
     #[arg(long)]
@@ -226,9 +228,6 @@ fn load_config(path: Option<&Path>) -> anyhow::Result<cheetah_jump::controller::
 }
 
 fn plot_cmd(a: PlotArgs) -> anyhow::Result<i32> {
-    if !(a.fps.is_finite() && a.fps > 0.0 && a.fps <= 100.0) {
-        bail!("--fps {}: must be in (0, 100] Hz", a.fps);
-    }
     let robot_name = match (&a.robot, &a.trajectory) {
         (Some(r), _) => r.clone(),
         (None, Some(t)) => {

@@ -134,3 +134,27 @@ fn out_of_range_budgets_and_populations_are_refused_naming_the_flag() {
         assert!(err.contains(flag) && err.contains(range), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn plot_refuses_a_frame_rate_out_of_range_naming_the_flag() {
+    for fps in ["nan", "0", "-1", "1e30"] {
+        let o = bin()
+            .args([
+                "plot",
+                "--out",
+                "unused",
+                "--fps",
+                fps,
+                "--trajectory",
+                "none.json",
+            ])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{fps}: {err}");
+        assert!(
+            err.contains("--fps") && err.contains("(0, 100] Hz"),
+            "{fps}: {err}"
+        );
+    }
+}

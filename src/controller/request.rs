@@ -232,7 +232,8 @@ mod tests {
         assert_eq!(s.take(), None, "nothing is carried to the next tick");
         s.offer(JumpRequest::new(8, RequestMotion::Passive), 8);
         s.offer(JumpRequest::new(9, RequestMotion::Stand), 9);
-        assert_eq!(s.pending(), 2);
+        // Both stop or hold: the newer one replaces the older at once.
+        assert_eq!((s.pending(), s.superseded), (1, 7));
         assert_eq!(
             s.take().unwrap().1,
             9,

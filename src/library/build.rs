@@ -5,7 +5,8 @@
 //! recorded by the previous index for the same robot, task, seeds and generation limit is not
 //! retried.
 use super::index::{
-    Entry, Failure, Index, INDEX_FILE, INDEX_FORMAT, INDEX_VERSION, TRAJECTORY_DIR,
+    close, file_checksum, same_obstacles, Entry, Failure, Index, INDEX_FILE, INDEX_FORMAT,
+    INDEX_VERSION, TRAJECTORY_DIR,
 };
 use super::spec::{LibraryTask, LoadedSpec};
 use super::LibraryError;
@@ -14,7 +15,7 @@ use crate::planner::constraints::{planner_de_settings, JumpScratch};
 use crate::planner::de::{optimize, Evaluation};
 use crate::planner::model::{JumpProblem, LEVELS, N_LEVELS};
 use crate::planner::plan::{takeoffs_to_try, with_takeoff};
-use crate::planner::task::{Obstacle, ResolvedTask, Task};
+use crate::planner::task::{ResolvedTask, Task};
 use crate::trajectory::Trajectory;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -22,9 +23,6 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-/// The index is rewritten (atomically) after this many planned tasks, so that an interrupted
-/// build keeps its failures too.
-pub const CHECKPOINT_EVERY: usize = 25;
 /// Level number reported when the planner's design was feasible but the independent checker
 /// disagreed.
 pub const CHECKER_LEVEL: usize = N_LEVELS;
@@ -81,20 +79,6 @@ pub fn trajectory_file(name: &str) -> String {
     format!("{TRAJECTORY_DIR}/{name}.traj.json")
 }
 
-fn close(a: f64, b: f64) -> bool {
-    (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()))
-}
-
-fn same_obstacles(a: &[Obstacle], b: &[Obstacle]) -> bool {
-    a.len() == b.len()
-        && a.iter().zip(b).all(|(x, y)| {
-            close(x.start_m, y.start_m)
-                && close(x.end_m, y.end_m)
-                && close(x.height_m, y.height_m)
-                && close(x.margin_m, y.margin_m)
-        })
-}
-
 /// The trajectory's task is the library task (to 1e-9; the crouch height only if the task fixed
 /// it, since a trajectory records the one the planner chose).
 fn same_task(traj: &ResolvedTask, want: &ResolvedTask, request: &Task) -> bool {
@@ -143,10 +127,11 @@ fn seeds_of(spec: &LoadedSpec) -> Vec<u64> {
         .collect()
 }
 
-/// An index entry from a trajectory.
+/// An index entry from a trajectory and its file's checksum.
 pub fn entry_from_trajectory(
     name: &str,
     traj: &Trajectory,
+    checksum: String,
     seed: Option<u64>,
     evaluations: Option<u64>,
     plan_time_s: Option<f64>,
@@ -175,6 +160,7 @@ pub fn entry_from_trajectory(
         plan_time_s,
         design: traj.design.clone(),
         design_names: traj.design_names.clone(),
+        checksum: Some(checksum),
     }
 }
 
@@ -266,6 +252,7 @@ pub fn plan_task(
         return Ok(Outcome::Feasible(entry_from_trajectory(
             &task.name,
             &traj,
+            file_checksum(&path)?,
             Some(seed),
             Some(result.evaluations),
             Some(result.wall_time.as_secs_f64()),
@@ -372,6 +359,7 @@ pub fn build(
                     entries.push(entry_from_trajectory(
                         &t.name,
                         &traj,
+                        file_checksum(&path)?,
                         prev.and_then(|e| e.seed),
                         prev.and_then(|e| e.evaluations),
                         prev.and_then(|e| e.plan_time_s),
@@ -451,7 +439,10 @@ pub fn build(
                     Outcome::Feasible(e) => s.entries.push(e),
                     Outcome::Failed(f) => s.failed.push((ti, f)),
                 }
-                if s.done % CHECKPOINT_EVERY == 0 && s.done < n_plan {
+                // The index is rewritten (atomically) after every planned task, so that a build
+                // killed at any point keeps its failures and its trajectories' run figures (seed,
+                // evaluations, time); a rewrite takes milliseconds against a task's seconds.
+                if s.done < n_plan {
                     if let Err(e) = checkpoint(&s) {
                         s.error.get_or_insert(e);
                     }

@@ -132,22 +132,18 @@ impl Rig {
         let airborne = self.float_in_flight && self.out.status.wire_state == WireState::Flight;
         // The drives report the torque that holds the weight on the feet that stand (within 5 mm
         // of the lowest), an equal share each; nothing in the air.
-        let standing: Vec<usize> = (0..4)
-            .filter(|&l| !airborne && foot_z[l] <= lowest + 0.005)
-            .collect();
+        // (No allocation here: tests count the allocations of a whole tick of the rig.)
+        let standing = foot_z.map(|z| !airborne && z <= lowest + 0.005);
+        let n_standing = standing.iter().filter(|&&s| s).count().max(1);
         self.input.leg.tau_est_n_m = [0.0; 12];
-        for &leg in &standing {
+        for leg in (0..4).filter(|&l| standing[l]) {
             let o = leg * 3;
             let q = Vector3::new(
                 self.input.leg.q_rad[o],
                 self.input.leg.q_rad[o + 1],
                 self.input.leg.q_rad[o + 2],
             );
-            let grf = Vector3::new(
-                0.0,
-                0.0,
-                self.robot.srb.mass_kg * 9.81 / standing.len() as f64,
-            );
+            let grf = Vector3::new(0.0, 0.0, self.robot.srb.mass_kg * 9.81 / n_standing as f64);
             let tau = self
                 .kin
                 .joint_torque_from_foot_force(leg, &q, &-(rot.inverse() * grf));

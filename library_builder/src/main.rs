@@ -140,6 +140,11 @@ struct SurveyArgs {
     /// Keep the first proved plan of every seed instead of refining it against the closed loop.
     #[arg(long)]
     no_refine: bool,
+    /// Also the paper's obstacle tasks: the 27 cm desk (dx 0.5, edge 0.3 m), the window over the
+    /// 30 cm bar (dx 0.9, bars at 0.40-0.42 m, the top one at 0.8 m) and the left flip over the
+    /// 27 cm box (dy 0.7, box at 0.3-0.4 m), each in the world its platform and obstacles make.
+    #[arg(long)]
+    obstacle_tasks: bool,
     /// Print one JSON object (counts and every run) instead of the table; progress stays off.
     #[arg(long)]
     json: bool,
@@ -208,13 +213,17 @@ fn survey_cmd(a: SurveyArgs) -> anyhow::Result<i32> {
     } else {
         a.motions.clone()
     };
-    let world = load_world(a.world.as_deref())?;
+    let world = a
+        .world
+        .as_deref()
+        .map(|p| load_world(Some(p), None))
+        .transpose()?;
     let config = load_config(a.config.as_deref())?;
     survey::survey(
         &robots,
-        &motions,
+        &survey::tasks(&motions, a.obstacle_tasks),
         1..=a.seeds as u64,
-        &world,
+        world.as_ref(),
         &config,
         !a.no_refine,
         a.json,
@@ -243,7 +252,14 @@ fn plot_cmd(a: PlotArgs) -> anyhow::Result<i32> {
     };
     let robot =
         RobotDescription::resolve(&robot_name).with_context(|| format!("--robot {robot_name}"))?;
-    let world = load_world(a.world.as_deref())?;
+    // The boxes of --world, else of the trajectory's task.
+    let task = match (&a.world, &a.trajectory) {
+        (None, Some(t)) => cheetah_jump::trajectory::Trajectory::load(t)
+            .ok()
+            .map(|t| t.task),
+        _ => None,
+    };
+    let world = load_world(a.world.as_deref(), task.as_ref())?;
     let report = plot::plot(&plot::PlotOptions {
         trajectory: a.trajectory.as_deref(),
         log: a.log.as_deref(),
@@ -379,7 +395,6 @@ fn write_trace(
 fn verify_library(
     a: &VerifyArgs,
     dir: &Path,
-    world: &cheetah_sim::World,
     config: &cheetah_jump::controller::ControllerConfig,
 ) -> anyhow::Result<i32> {
     let lib = Library::load(dir).with_context(|| format!("--library {}", dir.display()))?;
@@ -390,10 +405,12 @@ fn verify_library(
     let mut rows = Vec::new();
     for e in &lib.index.entries {
         let traj = lib.trajectory(e)?;
+        // Each entry in the world its task is for, unless --world names one.
+        let world = load_world(a.world.as_deref(), Some(&traj.task))?;
         let r = verify::verify(
             &traj,
             &robot,
-            world,
+            &world,
             config.clone(),
             !a.no_ff_compensation,
             None,
@@ -437,18 +454,26 @@ fn verify_library(
 }
 
 /// The simulator world of `--world FILE`, or flat ground.
-fn load_world(path: Option<&Path>) -> anyhow::Result<cheetah_sim::World> {
-    match path {
-        Some(p) => cheetah_sim::World::load(p).with_context(|| format!("--world {}", p.display())),
-        None => Ok(cheetah_sim::World::flat()),
+/// The simulator world of `--world FILE`, else the world `task` is for (its platform and
+/// obstacles as boxes, its ground friction), else flat ground.
+fn load_world(
+    path: Option<&Path>,
+    task: Option<&cheetah_jump::planner::task::ResolvedTask>,
+) -> anyhow::Result<cheetah_sim::World> {
+    match (path, task) {
+        (Some(p), _) => {
+            cheetah_sim::World::load(p).with_context(|| format!("--world {}", p.display()))
+        }
+        (None, Some(t)) => cheetah_sim::World::for_task(t)
+            .map_err(|e| anyhow::anyhow!("the task's world: {e} (give --world FILE)")),
+        (None, None) => Ok(cheetah_sim::World::flat()),
     }
 }
 
 fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
-    let world = load_world(a.world.as_deref())?;
     let config = load_config(a.config.as_deref())?;
     if let Some(dir) = &a.library {
-        return verify_library(&a, dir, &world, &config);
+        return verify_library(&a, dir, &config);
     }
     let path = a
         .trajectory
@@ -459,6 +484,7 @@ fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
     let robot_name = a.robot.clone().unwrap_or_else(|| traj.robot.clone());
     let robot =
         RobotDescription::resolve(&robot_name).with_context(|| format!("--robot {robot_name}"))?;
+    let world = load_world(a.world.as_deref(), Some(&traj.task))?;
     let run = verify::verify(
         &traj,
         &robot,
@@ -470,11 +496,13 @@ fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
     if let Some(path) = &a.trace {
         write_trace(path, &traj, &run)?;
     }
-    let [p50, p99, max] = run.tick_percentiles_us();
+    let [p50, p99, max] = run.tick_percentiles_us(&[]);
+    let [j50, j99, jmax] = run.tick_percentiles_us(&[StateId::Jump, StateId::Landing]);
     let r = run.verdict;
     if a.json {
         let mut v = serde_json::to_value(&r)?;
-        v["tick_compute_us"] = serde_json::json!({"p50": p50, "p99": p99, "max": max});
+        v["tick_compute_us"] = serde_json::json!({"p50": p50, "p99": p99, "max": max,
+            "jump_and_landing": {"p50": j50, "p99": j99, "max": jmax}});
         writeln!(std::io::stdout().lock(), "{v}")?;
     } else {
         let f2 =
@@ -926,11 +954,21 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
     };
     let robot =
         RobotDescription::resolve(&a.robot).with_context(|| format!("--robot {}", a.robot))?;
-    let world = load_world(a.world.as_deref())?;
     let mut task = task;
-    if task.ground_friction.is_none() && a.world.is_some() {
-        task.ground_friction = Some(world.ground_friction);
+    if let Some(p) = a.world.as_deref() {
+        let w = load_world(Some(p), None)?;
+        if task.ground_friction.is_none() {
+            task.ground_friction = Some(w.ground_friction);
+        }
     }
+    // The closed loop plays the plan in --world, else in the world of the task (a task the
+    // planner refuses is reported by the planner, below).
+    let kin = cheetah_jump::robot::LegKinematics::new(&robot);
+    let resolved = task.resolve(kin.l2_m + kin.l3_m).ok();
+    let world = match (a.world.as_deref(), &resolved) {
+        (None, Some(t)) => load_world(None, Some(t))?,
+        (p, _) => load_world(p, None)?,
+    };
     // Seeds a.seed, a.seed + 1, ...: the first plan that is feasible, confirmed by the checker and
     // (with --verify) lands in the closed loop is kept; if none is, the last one tried.
     let mut tried = Vec::new();

@@ -1,22 +1,56 @@
 //! `jump-library survey`: how often a feasible plan lands. For every robot, motion and seed it plans
 //! the motion's reference task (`Task::reference`: a 0.3 m front jump, 0.2 m for the other jumps,
-//! the defaults for the spin and the flips) in the world's friction, checks it and proves it in the
-//! closed loop with the one judge (`cheetah_jump::judge`), then prints per robot and motion the
-//! feasible and landed counts with the median errors and plan times.
+//! the defaults for the spin and the flips), and on request the paper's obstacle tasks (the 27 cm
+//! desk, the window over the 30 cm bar, the left flip over the 27 cm box), each in its world (the
+//! `--world`, else the one its platform and obstacles make, `World::for_task`), checks it and
+//! proves it in the closed loop with the one judge (`cheetah_jump::judge`), then prints per robot
+//! and task the feasible and landed counts with the median errors and plan times.
 use crate::pipeline::{self, Proof};
 use anyhow::{bail, Context};
 use cheetah_jump::controller::ControllerConfig;
 use cheetah_jump::planner::constraints::planner_de_settings;
-use cheetah_jump::planner::task::{MotionKind, Task};
+use cheetah_jump::planner::task::{MotionKind, Obstacle, Task};
 use cheetah_jump::robot::RobotDescription;
 use cheetah_sim::World;
 use serde::Serialize;
 use std::io::Write;
 
+/// The tasks of a survey: a name and the task.
+pub fn tasks(motions: &[MotionKind], obstacle_tasks: bool) -> Vec<(String, Task)> {
+    let mut out: Vec<(String, Task)> = motions
+        .iter()
+        .map(|&m| (m.name().to_string(), Task::reference(m)))
+        .collect();
+    if obstacle_tasks {
+        let o = |start_m, end_m, height_m| Obstacle {
+            start_m,
+            end_m,
+            height_m,
+            margin_m: 0.02,
+        };
+        let mut desk = Task::new(MotionKind::FrontJump);
+        desk.dx_m = Some(0.5);
+        desk.dz_m = Some(0.27);
+        desk.platform_edge_m = Some(0.3);
+        let mut window = Task::new(MotionKind::FrontJump);
+        window.dx_m = Some(0.9);
+        window.ground_obstacles.push(o(0.4, 0.42, 0.3));
+        window.aerial_obstacles.push(o(0.4, 0.42, 0.8));
+        let mut box_flip = Task::new(MotionKind::LeftFlip);
+        box_flip.dy_m = Some(0.7);
+        box_flip.ground_obstacles.push(o(0.3, 0.4, 0.27));
+        out.push(("desk-27cm".into(), desk));
+        out.push(("window-30cm-bar".into(), window));
+        out.push(("left-flip-27cm-box".into(), box_flip));
+    }
+    out
+}
+
 /// One run of the survey.
 #[derive(Serialize)]
 pub struct Row {
     pub robot: String,
+    pub task: String,
     pub motion: MotionKind,
     pub seed: u64,
     pub feasible: bool,
@@ -30,10 +64,11 @@ pub struct Row {
     pub refinement: Option<crate::pipeline::Refinement>,
 }
 
-/// The counts of one robot and motion.
+/// The counts of one robot and task.
 #[derive(Serialize)]
 pub struct Count {
     pub robot: String,
+    pub task: String,
     pub motion: MotionKind,
     pub seeds: usize,
     pub feasible: usize,
@@ -41,6 +76,8 @@ pub struct Count {
     pub median_touchdown_error_m: Option<f64>,
     pub median_rotation_error_rad: Option<f64>,
     pub median_plan_wall_time_s: Option<f64>,
+    /// Why the task was not planned on this robot at all.
+    pub refused: Option<String>,
 }
 
 fn median(mut v: Vec<f64>) -> Option<f64> {
@@ -57,11 +94,13 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 }
 
 /// Runs the survey and prints it (text, or one JSON object). Returns the exit status.
+/// `world`: the world of every task (`--world`); None: each task's own (`World::for_task`).
+#[allow(clippy::too_many_arguments)]
 pub fn survey(
     robots: &[RobotDescription],
-    motions: &[MotionKind],
+    tasks: &[(String, Task)],
     seeds: std::ops::RangeInclusive<u64>,
-    world: &World,
+    world: Option<&World>,
     config: &ControllerConfig,
     refine: bool,
     json: bool,
@@ -69,17 +108,48 @@ pub fn survey(
     if seeds.is_empty() {
         bail!("--seeds: give at least one seed");
     }
-    let proof = Proof {
-        world,
-        config,
-        refine,
-    };
     let mut rows = Vec::new();
     let mut counts = Vec::new();
     for robot in robots {
-        for &motion in motions {
-            let mut task = Task::reference(motion);
+        let kin = cheetah_jump::robot::LegKinematics::new(robot);
+        for (name, task) in tasks {
+            let mut task = task.clone();
+            let motion = task.motion;
+            let world = match world {
+                Some(w) => w.clone(),
+                None => {
+                    let resolved = task
+                        .resolve(kin.l2_m + kin.l3_m)
+                        .map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+                    World::for_task(&resolved).map_err(|e| anyhow::anyhow!("{name}: {e}"))?
+                }
+            };
             task.ground_friction = Some(world.ground_friction);
+            // A task this robot cannot have (a platform edge its feet overlap, say) is counted as
+            // refused, with the reason, and the survey goes on.
+            if let Err(e) = cheetah_jump::planner::model::JumpProblem::new(robot, &task) {
+                if !json {
+                    eprintln!("{} {name}: task refused: {e}", robot.name);
+                }
+                counts.push(Count {
+                    robot: robot.name.clone(),
+                    task: name.clone(),
+                    motion,
+                    seeds: 0,
+                    feasible: 0,
+                    landed: 0,
+                    median_touchdown_error_m: None,
+                    median_rotation_error_rad: None,
+                    median_plan_wall_time_s: None,
+                    refused: Some(e.to_string()),
+                });
+                continue;
+            }
+            let proof = Proof {
+                world: &world,
+                config,
+                refine,
+            };
             let mut these = Vec::new();
             for seed in seeds.clone() {
                 let started = std::time::Instant::now();
@@ -94,6 +164,7 @@ pub fn survey(
                 let wall = started.elapsed().as_secs_f64();
                 let row = Row {
                     robot: robot.name.clone(),
+                    task: name.clone(),
                     motion,
                     seed,
                     feasible: o.feasible(),
@@ -107,7 +178,7 @@ pub fn survey(
                 };
                 if !json {
                     eprintln!(
-                        "{} {motion} seed {seed}: {}{}",
+                        "{} {name} seed {seed}: {}{}",
                         robot.name,
                         match (row.feasible, row.landed) {
                             (false, _) => "no feasible plan".to_string(),
@@ -129,6 +200,7 @@ pub fn survey(
             let verdicts = || these.iter().filter_map(|r| r.verdict.as_ref());
             counts.push(Count {
                 robot: robot.name.clone(),
+                task: name.clone(),
                 motion,
                 seeds: these.len(),
                 feasible: these.iter().filter(|r| r.feasible).count(),
@@ -140,6 +212,7 @@ pub fn survey(
                     verdicts().filter_map(|v| v.rotation_error_rad).collect(),
                 ),
                 median_plan_wall_time_s: median(these.iter().map(|r| r.plan_wall_time_s).collect()),
+                refused: None,
             });
             rows.extend(these);
         }
@@ -150,7 +223,6 @@ pub fn survey(
     if json {
         let obj = serde_json::json!({
             "limits": cheetah_jump::judge::LIMITS,
-            "ground_friction": world.ground_friction,
             "runs": rows.len(), "feasible": feasible, "landed": landed,
             "counts": counts, "rows": rows,
         });
@@ -159,9 +231,9 @@ pub fn survey(
         let f = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |v| format!("{v:.p$}"));
         writeln!(
             out,
-            "{:<20} {:<11} {:>8} {:>7} {:>14} {:>16} {:>12}",
+            "{:<20} {:<18} {:>8} {:>7} {:>14} {:>16} {:>12}",
             "robot",
-            "motion",
+            "task",
             "feasible",
             "landed",
             "median err m",
@@ -171,9 +243,9 @@ pub fn survey(
         for c in &counts {
             writeln!(
                 out,
-                "{:<20} {:<11} {:>5}/{:<2} {:>4}/{:<2} {:>14} {:>16} {:>12}",
+                "{:<20} {:<18} {:>5}/{:<2} {:>4}/{:<2} {:>14} {:>16} {:>12}",
                 c.robot,
-                c.motion.name(),
+                c.task,
                 c.feasible,
                 c.seeds,
                 c.landed,

@@ -42,9 +42,16 @@ pub struct VerifyRun {
 }
 
 impl VerifyRun {
-    /// Median, 99th percentile and largest tick compute time, us.
-    pub fn tick_percentiles_us(&self) -> [f64; 3] {
-        let mut t = self.tick_compute_us.clone();
+    /// Median, 99th percentile and largest tick compute time, us, of the ticks the controller
+    /// ended in one of `states` (all ticks when empty).
+    pub fn tick_percentiles_us(&self, states: &[StateId]) -> [f64; 3] {
+        let mut t: Vec<f64> = self
+            .tick_compute_us
+            .iter()
+            .zip(&self.states)
+            .filter(|(_, s)| states.is_empty() || states.contains(s))
+            .map(|(t, _)| *t)
+            .collect();
         t.sort_by(f64::total_cmp);
         let at = |q: f64| {
             t.get(((t.len() as f64 - 1.0) * q).round() as usize)

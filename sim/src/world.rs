@@ -183,6 +183,70 @@ impl World {
         }
     }
 
+    /// The world a task is for: flat ground of the task's friction, and as boxes its landing
+    /// platform (from the edge, 1.5 m deep along the travel axis, 1.5 m wide, `dz` high), its ground
+    /// obstacles (the band along the travel axis, 1 m wide, as high as given) and its aerial
+    /// obstacles (a 5 cm bar whose lower edge is at the given height); the margins are the plan's
+    /// and not part of the boxes. A landing below the start ground (`dz < 0`) is refused: the
+    /// robot would have to start on a box.
+    pub fn for_task(task: &cheetah_jump::planner::task::ResolvedTask) -> Result<Self, String> {
+        use cheetah_jump::planner::task::MotionPlane;
+        let mut w = Self::flat();
+        w.ground_friction = task.ground_friction;
+        let along = match task.motion.plane() {
+            MotionPlane::Sagittal => 0,
+            MotionPlane::Lateral => 1,
+            MotionPlane::Yaw => return Ok(w),
+        };
+        // A box spanning [a, b] along the travel axis, `half_width` across it, z in [z0, z1].
+        let boxed = |name: String, a: f64, b: f64, half_width: f64, z0: f64, z1: f64| {
+            let (lo, hi) = (a.min(b), a.max(b));
+            let mut min_m = [-half_width, -half_width, z0];
+            let mut max_m = [half_width, half_width, z1];
+            min_m[along] = lo;
+            max_m[along] = hi;
+            BoxObstacle {
+                name,
+                min_m,
+                max_m,
+                friction: None,
+            }
+        };
+        if task.dz_m < 0.0 {
+            return Err(format!(
+                "dz {} m: a landing below the start ground has no world here (the robot would start on a box)",
+                task.dz_m
+            ));
+        }
+        if task.dz_m > 0.0 {
+            let e = task.platform_edge_m;
+            let depth = 1.5 * task.travel_m().signum();
+            w.boxes
+                .push(boxed("platform".into(), e, e + depth, 0.75, 0.0, task.dz_m));
+        }
+        for (i, o) in task.ground_obstacles.iter().enumerate() {
+            w.boxes.push(boxed(
+                format!("ground_obstacle_{i}"),
+                o.start_m,
+                o.end_m,
+                0.5,
+                0.0,
+                o.height_m,
+            ));
+        }
+        for (i, o) in task.aerial_obstacles.iter().enumerate() {
+            w.boxes.push(boxed(
+                format!("aerial_obstacle_{i}"),
+                o.start_m,
+                o.end_m,
+                0.5,
+                o.height_m,
+                o.height_m + 0.05,
+            ));
+        }
+        Ok(w)
+    }
+
     pub fn load(path: &Path) -> Result<Self, WorldError> {
         let w: Self = yaml::load(path)?;
         w.validate(path)?;

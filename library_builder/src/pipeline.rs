@@ -7,7 +7,8 @@
 //! Refinement (after iterative learning against a robot): a plan that does not land is aimed where
 //! the closed loop's touchdown error says (`planner::model::Aim`: the aim moves by the error turned
 //! back, along the travel axis and about the rotation axis), re-planned from its own design by a
-//! warm-started DE when the aimed design no longer meets the levels, re-checked and proved again;
+//! warm-started DE when the aimed design no longer meets the levels (half the step, then a quarter,
+//! when that DE finds no design), re-checked and proved again;
 //! at most [`MAX_REFINE_ITERATIONS`] times. The plan kept is the best proved one (landed first,
 //! then the smallest error), and the report says whether it converged.
 use crate::verify;
@@ -31,6 +32,8 @@ pub const MAX_REFINE_ITERATIONS: usize = 4;
 const REFINE_POPULATION: usize = 40;
 const REFINE_GENERATIONS: usize = 80;
 const REFINE_SPREAD: f64 = 0.05;
+/// The parts of a refinement step tried in turn when the aimed task has no feasible design.
+const REFINE_STEP_FRACTIONS: [f64; 3] = [1.0, 0.5, 0.25];
 /// Refinement goes on until the touchdown errors are within this fraction of the judge's limits,
 /// so that a plan proved in process also lands over the network (whose f32 wire and timing move
 /// the touchdown by a few millimetres and hundredths of a radian).
@@ -240,11 +243,23 @@ fn refine(
                 previous.map(|p| (p.0.rotation_rad, p.2)),
             ),
         };
+        let from = aim;
         previous = Some((aim, along, turn));
-        aim = next;
-        let aimed = problem.with_aim(aim);
-        aimed.evaluate_detailed(&x, &mut scratch, false, &mut eval, &mut worst);
-        if !eval.is_feasible() {
+        // The aimed design: the last one if it still meets every level, else a warm-started DE's;
+        // where that finds none, half the step (twice) before giving up.
+        let mut found = None;
+        for fraction in REFINE_STEP_FRACTIONS {
+            let tried = Aim {
+                travel_m: from.travel_m + fraction * (next.travel_m - from.travel_m),
+                rotation_rad: from.rotation_rad
+                    + fraction * (next.rotation_rad - from.rotation_rad),
+            };
+            let aimed = problem.with_aim(tried);
+            aimed.evaluate_detailed(&x, &mut scratch, false, &mut eval, &mut worst);
+            if eval.is_feasible() {
+                found = Some((tried, aimed, x.clone()));
+                break;
+            }
             let settings = DeSettings {
                 population: REFINE_POPULATION,
                 max_generations: REFINE_GENERATIONS,
@@ -255,14 +270,19 @@ fn refine(
                 ..cheetah_jump::planner::constraints::planner_de_settings(seed)
             };
             let r = optimize(&aimed, &settings);
-            if !r.feasible() {
-                steps.push(step(aim, false, None));
-                stopped = "the aimed task has no feasible design";
+            if r.feasible() {
+                aimed.evaluate_detailed(&r.best_x, &mut scratch, false, &mut eval, &mut worst);
+                found = Some((tried, aimed, r.best_x));
                 break;
             }
-            x = r.best_x;
-            aimed.evaluate_detailed(&x, &mut scratch, false, &mut eval, &mut worst);
+            steps.push(step(tried, false, None));
         }
+        let Some((tried, aimed, design)) = found else {
+            stopped = "the aimed task has no feasible design";
+            break;
+        };
+        aim = tried;
+        x = design;
         let traj = aimed
             .trajectory(&x, eval.energy_j)
             .context("a feasible refined design did not decode to a trajectory")?;

@@ -301,10 +301,10 @@ fn refine(
             break;
         }
     }
-    if best.as_ref().is_none_or(|b| miss(&last.2) < miss(&b.2)) {
-        best = Some(last);
-    }
-    let kept = best.expect("the first proof is kept at least");
+    let kept = match best {
+        Some(b) if miss(&b.2) <= miss(&last.2) => b,
+        _ => last,
+    };
     let converged = kept.2.landed;
     Ok((
         kept,

@@ -68,9 +68,6 @@ pub struct ForceQp {
     upper: [f64; N_ROWS],
 }
 
-// The OSQP workspace is owned by this value alone and only touched through `&mut self`.
-unsafe impl Send for ForceQp {}
-
 impl std::fmt::Debug for ForceQp {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ForceQp")

@@ -45,6 +45,23 @@ pub struct TruthSample {
     pub foot_load_n: f64,
 }
 
+impl TruthSample {
+    /// The ground truth of one `simulator_state` message: its time, the trunk's pose and twist,
+    /// and the feet's pushing load (compliant contact can pull briefly, which is no load).
+    pub fn from_simulator_state(
+        m: &cheetah_lcm::SimulatorLcmt,
+    ) -> Result<Self, crate::robot::QuaternionError> {
+        Ok(Self {
+            t_s: m.time,
+            pos_world_m: Vector3::from(m.p),
+            vel_world_m_s: Vector3::from(m.v),
+            rot_world_body: crate::robot::rot_world_body_from_quat_wxyz(&m.quat)?,
+            omega_world_rad_s: Vector3::from(m.omega),
+            foot_load_n: m.f_foot.iter().map(|f| f[2].max(0.0)).sum(),
+        })
+    }
+}
+
 /// What the run did besides the trunk's motion.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RunFacts {

@@ -114,13 +114,7 @@ impl Trajectory {
         let Some(aim) = self.aim else {
             return (p, self.landing_rotation_rad);
         };
-        // The travel axis is x for the sagittal motions (rotation about y), y for the lateral ones.
-        let axis = if self.rotation_axis_world[0] != 0.0 {
-            1
-        } else {
-            0
-        };
-        if self.rotation_axis_world[2] == 0.0 {
+        if let Some(axis) = self.task.motion.plane().travel_axis() {
             p[axis] -= aim.travel_m;
         }
         (p, self.landing_rotation_rad - aim.rotation_rad)

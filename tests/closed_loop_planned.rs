@@ -8,12 +8,10 @@
 //! without one it fails when CHEETAH_REQUIRE_LCM=1 and is skipped (with the reason) otherwise.
 mod controller_common;
 use cheetah_jump::judge::{judge, RunFacts, TruthSample};
-use cheetah_jump::robot::rot_world_body_from_quat_wxyz;
 use cheetah_jump::trajectory::Trajectory;
 use cheetah_lcm::log::LogReader;
 use cheetah_lcm::{JumpStatusLcmt, Lcm, LegControlCommandLcmt, SimulatorLcmt};
 use controller_common::{jump_library_binary, sim_binary, unavailable};
-use nalgebra::Vector3;
 use std::cell::Cell;
 use std::process::{Command, Stdio};
 use std::rc::Rc;
@@ -153,14 +151,7 @@ fn play(motion: &str, task_args: &[&str], test: u32) {
         if m.time > end_time {
             break;
         }
-        truth.push(TruthSample {
-            t_s: m.time,
-            pos_world_m: Vector3::from(m.p),
-            vel_world_m_s: Vector3::from(m.v),
-            rot_world_body: rot_world_body_from_quat_wxyz(&m.quat).unwrap(),
-            omega_world_rad_s: Vector3::from(m.omega),
-            foot_load_n: m.f_foot.iter().map(|f| f[2].max(0.0)).sum(),
-        });
+        truth.push(TruthSample::from_simulator_state(&m).unwrap());
     }
     let _ = std::fs::remove_dir_all(&dir);
     assert!(out.status.success(), "cheetah-jump: {:?}", out.status);

@@ -4,11 +4,9 @@
 //! verdict from here.
 use anyhow::{bail, Context};
 use cheetah_jump::judge::{judge, RunFacts, TruthSample, Verdict};
-use cheetah_jump::robot::rot_world_body_from_quat_wxyz;
 use cheetah_jump::trajectory::Trajectory;
 use cheetah_lcm::log::LogReader;
 use cheetah_lcm::{JumpStatusLcmt, SimulatorLcmt};
-use nalgebra::Vector3;
 use std::path::Path;
 
 /// Reads the run and judges it against `traj`. `events`: the node's `--json` lines (its `end`
@@ -26,17 +24,9 @@ pub fn judge_log(traj: &Trajectory, log: &Path, events: &Path) -> anyhow::Result
                 let m: SimulatorLcmt = ev
                     .decode()
                     .with_context(|| format!("--log {}: simulator_state", log.display()))?;
-                let rot = rot_world_body_from_quat_wxyz(&m.quat).map_err(|e| {
+                samples.push(TruthSample::from_simulator_state(&m).map_err(|e| {
                     anyhow::anyhow!("--log {}: simulator_state.quat: {e}", log.display())
-                })?;
-                samples.push(TruthSample {
-                    t_s: m.time,
-                    pos_world_m: Vector3::from(m.p),
-                    vel_world_m_s: Vector3::from(m.v),
-                    rot_world_body: rot,
-                    omega_world_rad_s: Vector3::from(m.omega),
-                    foot_load_n: m.f_foot.iter().map(|f| f[2].max(0.0)).sum(),
-                });
+                })?);
             }
             "jump_status" if jump_start.is_none() => {
                 let m: JumpStatusLcmt = ev

@@ -176,14 +176,12 @@ fn miss(v: &Verdict) -> (bool, f64) {
 fn signed_errors(traj: &Trajectory, v: &Verdict) -> Option<(f64, f64)> {
     let d = v.touchdown_displacement_m?;
     let turned = v.touchdown_rotation_rad?;
-    let axis = traj.rotation_axis_world;
-    let along = if axis[2] != 0.0 {
-        0.0
-    } else if axis[0] != 0.0 {
-        d[1] - v.planned_displacement_m[1]
-    } else {
-        d[0] - v.planned_displacement_m[0]
-    };
+    let along = traj
+        .task
+        .motion
+        .plane()
+        .travel_axis()
+        .map_or(0.0, |a| d[a] - v.planned_displacement_m[a]);
     Some((along, turned - v.planned_rotation_rad))
 }
 

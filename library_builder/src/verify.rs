@@ -13,13 +13,12 @@ use cheetah_jump::controller::{
     Controller, ControllerConfig, JumpRequest, RequestMotion, StateId, TickInput, TickOutput,
 };
 use cheetah_jump::judge::{judge, RunFacts, TruthSample, Verdict};
-use cheetah_jump::robot::{rot_world_body_from_quat_wxyz, RobotDescription};
+use cheetah_jump::robot::RobotDescription;
 use cheetah_jump::trajectory::Trajectory;
 use cheetah_lcm::log::LogWriter;
 use cheetah_lcm::{JumpStatusLcmt, LegControlCommandLcmt};
 use cheetah_sim::messages::{self, Noise};
 use cheetah_sim::{Simulator, World};
-use nalgebra::Vector3;
 
 /// Standing time before the jump is requested, s (the node's `--auto-jump-delay`).
 pub const STAND_BEFORE_JUMP_S: f64 = 1.0;
@@ -162,17 +161,10 @@ pub fn verify(
             jump_tick = Some(k);
             end_s = t_s + duration_s + SETTLE_S;
         }
-        let rot = rot_world_body_from_quat_wxyz(&gt.quat)
-            .map_err(|e| anyhow::anyhow!("simulator_state.quat at {t_s:.3} s: {e}"))?;
-        truth.push(TruthSample {
-            t_s,
-            pos_world_m: Vector3::from(gt.p),
-            vel_world_m_s: Vector3::from(gt.v),
-            rot_world_body: rot,
-            omega_world_rad_s: Vector3::from(gt.omega),
-            // Compliant contact can pull briefly (damping); only pushing counts as load.
-            foot_load_n: gt.f_foot.iter().map(|f| f[2].max(0.0)).sum(),
-        });
+        truth.push(
+            TruthSample::from_simulator_state(&gt)
+                .map_err(|e| anyhow::anyhow!("simulator_state.quat at {t_s:.3} s: {e}"))?,
+        );
         states.push(state);
         command_to_lcm(&output, &mut msg);
         if sim.set_command(&messages::command_from_lcm(&msg)).is_err() {

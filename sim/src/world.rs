@@ -190,13 +190,10 @@ impl World {
     /// and not part of the boxes. A landing below the start ground (`dz < 0`) is refused: the
     /// robot would have to start on a box.
     pub fn for_task(task: &cheetah_jump::planner::task::ResolvedTask) -> Result<Self, String> {
-        use cheetah_jump::planner::task::MotionPlane;
         let mut w = Self::flat();
         w.ground_friction = task.ground_friction;
-        let along = match task.motion.plane() {
-            MotionPlane::Sagittal => 0,
-            MotionPlane::Lateral => 1,
-            MotionPlane::Yaw => return Ok(w),
+        let Some(along) = task.motion.plane().travel_axis() else {
+            return Ok(w);
         };
         // A box spanning [a, b] along the travel axis, `half_width` across it, z in [z0, z1].
         let boxed = |name: String, a: f64, b: f64, half_width: f64, z0: f64, z1: f64| {

@@ -181,11 +181,6 @@ impl ForceQp {
         (lower, upper)
     }
 
-    /// Friction coefficient of the pyramids.
-    pub fn mu(&self) -> f64 {
-        self.mu
-    }
-
     /// Forces (world, from the ground on the feet) of the feet in `contact` for the desired
     /// `wrench` (force, moment about the CoM; world), each foot at `r_world_m[leg]` from the CoM,
     /// within `fz_max_n`; `f_ref` are the forces the solution is pulled towards. Feet out of contact

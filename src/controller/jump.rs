@@ -35,8 +35,6 @@ pub struct Jump {
     /// Set when leaving: touchdown detected (else the trajectory ended) and the feet down then.
     pub by_contact: bool,
     pub feet_down: [bool; NUM_LEGS],
-    /// Ticks of stance feedback whose QP did not solve (the plan's forces were kept).
-    pub qp_failures: u32,
 }
 
 impl Jump {
@@ -66,7 +64,6 @@ impl Jump {
             t_play_s: 0.0,
             by_contact: false,
             feet_down: [false; NUM_LEGS],
-            qp_failures: 0,
         }
     }
 
@@ -155,8 +152,8 @@ impl Jump {
         let wrench = wrench_of(&state, &planned)
             + feedback_wrench(gains, ctx.mass_kg, &ctx.inertia_body_kg_m2, &target, &state);
         let mut forces = [Vector3::zeros(); NUM_LEGS];
+        // A QP that does not solve keeps the plan's forces (the feed-forward as it is).
         if !distribute(qp, gains, &state, contact, &wrench, &planned, &mut forces) {
-            self.qp_failures = self.qp_failures.saturating_add(1);
             return;
         }
         let delta: [Vector3<f64>; NUM_LEGS] = std::array::from_fn(|l| forces[l] - planned[l]);

@@ -80,8 +80,6 @@ pub struct Landing {
     ground_z_m: f64,
     /// Heading at entry: the balance controller levels the body about it.
     yaw_rad: f64,
-    /// Ticks whose balance QP did not solve (the legs kept the filter's joint targets).
-    pub qp_failures: u32,
     /// The balance controller may run (plans that carry their body motion; upstream's `.dat`
     /// plans land as upstream lands them, by the filter alone).
     balance: bool,
@@ -114,7 +112,6 @@ impl Landing {
             feet_down,
             ground_z_m,
             yaw_rad: x.y.atan2(x.x),
-            qp_failures: 0,
             balance: true,
         }
     }
@@ -196,7 +193,7 @@ impl Landing {
             &f_ref,
             &mut forces,
         ) {
-            self.qp_failures = self.qp_failures.saturating_add(1);
+            // The legs keep the filter's joint targets this tick.
             return;
         }
         for leg in (0..NUM_LEGS).filter(|&l| self.feet_down[l]) {

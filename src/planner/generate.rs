@@ -19,13 +19,15 @@ impl JumpProblem {
     /// Where the plan's CoM touches down, world, m: the task's target plus the aim along the
     /// travel axis.
     pub fn landing_com_world(&self) -> [f64; 3] {
-        let z = self.land_height_m + self.task.dz_m;
-        let a = self.aim.travel_m;
-        match self.plane {
-            MotionPlane::Sagittal => [self.task.dx_m + a, self.task.dy_m, z],
-            MotionPlane::Lateral => [self.task.dx_m, self.task.dy_m + a, z],
-            MotionPlane::Yaw => [self.task.dx_m, self.task.dy_m, z],
+        let mut p = [
+            self.task.dx_m,
+            self.task.dy_m,
+            self.land_height_m + self.task.dz_m,
+        ];
+        if let Some(axis) = self.plane.travel_axis() {
+            p[axis] += self.aim.travel_m;
         }
+        p
     }
 
     /// The trajectory of design `x`, or None if `x` does not decode to a touchdown.

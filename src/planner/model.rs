@@ -575,11 +575,7 @@ impl JumpProblem {
     /// are unchanged).
     pub fn with_aim(&self, aim: Aim) -> JumpProblem {
         let mut p = self.clone();
-        let travel = if self.plane == MotionPlane::Yaw {
-            0.0
-        } else {
-            aim.travel_m
-        };
+        let travel = self.plane.travel_axis().map_or(0.0, |_| aim.travel_m);
         p.s_target_m = self.s_target_m - self.aim.travel_m + travel;
         p.theta_target_rad = self.theta_target_rad - self.aim.rotation_rad + aim.rotation_rad;
         p.aim = Aim {

@@ -32,6 +32,18 @@ pub enum MotionPlane {
     Yaw,
 }
 
+impl MotionPlane {
+    /// The world axis the motion travels along (0 = x, 1 = y); None for the spin, which does not
+    /// travel.
+    pub fn travel_axis(self) -> Option<usize> {
+        match self {
+            MotionPlane::Sagittal => Some(0),
+            MotionPlane::Lateral => Some(1),
+            MotionPlane::Yaw => None,
+        }
+    }
+}
+
 impl MotionKind {
     pub const ALL: [MotionKind; 9] = [
         MotionKind::FrontJump,

@@ -326,7 +326,9 @@ struct VerifyArgs {
     no_ff_compensation: bool,
     /// Write the run as CSV, one row per control tick from the jump's start: time (s), the
     /// controller's state, the plan's CoM position and rotation about the motion's axis, the
-    /// simulated trunk position, velocity and rotation (m, m/s, rad), the summed foot load (N).
+    /// simulated trunk position, velocity and rotation (m, m/s, rad), the summed foot load (N),
+    /// and the angular momentum about the motion's axis and the whole-body CoM of the plan (its
+    /// trunk twist and joint motion) and of the simulated robot (N m s).
     #[arg(long, value_name = "FILE", conflicts_with = "library")]
     trace: Option<PathBuf>,
     /// Write the run as an LCM log (simulator_state every tick, jump_status on every state
@@ -338,17 +340,39 @@ struct VerifyArgs {
     json: bool,
 }
 
+/// The whole robot's angular momentum about its CoM in a planned frame, world, N m s.
+fn planned_ang_momentum_world(
+    robot: &RobotDescription,
+    f: &cheetah_jump::trajectory::Frame,
+) -> nalgebra::Vector3<f64> {
+    use cheetah_jump::robot::com::{leg_mass_sums, MassSums};
+    use nalgebra::Vector3;
+    let mut sums = MassSums::trunk(robot);
+    for leg in 0..4 {
+        let at = |v: &[f64; 12]| Vector3::new(v[leg * 3], v[leg * 3 + 1], v[leg * 3 + 2]);
+        sums.add(&leg_mass_sums(robot, leg, &at(&f.q_rad), &at(&f.qd_rad_s)));
+    }
+    let c = sums.about_com();
+    let q = f.quat_wxyz;
+    let rot = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        q[0], q[1], q[2], q[3],
+    ));
+    rot * (c.inertia_com_kg_m2 * Vector3::from(f.omega_body_rad_s) + c.ang_momentum_n_m_s)
+}
+
 /// `verify --trace FILE`: the plan against the simulated trunk, tick by tick.
 fn write_trace(
     path: &Path,
     traj: &cheetah_jump::trajectory::Trajectory,
+    robot: &RobotDescription,
     run: &verify::VerifyRun,
 ) -> anyhow::Result<()> {
     use std::fmt::Write as _;
     let axis = nalgebra::Vector3::from(traj.rotation_axis_world);
     let mut csv = String::from(
         "t_s,state,plan_x_m,plan_y_m,plan_z_m,plan_rotation_rad,sim_x_m,sim_y_m,sim_z_m,\
-         sim_vx_m_s,sim_vy_m_s,sim_vz_m_s,sim_rotation_rad,foot_load_n\n",
+         sim_vx_m_s,sim_vy_m_s,sim_vz_m_s,sim_rotation_rad,foot_load_n,\
+         plan_ang_momentum_n_m_s,sim_ang_momentum_n_m_s\n",
     );
     if let Some(j0) = run.states.iter().position(|s| *s == StateId::Jump) {
         let j0 = j0.saturating_sub(1);
@@ -367,9 +391,13 @@ fn write_trace(
                 .context("the trajectory has no frames")?;
             let p = s.pos_world_m - s0.pos_world_m
                 + nalgebra::Vector3::from(traj.frames[0].com_pos_world_m);
+            // Angular momenta about the motion's axis and the whole-body CoM: the plan's (its
+            // trunk twist and joint motion) and the simulated robot's.
+            let l_plan = axis.dot(&planned_ang_momentum_world(robot, f));
+            let l_sim = axis.dot(&run.centroidal_ang_momentum_world[j0 + k]);
             writeln!(
                 csv,
-                "{t:.4},{},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.4},{:.4},{:.4},{:.5},{:.2}",
+                "{t:.4},{},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.4},{:.4},{:.4},{:.5},{:.2},{:.4},{:.4}",
                 run.states[j0 + k].name(),
                 f.com_pos_world_m[0],
                 f.com_pos_world_m[1],
@@ -382,7 +410,9 @@ fn write_trace(
                 s.vel_world_m_s.y,
                 s.vel_world_m_s.z,
                 turned,
-                s.foot_load_n
+                s.foot_load_n,
+                l_plan,
+                l_sim
             )?;
         }
     }
@@ -494,7 +524,7 @@ fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
         a.log.as_deref(),
     )?;
     if let Some(path) = &a.trace {
-        write_trace(path, &traj, &run)?;
+        write_trace(path, &traj, &robot, &run)?;
     }
     let [p50, p99, max] = run.tick_percentiles_us(&[]);
     let [j50, j99, jmax] = run.tick_percentiles_us(&[StateId::Jump, StateId::Landing]);

@@ -38,6 +38,10 @@ pub struct VerifyRun {
     pub states: Vec<StateId>,
     /// Compute time of each control tick (`Controller::tick` alone), us.
     pub tick_compute_us: Vec<f64>,
+    /// The whole robot's angular momentum about its centre of mass at each sample, world,
+    /// N m s: what flight conserves, so where it departs from the plan's tells a push that fell
+    /// short from legs that took the trunk's rotation in flight.
+    pub centroidal_ang_momentum_world: Vec<nalgebra::Vector3<f64>>,
 }
 
 impl VerifyRun {
@@ -106,6 +110,7 @@ pub fn verify(
     let mut truth = Vec::with_capacity(max_ticks);
     let mut states = Vec::with_capacity(max_ticks);
     let mut tick_compute_us = Vec::with_capacity(max_ticks);
+    let mut centroidal = Vec::with_capacity(max_ticks);
     let mut collisions = Vec::new();
     let mut rejected = 0;
     let mut t_s = 0.0;
@@ -120,6 +125,7 @@ pub fn verify(
         let data = messages::leg_data(&mut sim, &mut noise);
         let est = messages::state_estimator(&sim, &mut noise);
         let gt = messages::simulator_state(&mut sim, k as i64);
+        centroidal.push(centroidal_ang_momentum_world(&sim));
         let mut input = TickInput {
             t_s,
             leg: leg_from_lcm(&data),
@@ -202,5 +208,16 @@ pub fn verify(
         samples: truth,
         states,
         tick_compute_us,
+        centroidal_ang_momentum_world: centroidal,
     })
+}
+
+/// The whole robot's angular momentum about its centre of mass, world, N m s (the kinematics must
+/// be current, as `messages::simulator_state` leaves them).
+fn centroidal_ang_momentum_world(sim: &Simulator) -> nalgebra::Vector3<f64> {
+    let h = sim.ws.momentum_world(&sim.model);
+    let com = sim.ws.com_world(&sim.model);
+    let ang = nalgebra::Vector3::new(h[0], h[1], h[2]);
+    let lin = nalgebra::Vector3::new(h[3], h[4], h[5]);
+    ang - com.cross(&lin)
 }

@@ -196,3 +196,61 @@ fn verify_library_reports_every_entry() {
     assert_eq!(o.status.code(), Some(if landed == entries { 0 } else { 5 }));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `verify --trace`: one row per tick with the plan's and the simulated robot's angular momentum
+/// about the motion's axis; in flight (no foot load) the simulated robot's is conserved, as
+/// gravity has no moment about the CoM, which checks the column against physics.
+#[test]
+fn the_trace_holds_the_simulated_angular_momentum_which_flight_conserves() {
+    let dir = std::env::temp_dir().join(format!("jump-trace-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = planned_front_jump(&dir);
+    let trace = dir.join("run.csv");
+    let (code, v) = verify_json(&path, &["--trace", trace.to_str().unwrap()]);
+    assert_eq!(code, 0, "{v}");
+    let text = std::fs::read_to_string(&trace).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (load, l_sim, l_plan) = (
+        col("foot_load_n"),
+        col("sim_ang_momentum_n_m_s"),
+        col("plan_ang_momentum_n_m_s"),
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| {
+            l.split(',')
+                .enumerate()
+                .map(|(i, x)| if i == 1 { 0.0 } else { x.parse().unwrap() })
+                .collect()
+        })
+        .collect();
+    // The longest run of rows without foot load is the flight; leave a row at each end, where
+    // a contact may act within the tick.
+    let mut best = (0, 0);
+    let mut start = None;
+    for (i, r) in rows.iter().enumerate() {
+        match (r[load] == 0.0, start) {
+            (true, None) => start = Some(i),
+            (false, Some(s)) => {
+                if i - s > best.1 - best.0 {
+                    best = (s, i);
+                }
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    let flight = &rows[best.0 + 1..best.1 - 1];
+    assert!(flight.len() > 50, "flight of {} ticks", flight.len());
+    let l0 = flight[0][l_sim];
+    let spread = flight
+        .iter()
+        .map(|r| (r[l_sim] - l0).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        spread < 1e-3,
+        "the simulated angular momentum moved by {spread} N m s in flight"
+    );
+    assert!(flight.iter().all(|r| r[l_plan].is_finite()));
+}

@@ -79,3 +79,71 @@ fn the_root_crates_composite_inertia_equals_the_simulators() {
         assert!(worst < 1e-9, "{name}: composite inertia differs by {worst}");
     }
 }
+
+/// The root crate's centroidal momentum (`com::leg_mass_sums`: the legs' bodies differentiated
+/// along the joint rates, the rotors' spin added) against the simulator's spatial momentum of the
+/// whole tree: at random joint angles and rates and a random trunk twist, the angular momentum
+/// about the CoM and the CoM's velocity agree.
+#[test]
+fn the_root_crates_centroidal_momentum_equals_the_simulators() {
+    use cheetah_jump::robot::com::{leg_mass_sums, MassSums};
+    for name in ["mini-cheetah", "mini-cheetah-paper"] {
+        let r = RobotDescription::builtin(name).unwrap();
+        let mut sim = Simulator::new(&r, &World::flat()).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        let (mut worst_l, mut worst_v): (f64, f64) = (0.0, 0.0);
+        let mut largest_l: f64 = 0.0;
+        for _ in 0..100 {
+            let mut s = sim.state.clone();
+            let mut sums = MassSums::trunk(&r);
+            for i in 0..12 {
+                s.q_rad[i] = rng.random_range(-2.5..2.5);
+                s.qd_rad_s[i] = rng.random_range(-20.0..20.0);
+            }
+            for leg in 0..4 {
+                let q = Vector3::new(s.q_rad[leg * 3], s.q_rad[leg * 3 + 1], s.q_rad[leg * 3 + 2]);
+                let qd = Vector3::new(
+                    s.qd_rad_s[leg * 3],
+                    s.qd_rad_s[leg * 3 + 1],
+                    s.qd_rad_s[leg * 3 + 2],
+                );
+                sums.add(&leg_mass_sums(&r, leg, &q, &qd));
+            }
+            for k in 0..6 {
+                s.twist_body[k] = rng.random_range(-5.0..5.0);
+            }
+            s.rot_world_body = UnitQuaternion::from_euler_angles(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-3.0..3.0),
+            );
+            sim.set_state(s.clone());
+            sim.ws.update_kinematics(&sim.model, &sim.state);
+            let h = sim.ws.momentum_world(&sim.model);
+            let com = sim.ws.com_world(&sim.model);
+            let lin = Vector3::new(h[3], h[4], h[5]);
+            let want_l = Vector3::new(h[0], h[1], h[2]) - com.cross(&lin);
+            let want_v = lin / sums.mass_kg;
+            let c = sums.about_com();
+            let w = Vector3::new(s.twist_body[0], s.twist_body[1], s.twist_body[2]);
+            let v = Vector3::new(s.twist_body[3], s.twist_body[4], s.twist_body[5]);
+            let got_l = s.rot_world_body * (c.inertia_com_kg_m2 * w + c.ang_momentum_n_m_s);
+            let got_v = s.rot_world_body * (v + w.cross(&c.com_body_m) + c.com_vel_body_m_s);
+            worst_l = worst_l.max((got_l - want_l).norm());
+            worst_v = worst_v.max((got_v - want_v).norm());
+            largest_l = largest_l.max(want_l.norm());
+        }
+        assert!(
+            largest_l > 0.5,
+            "{name}: the states barely move ({largest_l} N m s)"
+        );
+        assert!(
+            worst_l < 1e-6,
+            "{name}: angular momentum differs by {worst_l} N m s"
+        );
+        assert!(
+            worst_v < 1e-6,
+            "{name}: CoM velocity differs by {worst_v} m/s"
+        );
+    }
+}

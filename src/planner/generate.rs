@@ -1,7 +1,7 @@
 //! Turns a design vector into the trajectory file the controller plays, with the very sampling
 //! code the fitness uses ([`JumpProblem::sample`]), then appends the landing hold.
 use super::model::*;
-use super::task::{MotionPlane, ResolvedTask};
+use super::task::ResolvedTask;
 use crate::robot::{JOINTS_PER_LEG, NUM_LEGS};
 use crate::trajectory::{Frame, PhaseTimes, Trajectory, TRAJECTORY_FORMAT, TRAJECTORY_VERSION};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -9,11 +9,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 impl JumpProblem {
     /// Unit axis (world) of the planar angle.
     pub fn rotation_axis_world(&self) -> [f64; 3] {
-        match self.plane {
-            MotionPlane::Sagittal => [0.0, 1.0, 0.0],
-            MotionPlane::Lateral => [-1.0, 0.0, 0.0],
-            MotionPlane::Yaw => [0.0, 0.0, 1.0],
-        }
+        self.plane.rotation_axis()
     }
 
     /// Where the plan's CoM touches down, world, m: the task's target plus the aim along the

@@ -42,6 +42,17 @@ impl MotionPlane {
             MotionPlane::Yaw => None,
         }
     }
+
+    /// The unit axis the planar angle turns about, in the sense it increases: pitch about +y,
+    /// roll about -x (so that a left flip is positive), yaw about +z. The same in the trunk frame
+    /// and, at the start pose, in the world.
+    pub fn rotation_axis(self) -> [f64; 3] {
+        match self {
+            MotionPlane::Sagittal => [0.0, 1.0, 0.0],
+            MotionPlane::Lateral => [-1.0, 0.0, 0.0],
+            MotionPlane::Yaw => [0.0, 0.0, 1.0],
+        }
+    }
 }
 
 impl MotionKind {

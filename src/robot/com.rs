@@ -55,6 +55,19 @@ fn link_inertia(link: &LinkInertia, leg: usize) -> Matrix3<f64> {
 /// trunk, so it does not move with the joints; a rotor's inertia is the description's with the
 /// spin axis along z turned onto its joint's axis).
 pub fn leg_bodies_body(robot: &RobotDescription, leg: usize, q: &Vector3<f64>) -> [LegBody; 6] {
+    leg_bodies_and_joints_body(robot, leg, q).0
+}
+
+/// The joints of one leg in the trunk frame: each joint's origin, m, and unit axis.
+type LegJoints = [(Vector3<f64>, Vector3<f64>); 3];
+
+/// [`leg_bodies_body`] with the leg's joints (ab/ad about x at its pivot; hip and knee about the
+/// thigh's y at the thigh and shank origins).
+fn leg_bodies_and_joints_body(
+    robot: &RobotDescription,
+    leg: usize,
+    q: &Vector3<f64>,
+) -> ([LegBody; 6], LegJoints) {
     let g = &robot.legs;
     let m_rot = robot.rotors.mass_kg;
     let d = robot.rotors.inertia_diag_kg_m2;
@@ -65,7 +78,8 @@ pub fn leg_bodies_body(robot: &RobotDescription, leg: usize, q: &Vector3<f64>) -
     let r_abad = rot_x_t(q[0]);
     // Thigh coordinates to ab/ad coordinates: the half turn about z, then the hip joint.
     let half_turn = Matrix3::from_diagonal(&Vector3::new(-1.0, -1.0, 1.0));
-    let r_thigh = r_abad * half_turn * rot_y_t(q[1]);
+    let r_hip_rotor = r_abad * half_turn;
+    let r_thigh = r_hip_rotor * rot_y_t(q[1]);
     let thigh_origin = pivot + r_abad * with_leg_signs([0.0, g.abad_link_m, 0.0], leg);
     // Shank coordinates to thigh coordinates.
     let r_shank = r_thigh * rot_y_t(q[2]);
@@ -82,26 +96,36 @@ pub fn leg_bodies_body(robot: &RobotDescription, leg: usize, q: &Vector3<f64>) -
         rot_body_link: rot,
         inertia_com_kg_m2: inertia,
     };
-    [
-        link(&robot.abad_link, pivot, r_abad),
-        link(&robot.hip_link, thigh_origin, r_thigh),
-        link(&robot.knee_link, shank_origin, r_shank),
-        rotor(
-            with_leg_signs(g.abad_rotor_body_m, leg),
-            Matrix3::identity(),
-            rotor_x,
-        ),
-        rotor(
-            pivot + r_abad * with_leg_signs(g.hip_rotor_abad_m, leg),
-            r_abad * half_turn,
-            rotor_y,
-        ),
-        rotor(
-            thigh_origin + r_thigh * with_leg_signs(g.knee_rotor_thigh_m, leg),
-            r_thigh,
-            rotor_y,
-        ),
-    ]
+    // The hip and knee turn about the y axis of the hip rotor's frame (the thigh's before its
+    // joint turns, which leaves y alone).
+    let y_thigh = r_hip_rotor * Vector3::y();
+    (
+        [
+            link(&robot.abad_link, pivot, r_abad),
+            link(&robot.hip_link, thigh_origin, r_thigh),
+            link(&robot.knee_link, shank_origin, r_shank),
+            rotor(
+                with_leg_signs(g.abad_rotor_body_m, leg),
+                Matrix3::identity(),
+                rotor_x,
+            ),
+            rotor(
+                pivot + r_abad * with_leg_signs(g.hip_rotor_abad_m, leg),
+                r_hip_rotor,
+                rotor_y,
+            ),
+            rotor(
+                thigh_origin + r_thigh * with_leg_signs(g.knee_rotor_thigh_m, leg),
+                r_thigh,
+                rotor_y,
+            ),
+        ],
+        [
+            (pivot, Vector3::x()),
+            (thigh_origin, y_thigh),
+            (shank_origin, y_thigh),
+        ],
+    )
 }
 
 /// The point masses of one leg, (kg, trunk-frame position m): its three links at their CoMs and
@@ -173,6 +197,147 @@ pub fn composite_inertia_body(
             + b.mass_kg * (Matrix3::identity() * r.dot(&r) - r * r.transpose());
     }
     (mass, com, inertia)
+}
+
+/// Mass sums of a set of rigid bodies moving relative to the trunk, trunk frame, about the trunk
+/// origin, with the trunk itself at rest: mass, kg; first moment `sum m p`, kg m; linear momentum
+/// `sum m v`, kg m/s; angular momentum `sum m p x v + I w` (rotor spin included), N m s; and the
+/// second moment `sum R I R^T + m (|p|^2 1 - p p^T)`, kg m^2. Sums of several sets add; the
+/// whole robot's centroidal quantities follow from [`MassSums::about_com`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MassSums {
+    pub mass_kg: f64,
+    pub moment_kg_m: Vector3<f64>,
+    pub momentum_kg_m_s: Vector3<f64>,
+    pub ang_momentum_n_m_s: Vector3<f64>,
+    pub second_moment_kg_m2: Matrix3<f64>,
+}
+
+/// The robot's centroidal state relative to its trunk, trunk frame: the CoM from the trunk
+/// origin, m; the CoM's velocity from the joints' motion alone (trunk at rest), m/s; the inertia
+/// about the CoM with the joints locked, kg m^2; the angular momentum about the CoM from the
+/// joints' motion alone, N m s. With the trunk turning at `w` (trunk frame), the whole robot's
+/// angular momentum about its CoM is `inertia * w + ang_momentum` and the CoM moves at the trunk
+/// origin's velocity plus `w x com + com_vel`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Centroidal {
+    pub com_body_m: Vector3<f64>,
+    pub com_vel_body_m_s: Vector3<f64>,
+    pub inertia_com_kg_m2: Matrix3<f64>,
+    pub ang_momentum_n_m_s: Vector3<f64>,
+}
+
+impl MassSums {
+    pub const ZERO: MassSums = MassSums {
+        mass_kg: 0.0,
+        moment_kg_m: Vector3::new(0.0, 0.0, 0.0),
+        momentum_kg_m_s: Vector3::new(0.0, 0.0, 0.0),
+        ang_momentum_n_m_s: Vector3::new(0.0, 0.0, 0.0),
+        second_moment_kg_m2: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    };
+
+    /// The trunk's own sums (it carries the ab/ad rotors as bodies of the legs).
+    pub fn trunk(robot: &RobotDescription) -> Self {
+        let b = &robot.body;
+        let mut s = Self::ZERO;
+        s.add_body(
+            b.mass_kg,
+            &Vector3::from(b.com_link_m),
+            &Vector3::zeros(),
+            &Matrix3::from_fn(|r, c| b.inertia_com_kg_m2[r][c]),
+            &Vector3::zeros(),
+        );
+        s
+    }
+
+    /// Adds one body: mass, CoM position and velocity, inertia about its CoM in trunk axes, and
+    /// its angular momentum about its CoM.
+    #[inline]
+    fn add_body(
+        &mut self,
+        mass_kg: f64,
+        p: &Vector3<f64>,
+        v: &Vector3<f64>,
+        inertia_trunk: &Matrix3<f64>,
+        own_ang_momentum: &Vector3<f64>,
+    ) {
+        self.mass_kg += mass_kg;
+        self.moment_kg_m += p * mass_kg;
+        self.momentum_kg_m_s += v * mass_kg;
+        self.ang_momentum_n_m_s += p.cross(v) * mass_kg + own_ang_momentum;
+        self.second_moment_kg_m2 +=
+            inertia_trunk + (Matrix3::identity() * p.dot(p) - p * p.transpose()) * mass_kg;
+    }
+
+    pub fn add(&mut self, o: &MassSums) {
+        self.mass_kg += o.mass_kg;
+        self.moment_kg_m += o.moment_kg_m;
+        self.momentum_kg_m_s += o.momentum_kg_m_s;
+        self.ang_momentum_n_m_s += o.ang_momentum_n_m_s;
+        self.second_moment_kg_m2 += o.second_moment_kg_m2;
+    }
+
+    /// The sums about the CoM (the parallel-axis and the transport of momentum).
+    pub fn about_com(&self) -> Centroidal {
+        let m = self.mass_kg;
+        let c = self.moment_kg_m / m;
+        let cd = self.momentum_kg_m_s / m;
+        Centroidal {
+            com_body_m: c,
+            com_vel_body_m_s: cd,
+            inertia_com_kg_m2: self.second_moment_kg_m2
+                - (Matrix3::identity() * c.dot(&c) - c * c.transpose()) * m,
+            ang_momentum_n_m_s: self.ang_momentum_n_m_s - c.cross(&cd) * m,
+        }
+    }
+}
+
+/// Which of a leg's bodies ([`leg_bodies_body`]'s order: ab/ad, thigh, shank links, then the
+/// ab/ad, hip and knee rotors) each joint (ab/ad, hip, knee) carries.
+const CARRIED: [[bool; 6]; 3] = [
+    [true, true, true, false, true, true],
+    [false, true, true, false, false, true],
+    [false, false, true, false, false, false],
+];
+
+/// The mass sums of one leg's links and rotors at joint angles `q` moving at `qd` (trunk at rest):
+/// each body moves by the joints that carry it (`axis x (p - origin) qd`) and turns with them,
+/// and each rotor spins at `gear * qd` about its joint's axis on top of its parent link's rate.
+pub fn leg_mass_sums(
+    robot: &RobotDescription,
+    leg: usize,
+    q: &Vector3<f64>,
+    qd: &Vector3<f64>,
+) -> MassSums {
+    let (bodies, joints) = leg_bodies_and_joints_body(robot, leg, q);
+    let gear = robot.rotors.gear_ratio;
+    let spin_inertia = robot.rotors.inertia_diag_kg_m2[2];
+    let mut s = MassSums::ZERO;
+    for (i, b) in bodies.iter().enumerate() {
+        let mut v = Vector3::zeros();
+        let mut w = Vector3::zeros();
+        for (j, (origin, axis)) in joints.iter().enumerate() {
+            if CARRIED[j][i] {
+                v += axis.cross(&(b.com_body_m - origin)) * qd[j];
+                w += axis * qd[j];
+            }
+        }
+        // Bodies 3, 4, 5 are the rotors of joints 0, 1, 2.
+        let spin = if i >= 3 {
+            joints[i - 3].1 * (gear[i - 3] * qd[i - 3] * spin_inertia)
+        } else {
+            Vector3::zeros()
+        };
+        let inertia = b.rot_body_link * b.inertia_com_kg_m2 * b.rot_body_link.transpose();
+        s.add_body(
+            b.mass_kg,
+            &b.com_body_m,
+            &v,
+            &inertia,
+            &(inertia * w + spin),
+        );
+    }
+    s
 }
 
 #[cfg(test)]

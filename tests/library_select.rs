@@ -35,6 +35,8 @@ fn entry(name: &str, motion: MotionKind, dx: f64, dy: f64, rot: f64, energy: f64
         design: vec![0.1, 0.2],
         design_names: vec!["a".into(), "b".into()],
         checksum: None,
+        touchdown_error_m: Some(0.01),
+        rotation_error_rad: Some(0.02),
     }
 }
 
@@ -54,9 +56,13 @@ fn index(mut entries: Vec<Entry>) -> Index {
         robot: "mini-cheetah-paper".into(),
         spec_hash: "0".into(),
         spec: spec(),
+        robot_hash: "0".into(),
+        builder_version: "0".into(),
+        shard: None,
         pending: 0,
         entries,
         failed: vec![],
+        not_landed: vec![],
     }
 }
 
@@ -376,8 +382,20 @@ fn bad_indices_name_the_file_and_field() {
             "entries[0].energy_j",
         ),
         (text.replace("name: b", "name: a"), "entries[1].name"),
+        (
+            text.replacen("touchdown_error_m: 0.01", "touchdown_error_m: -0.01", 1),
+            "entries[0].touchdown_error_m",
+        ),
+        (
+            text.replacen("rotation_error_rad: 0.02", "rotation_error_rad: .inf", 1),
+            "entries[0].rotation_error_rad",
+        ),
+        (
+            format!("{text}shard:\n  k: 3\n  n: 2\n  tasks: 1\n"),
+            "shard",
+        ),
         (text.replace("seed: 1", "seedz: 1"), "seedz"),
-        (text.replace("- b\n", ""), "entries[0].design"),
+        (text.replace("\n  - b\n", "\n"), "entries[0].design"),
         // Every entry's file must exist: none was written for this one.
         (text.clone(), "entries[0].file"),
         ("[1, 2]".to_string(), "index.yaml"),

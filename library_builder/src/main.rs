@@ -1,19 +1,25 @@
 //! `jump-library`: the offline builder CLI. `plan` solves one jump task with differential
 //! evolution, writes the trajectory file and the convergence history, and re-checks the result
-//! with the independent checker; `build` plans a whole pre-motion library from a spec; `select`
+//! with the independent checker; `build` plans and proves a whole pre-motion library from a spec
+//! (or one shard of it), `merge` joins shards, `report` sums a library up with pictures; `select`
 //! picks the library entry for a request (docs/library-format.md); `verify` proves a trajectory in
 //! the closed loop in process; `survey` counts how often plans land; `judge` judges a recorded run;
-//! `plot` draws a trajectory and an LCM log of its run.
+//! `plot` draws a trajectory and an LCM log of its run; `export-dat` writes a sagittal plan as
+//! upstream's `.dat`.
+mod build;
 mod judge_log;
+mod merge;
 mod pipeline;
 mod plot;
+mod report;
 mod survey;
 mod verify;
 
 use anyhow::{bail, Context};
+use build::{Outcome, Progress};
 use cheetah_jump::cli::FloatRange;
 use cheetah_jump::controller::StateId;
-use cheetah_jump::library::{Library, LoadedSpec, Outcome, Progress, Query};
+use cheetah_jump::library::{Library, LoadedSpec, Query};
 use cheetah_jump::planner::constraints::{planner_de_settings, JumpScratch};
 use cheetah_jump::planner::de::{DeSettings, Evaluation, Strategy};
 use cheetah_jump::planner::fitness::FitnessKind;
@@ -62,9 +68,19 @@ struct Cli {
 enum Command {
     /// Plan one jump: DE over the design vector, trajectory file, convergence history, check.
     Plan(PlanArgs),
-    /// Build (or resume) a pre-motion library: plan every task of a spec, write the trajectories
-    /// and the index sorted by energy.
+    /// Build (or resume) a pre-motion library: plan every task of a spec (or of one shard of it),
+    /// prove each plan in the closed loop (refined, other seeds, until it lands), write the landed
+    /// trajectories and the index sorted by energy with the tasks that failed or did not land.
     Build(BuildArgs),
+    /// Join the shards of a library built with `build --shard K/N` into one library directory.
+    Merge(MergeArgs),
+    /// Sum a built library up: per motion its tasks, feasible, landed, energy range, and pictures
+    /// (PNG and SVG) of the targets it reaches and of the energy over its grid.
+    Report(ReportArgs),
+    /// Write a sagittal trajectory (front or rear jump, front or back flip) as upstream's `.dat`
+    /// (22 float32 columns a frame, 1 ms a frame) for Cheetah-Software's FSM_State_BackFlip or
+    /// FrontJump.
+    ExportDat(ExportDatArgs),
     /// Pick the library entry nearest to a request.
     Select(SelectArgs),
     /// Prove a trajectory in the closed loop, in process: the jump controller and the simulator in
@@ -536,28 +552,196 @@ fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
     Ok(if r.landed { 0 } else { 5 })
 }
 
+/// `--shard K/N`: shard K (1-based) of N.
+fn parse_shard(v: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("`{v}`: give K/N with 1 <= K <= N (e.g. 3/8)");
+    let (k, n) = v.split_once('/').ok_or_else(bad)?;
+    let (k, n): (usize, usize) = (
+        k.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if k == 0 || k > n || n > cheetah_jump::library::spec::MAX_TASKS {
+        return Err(bad());
+    }
+    Ok((k, n))
+}
+
 #[derive(Args)]
+#[command(
+    after_help = "Every plan is proved in the closed loop (the controller with the node's \
+defaults and the simulator, in the task's world, the judge of `verify`) and refined there; a task \
+whose plans never land is listed in the index's `not_landed` with the reason. Resumable: run the \
+same command again after an interruption (SIGKILL included); finished tasks are skipped \
+(<out>/tasks/). On a cluster: one `--shard K/N` per array task, each into its own --out, then \
+`jump-library merge` (scripts/slurm/build-library.sbatch, docs/library-format.md)."
+)]
 struct BuildArgs {
     /// Library spec (YAML, docs/library-format.md), e.g. library/quick.yaml.
     #[arg(long, value_name = "FILE")]
     spec: PathBuf,
-    /// Library directory to write (index.yaml and trajectories/); an existing build there is
+    /// Library directory to write (index.yaml, trajectories/, tasks/); an existing build there is
     /// resumed.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
+    /// Build only shard K of N (1 <= K <= N): the tasks at positions K-1, K-1+N, ... of the
+    /// spec's expansion; `merge` joins the N shard directories [default: the whole spec].
+    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+    shard: Option<(usize, usize)>,
     /// Tasks planned at once (each on one thread), 1 to 1024 [default: one per core].
     #[arg(long, value_name = "N", value_parser = int_in(THREADS))]
     threads: Option<usize>,
-    /// Print a JSON summary on stdout (progress stays on stderr).
+    /// Print a JSON summary on stdout; no progress bar (progress lines stay on stderr unless
+    /// --quiet).
     #[arg(long)]
     json: bool,
-    /// No progress lines on stderr.
+    /// No progress on stderr (neither the bar nor lines).
     #[arg(long)]
     quiet: bool,
-    /// Only expand and check the spec: print the task names (or, with --json, a summary) and plan
-    /// nothing.
+    /// Only expand and check the spec (the shard's tasks with --shard): print the task names (or,
+    /// with --json, a summary) and plan nothing.
     #[arg(long)]
     dry_run: bool,
+}
+
+#[derive(Args)]
+struct MergeArgs {
+    /// Shard directories (each from `build --shard K/N`), all N of them, any order.
+    #[arg(value_name = "SHARD_DIR", required = true)]
+    shards: Vec<PathBuf>,
+    /// Library directory to write (a new one, not a shard's).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Print a JSON summary instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+#[command(
+    after_help = "Files written in --out DIR (1200 px wide, 330 px a row of three motions):
+  reach.png/.svg   per motion, every task at its target (travel in m, rotation in deg for the
+                   spin) and the landing or box height (m): landed, feasible but not landed,
+                   no feasible plan
+  energy.png/.svg  per motion, the energy (J) of each plan over its target"
+)]
+struct ReportArgs {
+    /// Library directory (holding index.yaml).
+    #[arg(value_name = "DIR")]
+    library: PathBuf,
+    /// Directory for the pictures [default: DIR/report].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+#[command(
+    after_help = "Columns (float32, little-endian, 1 ms a frame, no header): 0-2 body x, z \
+(m) and pitch (rad) from the plan's start; 3-6 front hip, front knee, rear hip, rear knee (rad); \
+7-13 their rates (m/s, rad/s); 14-17 the pair torques (N m, the sum of the pair's two legs: \
+upstream sends 1.2 tau / 2 per leg); 18-21 front Fx, Fz, rear Fx, Fz (N, the force the pair's feet \
+push the ground with, Fz < 0 in stance). The ab/ad feed-forward has no column and is dropped \
+(upstream holds ab/ad at zero). Refused: a motion that is not sagittal, a plan whose left and \
+right legs differ or whose ab/ad angles leave zero."
+)]
+struct ExportDatArgs {
+    /// Trajectory file (JSON, from `plan --out` or a library's trajectories/).
+    #[arg(long, value_name = "FILE")]
+    trajectory: PathBuf,
+    /// The .dat file to write.
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+    /// Print a JSON summary instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+fn merge_cmd(a: MergeArgs) -> anyhow::Result<i32> {
+    let r = merge::merge(&a.shards, &a.out)?;
+    let i = &r.index;
+    if a.json {
+        let obj = serde_json::json!({"out": a.out.display().to_string(),
+            "index": r.index_path.display().to_string(), "shards": r.shards,
+            "landed": i.entries.len(), "not_landed": i.not_landed.len(), "failed": i.failed.len()});
+        println!("{obj}");
+    } else {
+        println!(
+            "merged {} shards: {} entries landed, {} did not land, {} failed; wrote {}",
+            r.shards,
+            i.entries.len(),
+            i.not_landed.len(),
+            i.failed.len(),
+            r.index_path.display()
+        );
+    }
+    Ok(0)
+}
+
+fn report_cmd(a: ReportArgs) -> anyhow::Result<i32> {
+    let out = a.out.clone().unwrap_or_else(|| a.library.join("report"));
+    let r = report::report(&a.library, &out)?;
+    if a.json {
+        writeln!(std::io::stdout().lock(), "{}", serde_json::to_string(&r)?)?;
+        return Ok(0);
+    }
+    let f = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |v| format!("{v:.p$}"));
+    println!(
+        "{:<12} {:>6} {:>9} {:>7} {:>11} {:>7} {:>17} {:>12}",
+        "motion", "tasks", "feasible", "landed", "not landed", "failed", "energy J", "median err m"
+    );
+    for (m, c) in &r.per_motion {
+        println!(
+            "{m:<12} {:>6} {:>9} {:>7} {:>11} {:>7} {:>17} {:>12}",
+            c.tasks,
+            c.feasible,
+            c.landed,
+            c.not_landed,
+            c.failed,
+            match (c.energy_j_min, c.energy_j_max) {
+                (Some(lo), Some(hi)) => format!("{lo:.1}-{hi:.1}"),
+                _ => "-".to_string(),
+            },
+            f(c.median_touchdown_error_m, 3)
+        );
+        if c.unproved > 0 {
+            println!(
+                "  {m}: {} entries carry no closed-loop proof (built before proofs)",
+                c.unproved
+            );
+        }
+    }
+    println!("{} tasks, {} landed ({})", r.tasks, r.landed, r.robot);
+    for w in &r.files {
+        println!("wrote {} ({} x {} px)", w.path, w.width_px, w.height_px);
+    }
+    Ok(0)
+}
+
+fn export_dat_cmd(a: ExportDatArgs) -> anyhow::Result<i32> {
+    let traj = cheetah_jump::trajectory::Trajectory::load(&a.trajectory)
+        .with_context(|| format!("--trajectory {}", a.trajectory.display()))?;
+    let dat = cheetah_jump::dat::DatPlan::from_trajectory(&traj)
+        .with_context(|| format!("--trajectory {}", a.trajectory.display()))?;
+    dat.save(&a.out)
+        .with_context(|| format!("--out {}", a.out.display()))?;
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({"out": a.out.display().to_string(), "frames": dat.len(),
+                "duration_s": dat.len() as f64 * cheetah_jump::dat::DAT_FRAME_DT_S,
+                "bytes": dat.len() * cheetah_jump::dat::DAT_FRAME_BYTES})
+        );
+    } else {
+        println!(
+            "wrote {}: {} frames of 1 ms ({} bytes)",
+            a.out.display(),
+            dat.len(),
+            dat.len() * cheetah_jump::dat::DAT_FRAME_BYTES
+        );
+    }
+    Ok(0)
 }
 
 #[derive(Args)]
@@ -604,7 +788,7 @@ struct SelectArgs {
 fn build(a: BuildArgs) -> anyhow::Result<i32> {
     let spec = LoadedSpec::load(&a.spec).with_context(|| format!("--spec {}", a.spec.display()))?;
     if a.dry_run {
-        let tasks = spec.expand()?;
+        let tasks = build::shard_tasks(spec.expand()?, a.shard);
         if a.json {
             let mut per_motion: std::collections::BTreeMap<&str, usize> = Default::default();
             for t in &tasks {
@@ -622,97 +806,136 @@ fn build(a: BuildArgs) -> anyhow::Result<i32> {
         }
         return Ok(0);
     }
-    let quiet = a.quiet;
+    use std::io::IsTerminal;
+    // The bar on a terminal; plain lines otherwise (a batch job's log), none with --quiet.
+    let bar = (!a.quiet && !a.json && std::io::stderr().is_terminal()).then(|| {
+        let b = indicatif::ProgressBar::new(0);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} tasks, {per_sec}, {eta} left ({elapsed}) {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    });
+    let lines = !a.quiet && bar.is_none();
     let started = std::time::Instant::now();
-    let progress = move |p: &Progress<'_>| {
-        if quiet {
-            return;
+    let describe = |o: &Outcome| match o {
+        Outcome::Landed(e) => format!(
+            "{}: landed, {:.2} J, touchdown error {:.3} m (seed {}, {:.1} s)",
+            e.name,
+            e.energy_j,
+            e.touchdown_error_m.unwrap_or(f64::NAN),
+            e.seed.unwrap_or_default(),
+            e.plan_time_s.unwrap_or_default()
+        ),
+        Outcome::NotLanded(n) => format!("{}: DID NOT LAND: {}", n.name, n.reason),
+        Outcome::Failed(f) => format!(
+            "{}: FAILED at level {} `{}` (violation {:.4}, worst {:.4} {})",
+            f.name, f.level, f.level_name, f.violation, f.worst_excess, f.unit
+        ),
+    };
+    let progress = |p: &Progress<'_>| match p {
+        Progress::Start {
+            total,
+            reused,
+            to_plan,
+        } => {
+            if let Some(b) = &bar {
+                b.set_length(*to_plan as u64);
+                b.reset_eta();
+            }
+            if !a.quiet {
+                eprintln!("{total} tasks: {reused} finished before, {to_plan} to plan");
+            }
         }
-        match p {
-            Progress::Start {
-                total,
-                reused,
-                reused_failures,
-                to_plan,
-            } => eprintln!(
-                "{total} tasks: {reused} trajectories reused, {reused_failures} failures reused, {to_plan} to plan"
-            ),
-            Progress::Planned {
-                done,
-                to_plan,
-                outcome,
-            } => {
+        Progress::Done {
+            done,
+            to_plan,
+            outcome,
+        } => {
+            if let Some(b) = &bar {
+                b.inc(1);
+                b.set_message(outcome.name().to_string());
+                if !matches!(outcome, Outcome::Landed(_)) {
+                    b.println(describe(outcome));
+                }
+            } else if lines {
                 let t = started.elapsed().as_secs_f64();
                 let eta = t / *done as f64 * (*to_plan - *done) as f64;
-                match outcome {
-                    Outcome::Feasible(e) => eprintln!(
-                        "[{done}/{to_plan} {t:.0} s, ~{eta:.0} s left] {}: {:.2} J (seed {}, {:.2} s)",
-                        e.name,
-                        e.energy_j,
-                        e.seed.unwrap_or_default(),
-                        e.plan_time_s.unwrap_or_default()
-                    ),
-                    Outcome::Failed(f) => eprintln!(
-                        "[{done}/{to_plan} {t:.0} s, ~{eta:.0} s left] {}: FAILED at level {} `{}` (violation {:.4}, worst {:.4} {})",
-                        f.name, f.level, f.level_name, f.violation, f.worst_excess, f.unit
-                    ),
-                }
+                eprintln!(
+                    "[{done}/{to_plan} {t:.0} s, ~{eta:.0} s left] {}",
+                    describe(outcome)
+                );
             }
         }
     };
-    let report = cheetah_jump::library::build(&spec, &a.out, a.threads, &progress)
+    let config = cheetah_jump::controller::ControllerConfig::default();
+    let report = build::build(&spec, &a.out, a.shard, a.threads, &config, &progress)
         .with_context(|| format!("building {} into {}", a.spec.display(), a.out.display()))?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
     let idx = &report.index;
-    let mut per_motion: std::collections::BTreeMap<&str, (usize, usize)> = Default::default();
+    #[derive(Default, serde::Serialize)]
+    struct Count {
+        landed: usize,
+        not_landed: usize,
+        failed: usize,
+    }
+    let mut per_motion: std::collections::BTreeMap<&str, Count> = Default::default();
     for e in &idx.entries {
-        per_motion.entry(e.motion.name()).or_default().0 += 1;
+        per_motion.entry(e.motion.name()).or_default().landed += 1;
+    }
+    for n in &idx.not_landed {
+        per_motion
+            .entry(n.task.motion.name())
+            .or_default()
+            .not_landed += 1;
     }
     for f in &idx.failed {
-        per_motion.entry(f.task.motion.name()).or_default().1 += 1;
+        per_motion.entry(f.task.motion.name()).or_default().failed += 1;
     }
     if a.json {
-        let motions: serde_json::Map<String, serde_json::Value> = per_motion
-            .iter()
-            .map(|(m, (ok, bad))| {
-                (
-                    m.to_string(),
-                    serde_json::json!({"feasible": ok, "failed": bad}),
-                )
-            })
-            .collect();
         let obj = serde_json::json!({
             "spec": a.spec.display().to_string(),
             "out": a.out.display().to_string(),
             "index": report.index_path.display().to_string(),
             "robot": idx.robot,
             "spec_hash": idx.spec_hash,
+            "robot_hash": idx.robot_hash,
+            "shard": idx.shard,
             "tasks": report.tasks,
-            "feasible": idx.entries.len(),
+            "landed": idx.entries.len(),
+            "not_landed": idx.not_landed.len(),
             "failed": idx.failed.len(),
             "reused": report.reused,
-            "reused_failures": report.reused_failures,
             "planned": report.planned,
             "wall_time_s": report.wall_time_s,
-            "per_motion": motions,
+            "per_motion": per_motion,
             "energy_j_min": idx.entries.first().map(|e| e.energy_j),
             "energy_j_max": idx.entries.last().map(|e| e.energy_j),
         });
         println!("{obj}");
     } else {
         println!(
-            "{}: {} tasks, {} feasible, {} failed ({} trajectories reused, {} failures reused, {} planned) in {:.1} s; wrote {}",
+            "{}{}: {} tasks, {} landed, {} did not land, {} failed ({} finished before, {} planned) in {:.1} s; wrote {}",
             a.spec.display(),
+            idx.shard.map_or(String::new(), |s| format!(" shard {}/{}", s.k, s.n)),
             report.tasks,
             idx.entries.len(),
+            idx.not_landed.len(),
             idx.failed.len(),
             report.reused,
-            report.reused_failures,
             report.planned,
             report.wall_time_s,
             report.index_path.display()
         );
-        for (m, (ok, bad)) in &per_motion {
-            println!("  {m}: {ok} feasible, {bad} failed");
+        for (m, c) in &per_motion {
+            println!(
+                "  {m}: {} landed, {} did not land, {} failed",
+                c.landed, c.not_landed, c.failed
+            );
         }
     }
     Ok(0)
@@ -1202,6 +1425,9 @@ fn main() -> anyhow::Result<()> {
     let code = match cli.command {
         Command::Plan(a) => plan(a)?,
         Command::Build(a) => build(a)?,
+        Command::Merge(a) => merge_cmd(a)?,
+        Command::Report(a) => report_cmd(a)?,
+        Command::ExportDat(a) => export_dat_cmd(a)?,
         Command::Select(a) => select(a)?,
         Command::Verify(a) => verify_cmd(a)?,
         Command::Survey(a) => survey_cmd(a)?,

@@ -166,7 +166,7 @@ type Proved = (Trajectory, CheckReport, Verdict);
 
 /// How far a verdict is from landing, for keeping the best plan: landed first, then the larger of
 /// the position error over its limit and the rotation error over its limit.
-fn miss(v: &Verdict) -> (bool, f64) {
+pub fn miss(v: &Verdict) -> (bool, f64) {
     let e = v.touchdown_error_m.unwrap_or(f64::INFINITY) / v.limits.position_m;
     let r = v.rotation_error_rad.unwrap_or(f64::INFINITY) / v.limits.attitude_rad;
     (!v.landed, e.max(r))

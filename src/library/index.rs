@@ -1,7 +1,10 @@
 //! The library index (`<library>/index.yaml`): the paper's YAML file of name -> trajectory, here
-//! with a versioned header, the spec it was built from, one entry per feasible trajectory sorted
-//! by energy (lowest first), and the tasks that failed with the level that stopped them. Loading
-//! checks every entry, so the selector can trust what it reads.
+//! with a versioned header, the spec, robot and builder it was built from, one entry per proved
+//! trajectory (it landed in the closed loop) sorted by energy (lowest first), the tasks that
+//! failed with the level that stopped them, and the tasks whose plans did not land, with the
+//! reason. Loading checks every entry, so the selector can trust what it reads. Fields added after
+//! version 1 was first written have serde defaults, so older indexes still load (their entries
+//! then carry no proof: `Entry::proved` is false).
 use super::spec::LibrarySpec;
 use super::LibraryError;
 use crate::planner::task::{MotionKind, Obstacle};
@@ -29,13 +32,57 @@ pub struct Index {
     /// FNV-1a 64 (hex) of the spec file the library was built from, and a copy of the spec.
     pub spec_hash: String,
     pub spec: LibrarySpec,
+    /// FNV-1a 64 (hex) of the robot description as JSON (`spec::robot_hash`), and the version of
+    /// the builder (`jump-library`) that built it: `merge` joins only shards that agree on both
+    /// and on the spec. Empty in indexes written before they were recorded.
+    #[serde(default)]
+    pub robot_hash: String,
+    #[serde(default)]
+    pub builder_version: String,
+    /// The slice of the spec this index holds, for a build with `--shard K/N`; absent for a whole
+    /// library (a merged one too).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<Shard>,
     /// Tasks of the spec not yet planned (0 when the build finished; a checkpoint written during a
     /// build has more).
     pub pending: usize,
     /// Feasible trajectories, energy ascending.
     pub entries: Vec<Entry>,
-    /// Tasks without a feasible trajectory after every seed.
+    /// Tasks without a feasible trajectory after every seed, by name.
     pub failed: Vec<Failure>,
+    /// Tasks with a feasible, checked plan that did not land in the closed loop on any seed, even
+    /// refined, by name (absent in indexes written before the build proved its entries).
+    #[serde(default)]
+    pub not_landed: Vec<NotLanded>,
+}
+
+/// Shard `k` of `n` (1-based): the tasks whose position in the spec's expansion is `k - 1`
+/// modulo `n`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Shard {
+    pub k: usize,
+    pub n: usize,
+    /// Tasks of the spec in this shard.
+    pub tasks: usize,
+}
+
+/// A task whose plans were feasible and passed the checker but did not land in the closed loop
+/// (the judge of `cheetah_jump::judge`), on any seed, after refinement.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NotLanded {
+    pub name: String,
+    pub task: crate::planner::task::Task,
+    /// Seeds tried.
+    pub seeds: Vec<u64>,
+    /// Of the best proved plan (landed closest, `pipeline`'s order): its seed, energy (J), the
+    /// simulated touchdown error (m) and rotation error (rad), and why the judge refused it.
+    pub seed: u64,
+    pub energy_j: f64,
+    pub touchdown_error_m: Option<f64>,
+    pub rotation_error_rad: Option<f64>,
+    pub reason: String,
 }
 
 /// One trajectory of the library.
@@ -77,6 +124,14 @@ pub struct Entry {
     /// ([`Library::trajectory`]); absent in indexes written before it was recorded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub checksum: Option<String>,
+    /// The closed-loop proof of the trajectory file as written (`jump-library verify`'s run: the
+    /// node's controller with its defaults, in the task's world): the simulated touchdown error
+    /// (m) and rotation error (rad) against the plan. Absent in indexes written before the build
+    /// proved its entries.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub touchdown_error_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotation_error_rad: Option<f64>,
 }
 
 /// A task the build could not plan.
@@ -104,7 +159,17 @@ pub struct Failure {
     pub worst_excess: f64,
 }
 
+/// Level number of a failure whose design the planner found feasible but the independent checker
+/// refused.
+pub const CHECKER_LEVEL: usize = crate::planner::model::N_LEVELS;
+
 impl Entry {
+    /// The entry was proved in the closed loop when it was built (an index written before the
+    /// build proved its entries has no proof).
+    pub fn proved(&self) -> bool {
+        self.touchdown_error_m.is_some()
+    }
+
     /// Checks one entry; `i` and `path` name it in errors.
     fn validate(&self, i: usize, path: &Path) -> Result<(), LibraryError> {
         let bad = |field: &str, reason: String| LibraryError::Index {
@@ -135,8 +200,14 @@ impl Entry {
                 format!("must be >= 0, got {}", self.energy_j),
             ));
         }
-        if self.plan_time_s.is_some_and(|t| !t.is_finite() || t < 0.0) {
-            return Err(bad("plan_time_s", "must be finite and >= 0".into()));
+        for (f, v) in [
+            ("plan_time_s", self.plan_time_s),
+            ("touchdown_error_m", self.touchdown_error_m),
+            ("rotation_error_rad", self.rotation_error_rad),
+        ] {
+            if v.is_some_and(|t| !t.is_finite() || t < 0.0) {
+                return Err(bad(f, "must be finite and >= 0".into()));
+            }
         }
         for (field, list) in [
             ("ground_obstacles", &self.ground_obstacles),
@@ -216,6 +287,14 @@ impl Index {
                 "version".into(),
                 format!("expected {INDEX_VERSION}, got {}", self.version),
             ));
+        }
+        if let Some(sh) = &self.shard {
+            if sh.n == 0 || sh.k == 0 || sh.k > sh.n {
+                return Err(bad(
+                    "shard".into(),
+                    format!("needs 1 <= k <= n, got k {} n {}", sh.k, sh.n),
+                ));
+            }
         }
         let mut names = std::collections::HashSet::new();
         for (i, e) in self.entries.iter().enumerate() {
@@ -366,12 +445,12 @@ pub fn file_checksum(path: &Path) -> Result<String, LibraryError> {
 }
 
 /// Equal to 1e-9 relative (values read back from YAML may differ in the last bit).
-pub(crate) fn close(a: f64, b: f64) -> bool {
+pub fn close(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()))
 }
 
 /// The same obstacles, each number to 1e-9.
-pub(crate) fn same_obstacles(a: &[Obstacle], b: &[Obstacle]) -> bool {
+pub fn same_obstacles(a: &[Obstacle], b: &[Obstacle]) -> bool {
     a.len() == b.len()
         && a.iter().zip(b).all(|(x, y)| {
             close(x.start_m, y.start_m)
@@ -419,6 +498,8 @@ impl Library {
                     checksum: None,
                     design: Vec::new(),
                     design_names: Vec::new(),
+                    touchdown_error_m: None,
+                    rotation_error_rad: None,
                 }
             })
             .collect();
@@ -430,6 +511,9 @@ impl Library {
                 version: INDEX_VERSION,
                 robot: "synthetic".to_string(),
                 spec_hash: String::new(),
+                robot_hash: String::new(),
+                builder_version: String::new(),
+                shard: None,
                 spec: LibrarySpec {
                     robot: "synthetic".to_string(),
                     base_seed: 1,
@@ -440,6 +524,7 @@ impl Library {
                 pending: 0,
                 entries,
                 failed: Vec::new(),
+                not_landed: Vec::new(),
             },
         }
     }

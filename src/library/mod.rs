@@ -1,14 +1,13 @@
 //! The pre-motion library (paper, section III-E): many jumps planned offline from a spec
-//! ([`spec`]), stored as trajectory files with a YAML index sorted by energy ([`index`], built by
-//! [`build`](mod@build)), and the selector that picks the entry to play for a request at run time
-//! ([`select`]). Format: `docs/library-format.md`.
-pub mod build;
+//! ([`spec`]), stored as trajectory files with a YAML index sorted by energy ([`index`]), and the
+//! selector that picks the entry to play for a request at run time ([`select`]). The build, which
+//! proves every entry in the closed loop, is `jump-library build` (`library_builder/src/build.rs`:
+//! it needs the simulator, which this crate does not depend on). Format: `docs/library-format.md`.
 pub mod index;
 pub mod select;
 pub mod spec;
 
-pub use build::{build, BuildReport, Outcome, Progress};
-pub use index::{Entry, Failure, Index, Library};
+pub use index::{Entry, Failure, Index, Library, NotLanded, Shard};
 pub use select::Query;
 pub use spec::{LibrarySpec, LibraryTask, LoadedSpec};
 

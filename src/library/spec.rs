@@ -196,6 +196,16 @@ pub struct LoadedSpec {
     pub robot: RobotDescription,
     /// FNV-1a 64 of the spec file's bytes, hex: the index records which spec it was built from.
     pub hash: String,
+    /// [`robot_hash`] of the resolved robot.
+    pub robot_hash: String,
+}
+
+/// FNV-1a 64 (hex) of a robot description as JSON: two builds agree on the robot when this
+/// agrees, whatever file or built-in name it came from.
+pub fn robot_hash(robot: &RobotDescription) -> String {
+    // A description is plain data (no maps), so its JSON is the same on every run.
+    let json = serde_json::to_vec(robot).unwrap_or_default();
+    format!("{:016x}", fnv1a64(&json))
 }
 
 /// FNV-1a, 64 bit: stable across Rust versions (std's hasher is not).
@@ -252,6 +262,7 @@ impl LoadedSpec {
         Ok(LoadedSpec {
             path: path.to_path_buf(),
             spec,
+            robot_hash: robot_hash(&robot),
             robot,
             hash: format!("{:016x}", fnv1a64(text.as_bytes())),
         })

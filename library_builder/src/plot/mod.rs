@@ -109,7 +109,7 @@ pub struct PlotReport {
 }
 
 /// Makes the embedded DejaVu Sans the font of every picture (no system font lookup).
-fn register_font() {
+pub(crate) fn register_font() {
     use std::sync::Once;
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
@@ -137,7 +137,7 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> PlotError + '_ {
 }
 
 /// Renders with `draw` into an RGB buffer of `size` and writes it as PNG, atomically.
-fn write_png<F>(path: &Path, size: (u32, u32), draw: F) -> Result<Written, PlotError>
+pub(crate) fn write_png<F>(path: &Path, size: (u32, u32), draw: F) -> Result<Written, PlotError>
 where
     F: for<'a> FnOnce(
         &DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>,
@@ -166,7 +166,7 @@ where
 }
 
 /// Renders with `draw` as SVG of `size` and writes it atomically.
-fn write_svg<F>(path: &Path, size: (u32, u32), draw: F) -> Result<Written, PlotError>
+pub(crate) fn write_svg<F>(path: &Path, size: (u32, u32), draw: F) -> Result<Written, PlotError>
 where
     F: for<'a> FnOnce(
         &DrawingArea<SVGBackend<'a>, plotters::coord::Shift>,

@@ -1,0 +1,531 @@
+//! `jump-library build`: the pre-motion library of a spec, every entry proved. Each task (or, with
+//! `--shard K/N`, each task of a deterministic slice) goes through the one plan-check-prove path
+//! (`pipeline::plan_check_prove`: DE, the independent checker, the closed loop with the judge of
+//! `verify`, refinement against the simulator), seed after seed until a plan lands. A landed plan's
+//! trajectory is written, read back and, unless the file holds exactly the proved plan, proved
+//! again as read; a task whose plans never land is listed in `not_landed` with the reason, one
+//! without a feasible plan in `failed` with the level that stopped it.
+//!
+//! Resumable and killable: every finished task leaves a record `<out>/tasks/<name>.json`, written
+//! atomically after its trajectory, and a build run again skips every task whose record is there
+//! for the same robot, task, seeds, generation limit and builder version (with its trajectory file
+//! of the recorded checksum). A task is planned on a one-thread rayon pool, so its result does not
+//! depend on the thread count or on what runs beside it; a task killed half way is planned again
+//! from the start, to the same result. The index is written (atomically) when the build ends.
+use crate::pipeline::{self, Proof};
+use crate::verify;
+use anyhow::Context;
+use cheetah_jump::controller::ControllerConfig;
+use cheetah_jump::library::index::{
+    file_checksum, CHECKER_LEVEL, INDEX_FILE, INDEX_FORMAT, INDEX_VERSION, TRAJECTORY_DIR,
+};
+use cheetah_jump::library::{Entry, Failure, Index, LibraryTask, LoadedSpec, NotLanded, Shard};
+use cheetah_jump::planner::constraints::{planner_de_settings, JumpScratch};
+use cheetah_jump::planner::de::Evaluation;
+use cheetah_jump::planner::model::{LEVELS, N_LEVELS};
+use cheetah_jump::planner::plan::takeoffs_to_try;
+use cheetah_jump::planner::task::Task;
+use cheetah_jump::trajectory::Trajectory;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// Directory of the per-task records inside a library directory.
+pub const TASK_DIR: &str = "tasks";
+/// The builder's version, recorded in every index and task record.
+pub const BUILDER_VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// What happened to one task.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Outcome {
+    Landed(Entry),
+    NotLanded(NotLanded),
+    Failed(Failure),
+}
+
+impl Outcome {
+    pub fn name(&self) -> &str {
+        match self {
+            Outcome::Landed(e) => &e.name,
+            Outcome::NotLanded(n) => &n.name,
+            Outcome::Failed(f) => &f.name,
+        }
+    }
+}
+
+/// The record of one finished task (`<out>/tasks/<name>.json`): what it was planned from and what
+/// came of it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskRecord {
+    pub builder_version: String,
+    pub robot_hash: String,
+    pub seeds: Vec<u64>,
+    pub max_generations: Option<usize>,
+    pub task: Task,
+    pub outcome: Outcome,
+}
+
+/// Progress reports (from the building threads, in completion order).
+pub enum Progress<'a> {
+    /// Before planning: tasks of this build (the shard's), records reused, tasks to plan.
+    Start {
+        total: usize,
+        reused: usize,
+        to_plan: usize,
+    },
+    /// One task finished (`done` of `to_plan`).
+    Done {
+        done: usize,
+        to_plan: usize,
+        outcome: &'a Outcome,
+    },
+}
+
+/// Summary of a build.
+pub struct BuildReport {
+    pub index: Index,
+    pub index_path: PathBuf,
+    /// Tasks of this build (the shard's with `--shard`).
+    pub tasks: usize,
+    /// Tasks whose record of an earlier run was reused.
+    pub reused: usize,
+    /// Tasks planned in this run.
+    pub planned: usize,
+    pub wall_time_s: f64,
+}
+
+/// Relative file of a task's trajectory.
+pub fn trajectory_file(name: &str) -> String {
+    format!("{TRAJECTORY_DIR}/{name}.traj.json")
+}
+
+/// Relative file of a task's record.
+pub fn record_file(name: &str) -> String {
+    format!("{TASK_DIR}/{name}.json")
+}
+
+/// The seeds a task of `spec` is tried with.
+fn seeds_of(spec: &LoadedSpec) -> Vec<u64> {
+    (0..spec.spec.seeds_per_task)
+        .map(|k| spec.spec.base_seed.wrapping_add(u64::from(k)))
+        .collect()
+}
+
+/// The tasks of shard `shard` = (k, n), 1-based: position `k - 1` modulo `n` in the expansion
+/// (round robin, so that every shard gets a share of every family).
+pub fn shard_tasks(tasks: Vec<LibraryTask>, shard: Option<(usize, usize)>) -> Vec<LibraryTask> {
+    match shard {
+        None => tasks,
+        Some((k, n)) => tasks
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| i % n == k - 1)
+            .map(|(_, t)| t)
+            .collect(),
+    }
+}
+
+/// An index entry from a trajectory file as read, its checksum, the run that found it and its
+/// closed-loop proof.
+fn entry_from_trajectory(
+    name: &str,
+    traj: &Trajectory,
+    checksum: String,
+    seed: u64,
+    evaluations: u64,
+    plan_time_s: f64,
+    verdict: &cheetah_jump::judge::Verdict,
+) -> Entry {
+    let t = &traj.task;
+    let start_height_m = t
+        .start_height_m
+        .or_else(|| traj.frames.first().map(|f| f.com_pos_world_m[2]))
+        .unwrap_or(f64::NAN);
+    Entry {
+        name: name.to_string(),
+        file: trajectory_file(name),
+        motion: t.motion,
+        dx_m: t.dx_m,
+        dy_m: t.dy_m,
+        dz_m: t.dz_m,
+        rotation_deg: t.rotation_deg,
+        platform_edge_m: t.platform_edge_m,
+        start_height_m,
+        takeoff: t.takeoff,
+        ground_obstacles: t.ground_obstacles.clone(),
+        aerial_obstacles: t.aerial_obstacles.clone(),
+        energy_j: traj.energy_j,
+        seed: Some(seed),
+        evaluations: Some(evaluations),
+        plan_time_s: Some(plan_time_s),
+        design: traj.design.clone(),
+        design_names: traj.design_names.clone(),
+        checksum: Some(checksum),
+        touchdown_error_m: verdict.touchdown_error_m,
+        rotation_error_rad: verdict.rotation_error_rad,
+    }
+}
+
+/// The reason a verdict gives for not landing.
+fn reason(v: &cheetah_jump::judge::Verdict) -> String {
+    if v.problems.is_empty() {
+        "not within half the judge's limits".into()
+    } else {
+        v.problems.join("; ")
+    }
+}
+
+/// Plans one task: seeds `base_seed..base_seed + seeds_per_task`, each through
+/// `pipeline::plan_check_prove` with refinement, until a plan lands; writes its trajectory.
+pub fn plan_task(
+    spec: &LoadedSpec,
+    task: &LibraryTask,
+    out_dir: &Path,
+    config: &ControllerConfig,
+) -> anyhow::Result<Outcome> {
+    let seeds = seeds_of(spec);
+    let robot = &spec.robot;
+    let world = match cheetah_sim::World::for_task(&task.resolved) {
+        Ok(w) => w,
+        Err(e) => {
+            return Ok(Outcome::NotLanded(NotLanded {
+                name: task.name.clone(),
+                task: task.task.clone(),
+                seeds,
+                seed: spec.spec.base_seed,
+                energy_j: 0.0,
+                touchdown_error_m: None,
+                rotation_error_rad: None,
+                reason: format!("no simulator world for the task, nothing proved: {e}"),
+            }))
+        }
+    };
+    let proof = Proof {
+        world: &world,
+        config,
+        refine: true,
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .context("a one-thread pool for the task")?;
+    let mut scratch = JumpScratch::default();
+    // The best failure so far: (level, violation, worst excess, the checks the checker refused).
+    let mut best_failure: Option<(usize, f64, f64, String)> = None;
+    let mut note = |level: usize, violation: f64, worst: f64, checks: String| {
+        let deeper = best_failure
+            .as_ref()
+            .is_none_or(|(l, v, _, _)| level > *l || (level == *l && violation < *v));
+        if deeper {
+            best_failure = Some((level, violation, worst, checks));
+        }
+    };
+    // The proved plan that came closest to landing: (miss, its record).
+    let mut best_miss: Option<((bool, f64), NotLanded)> = None;
+    for &seed in &seeds {
+        let started = Instant::now();
+        let mut settings = planner_de_settings(seed);
+        if let Some(g) = spec.spec.max_generations {
+            settings.max_generations = g;
+        }
+        let outcome = pool
+            .install(|| pipeline::plan_check_prove(robot, &task.task, &settings, Some(&proof)))
+            .map_err(|e| anyhow::anyhow!("task `{}`: {e}", task.name))?
+            .with_context(|| format!("task `{}`, seed {seed}", task.name))?;
+        let plan_time_s = started.elapsed().as_secs_f64();
+        let evaluations: u64 = outcome.planned.attempts.iter().map(|a| a.evaluations).sum();
+        if !outcome.feasible() {
+            let p = &outcome.planned;
+            let mut eval = Evaluation::default();
+            let mut worst = [0.0; N_LEVELS];
+            p.problem.evaluate_detailed(
+                &p.result.best_x,
+                &mut scratch,
+                false,
+                &mut eval,
+                &mut worst,
+            );
+            let i = (0..N_LEVELS)
+                .find(|&i| eval.violation[i] > 0.0 || i >= eval.evaluated_levels)
+                .unwrap_or(0);
+            note(i, eval.violation[i], worst[i], String::new());
+            continue;
+        }
+        let Some((traj, report)) = &outcome.checked else {
+            continue;
+        };
+        if !report.passed() {
+            let fails = report.failures();
+            let excess = fails
+                .iter()
+                .map(|c| c.worst - c.allowed)
+                .fold(0.0, f64::max);
+            let names: Vec<String> = fails
+                .iter()
+                .map(|c| format!("{} ({} {} > {})", c.name, c.worst, c.unit, c.allowed))
+                .collect();
+            note(CHECKER_LEVEL, fails.len() as f64, excess, names.join(", "));
+            continue;
+        }
+        let Some(verdict) = &outcome.proof else {
+            continue;
+        };
+        let mut not_landed = |v: &cheetah_jump::judge::Verdict, why: String| {
+            let m = pipeline::miss(v);
+            if best_miss.as_ref().is_none_or(|(b, _)| m < *b) {
+                best_miss = Some((
+                    m,
+                    NotLanded {
+                        name: task.name.clone(),
+                        task: task.task.clone(),
+                        seeds: seeds.clone(),
+                        seed,
+                        energy_j: traj.energy_j,
+                        touchdown_error_m: v.touchdown_error_m,
+                        rotation_error_rad: v.rotation_error_rad,
+                        reason: why,
+                    },
+                ));
+            }
+        };
+        if !verdict.landed {
+            not_landed(verdict, reason(verdict));
+            continue;
+        }
+        let path = out_dir.join(trajectory_file(&task.name));
+        traj.save(&path)?;
+        // The entry is the file as read back: the proof must hold for what `verify --library` and
+        // the node will play. The same plan needs no second run; any other is proved as read.
+        let read = Trajectory::load(&path)?;
+        let verdict = if &read == traj {
+            verdict.clone()
+        } else {
+            verify::verify(&read, robot, &world, config.clone(), true, None)?.verdict
+        };
+        if !verdict.landed {
+            std::fs::remove_file(&path).with_context(|| format!("{}", path.display()))?;
+            not_landed(
+                &verdict,
+                format!(
+                    "the trajectory as written does not land: {}",
+                    reason(&verdict)
+                ),
+            );
+            continue;
+        }
+        return Ok(Outcome::Landed(entry_from_trajectory(
+            &task.name,
+            &read,
+            file_checksum(&path)?,
+            seed,
+            evaluations,
+            plan_time_s,
+            &verdict,
+        )));
+    }
+    if let Some((_, n)) = best_miss {
+        return Ok(Outcome::NotLanded(n));
+    }
+    let (level, violation, worst_excess, checks) =
+        best_failure.unwrap_or((0, f64::INFINITY, f64::INFINITY, String::new()));
+    let (level_name, unit) = if level < N_LEVELS {
+        (LEVELS[level].0.to_string(), LEVELS[level].1.to_string())
+    } else {
+        (format!("checker: {checks}"), "checks".to_string())
+    };
+    Ok(Outcome::Failed(Failure {
+        name: task.name.clone(),
+        task: task.task.clone(),
+        seeds,
+        takeoffs: takeoffs_to_try(&task.task).to_vec(),
+        level,
+        level_name,
+        unit,
+        violation,
+        worst_excess,
+    }))
+}
+
+/// `header` (format, spec, robot, builder, shard, pending) with the lists of `outcomes`: entries
+/// by energy then name, the two failure lists by name (an order that does not depend on the thread
+/// count or on how the tasks were sharded).
+pub fn with_outcomes(mut header: Index, outcomes: impl IntoIterator<Item = Outcome>) -> Index {
+    let (mut entries, mut failed, mut not_landed) = (Vec::new(), Vec::new(), Vec::new());
+    for o in outcomes {
+        match o {
+            Outcome::Landed(e) => entries.push(e),
+            Outcome::NotLanded(n) => not_landed.push(n),
+            Outcome::Failed(f) => failed.push(f),
+        }
+    }
+    entries.sort_by(|a: &Entry, b: &Entry| {
+        a.energy_j
+            .total_cmp(&b.energy_j)
+            .then_with(|| a.name.cmp(&b.name))
+    });
+    failed.sort_by(|a: &Failure, b: &Failure| a.name.cmp(&b.name));
+    not_landed.sort_by(|a: &NotLanded, b: &NotLanded| a.name.cmp(&b.name));
+    header.entries = entries;
+    header.failed = failed;
+    header.not_landed = not_landed;
+    header
+}
+
+/// The record of `task` left by an earlier run, if it stands for this build: same builder version,
+/// robot, seeds, generation limit and task, and for a landed task its trajectory file with the
+/// recorded checksum. Anything else (missing, unreadable, foreign) means the task is planned.
+fn reusable_record(spec: &LoadedSpec, task: &LibraryTask, out_dir: &Path) -> Option<Outcome> {
+    let bytes = std::fs::read(out_dir.join(record_file(&task.name))).ok()?;
+    let r: TaskRecord = serde_json::from_slice(&bytes).ok()?;
+    let stands = r.builder_version == BUILDER_VERSION
+        && r.robot_hash == spec.robot_hash
+        && r.seeds == seeds_of(spec)
+        && r.max_generations == spec.spec.max_generations
+        && r.task == task.task
+        && r.outcome.name() == task.name;
+    if !stands {
+        return None;
+    }
+    if let Outcome::Landed(e) = &r.outcome {
+        let sum = file_checksum(&out_dir.join(&e.file)).ok()?;
+        if e.checksum.as_deref() != Some(sum.as_str()) {
+            return None;
+        }
+    }
+    Some(r.outcome)
+}
+
+/// Builds (or resumes) the library of `spec`, or of one shard (k, n) of it, in `out_dir` with
+/// `threads` worker threads (None: one per core), each planning one task at a time. `progress`
+/// is called from the worker threads.
+pub fn build(
+    spec: &LoadedSpec,
+    out_dir: &Path,
+    shard: Option<(usize, usize)>,
+    threads: Option<usize>,
+    config: &ControllerConfig,
+    progress: &(dyn Fn(&Progress<'_>) + Sync),
+) -> anyhow::Result<BuildReport> {
+    let start = Instant::now();
+    let tasks = shard_tasks(spec.expand()?, shard);
+    for d in [TRAJECTORY_DIR, TASK_DIR] {
+        let d = out_dir.join(d);
+        std::fs::create_dir_all(&d).with_context(|| format!("{}", d.display()))?;
+    }
+    let index_path = out_dir.join(INDEX_FILE);
+    let mut done: Vec<Option<Outcome>> = tasks
+        .iter()
+        .map(|t| reusable_record(spec, t, out_dir))
+        .collect();
+    let to_plan: Vec<usize> = (0..tasks.len()).filter(|&i| done[i].is_none()).collect();
+    let reused = tasks.len() - to_plan.len();
+    progress(&Progress::Start {
+        total: tasks.len(),
+        reused,
+        to_plan: to_plan.len(),
+    });
+    let shard_info = shard.map(|(k, n)| Shard {
+        k,
+        n,
+        tasks: tasks.len(),
+    });
+    struct Shared {
+        results: Vec<(usize, Outcome)>,
+        error: Option<anyhow::Error>,
+    }
+    let shared = Mutex::new(Shared {
+        results: Vec::new(),
+        error: None,
+    });
+    let n_plan = to_plan.len();
+    // Plain threads pulling task numbers, not a rayon pool over tasks: a rayon worker blocked in
+    // `install` on the task's one-thread pool would steal further tasks meanwhile, and every
+    // task would run at once on its own thread.
+    let n_threads = threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .clamp(1, n_plan.max(1));
+    let next = AtomicUsize::new(0);
+    let worker = || loop {
+        let k = next.fetch_add(1, Ordering::Relaxed);
+        let Some(&ti) = to_plan.get(k) else { return };
+        if shared.lock().map(|s| s.error.is_some()).unwrap_or(true) {
+            return;
+        }
+        let task = &tasks[ti];
+        // The record is written after the trajectory, so a record always has its file.
+        let result = plan_task(spec, task, out_dir, config).and_then(|outcome| {
+            let record = TaskRecord {
+                builder_version: BUILDER_VERSION.to_string(),
+                robot_hash: spec.robot_hash.clone(),
+                seeds: seeds_of(spec),
+                max_generations: spec.spec.max_generations,
+                task: task.task.clone(),
+                outcome,
+            };
+            let path = out_dir.join(record_file(&task.name));
+            cheetah_jump::yaml::write_atomic(&path, &serde_json::to_vec(&record)?)
+                .with_context(|| format!("{}", path.display()))?;
+            Ok(record.outcome)
+        });
+        let Ok(mut s) = shared.lock() else { return };
+        match result {
+            Err(e) => {
+                s.error.get_or_insert(e);
+            }
+            Ok(outcome) => {
+                progress(&Progress::Done {
+                    done: s.results.len() + 1,
+                    to_plan: n_plan,
+                    outcome: &outcome,
+                });
+                s.results.push((ti, outcome));
+            }
+        }
+    };
+    std::thread::scope(|scope| {
+        for _ in 0..n_threads {
+            scope.spawn(worker);
+        }
+    });
+    let s = shared
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("a build thread panicked"))?;
+    let planned = s.results.len();
+    for (ti, o) in s.results {
+        done[ti] = Some(o);
+    }
+    let pending = done.iter().filter(|d| d.is_none()).count();
+    let header = Index {
+        format: INDEX_FORMAT.to_string(),
+        version: INDEX_VERSION,
+        robot: spec.robot.name.clone(),
+        spec_hash: spec.hash.clone(),
+        spec: spec.spec.clone(),
+        robot_hash: spec.robot_hash.clone(),
+        builder_version: BUILDER_VERSION.to_string(),
+        shard: shard_info,
+        pending,
+        entries: Vec::new(),
+        failed: Vec::new(),
+        not_landed: Vec::new(),
+    };
+    let index = with_outcomes(header, done.into_iter().flatten());
+    // Written on an error too (with `pending` > 0), so that what was finished can be looked at;
+    // the next run resumes from the task records either way.
+    cheetah_jump::yaml::save(&index, &index_path)?;
+    if let Some(e) = s.error {
+        return Err(e);
+    }
+    Ok(BuildReport {
+        index,
+        index_path,
+        tasks: tasks.len(),
+        reused,
+        planned,
+        wall_time_s: start.elapsed().as_secs_f64(),
+    })
+}

@@ -19,6 +19,7 @@ use cheetah_jump::controller::ControllerConfig;
 use cheetah_jump::library::index::{
     file_checksum, CHECKER_LEVEL, INDEX_FILE, INDEX_FORMAT, INDEX_VERSION, TRAJECTORY_DIR,
 };
+use cheetah_jump::library::spec::fnv1a64;
 use cheetah_jump::library::{Entry, Failure, Index, LibraryTask, LoadedSpec, NotLanded, Shard};
 use cheetah_jump::planner::constraints::{planner_de_settings, JumpScratch};
 use cheetah_jump::planner::de::Evaluation;
@@ -115,18 +116,39 @@ fn seeds_of(spec: &LoadedSpec) -> Vec<u64> {
         .collect()
 }
 
-/// The tasks of shard `shard` = (k, n), 1-based: position `k - 1` modulo `n` in the expansion
-/// (round robin, so that every shard gets a share of every family).
+/// The tasks of shard `shard` = (k, n), 1-based: with the tasks ordered by the FNV-1a hash of
+/// their names, the positions `k - 1`, `k - 1 + n`, ... A shard is thus a pseudo-random sample of
+/// the whole spec (a plain round robin over the expansion gives every shard the same value of a
+/// list whose length divides `n`: one landing height of a family, say), the shards' sizes differ
+/// by at most one, and a task's shard depends only on its name and `n`. The shard's tasks stay in
+/// spec order.
 pub fn shard_tasks(tasks: Vec<LibraryTask>, shard: Option<(usize, usize)>) -> Vec<LibraryTask> {
-    match shard {
-        None => tasks,
-        Some((k, n)) => tasks
-            .into_iter()
-            .enumerate()
-            .filter(|(i, _)| i % n == k - 1)
-            .map(|(_, t)| t)
-            .collect(),
+    let Some((k, n)) = shard else {
+        return tasks;
+    };
+    let mut order: Vec<(u64, usize)> = tasks
+        .iter()
+        .enumerate()
+        .map(|(i, t)| (fnv1a64(t.name.as_bytes()), i))
+        .collect();
+    // Names are unique (the spec refuses two alike), so the order is total.
+    order.sort_unstable();
+    let mut mine: Vec<usize> = order
+        .iter()
+        .enumerate()
+        .filter(|(pos, _)| pos % n == k - 1)
+        .map(|(_, &(_, i))| i)
+        .collect();
+    mine.sort_unstable();
+    let mut keep = vec![false; tasks.len()];
+    for i in mine {
+        keep[i] = true;
     }
+    tasks
+        .into_iter()
+        .zip(keep)
+        .filter_map(|(t, k)| k.then_some(t))
+        .collect()
 }
 
 /// An index entry from a trajectory file as read, its checksum, the run that found it and its
@@ -196,8 +218,8 @@ pub fn plan_task(
                 name: task.name.clone(),
                 task: task.task.clone(),
                 seeds,
-                seed: spec.spec.base_seed,
-                energy_j: 0.0,
+                seed: None,
+                energy_j: None,
                 touchdown_error_m: None,
                 rotation_error_rad: None,
                 reason: format!("no simulator world for the task, nothing proved: {e}"),
@@ -249,9 +271,7 @@ pub fn plan_task(
                 &mut eval,
                 &mut worst,
             );
-            let i = (0..N_LEVELS)
-                .find(|&i| eval.violation[i] > 0.0 || i >= eval.evaluated_levels)
-                .unwrap_or(0);
+            let i = eval.first_violated().unwrap_or(0).min(N_LEVELS - 1);
             note(i, eval.violation[i], worst[i], String::new());
             continue;
         }
@@ -283,8 +303,8 @@ pub fn plan_task(
                         name: task.name.clone(),
                         task: task.task.clone(),
                         seeds: seeds.clone(),
-                        seed,
-                        energy_j: traj.energy_j,
+                        seed: Some(seed),
+                        energy_j: Some(traj.energy_j),
                         touchdown_error_m: v.touchdown_error_m,
                         rotation_error_rad: v.rotation_error_rad,
                         reason: why,

@@ -583,8 +583,9 @@ struct BuildArgs {
     /// resumed.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
-    /// Build only shard K of N (1 <= K <= N): the tasks at positions K-1, K-1+N, ... of the
-    /// spec's expansion; `merge` joins the N shard directories [default: the whole spec].
+    /// Build only shard K of N (1 <= K <= N): with the tasks ordered by the hash of their names,
+    /// those at positions K-1, K-1+N, ... (a pseudo-random, deterministic slice; sizes differ by
+    /// at most one); `merge` joins the N shard directories [default: the whole spec].
     #[arg(long, value_name = "K/N", value_parser = parse_shard)]
     shard: Option<(usize, usize)>,
     /// Tasks planned at once (each on one thread), 1 to 1024 [default: one per core].
@@ -659,40 +660,47 @@ struct ExportDatArgs {
 }
 
 fn merge_cmd(a: MergeArgs) -> anyhow::Result<i32> {
+    // Written with `?`, not println!: a closed pipe (`| head`) ends the command, not a panic.
+    let mut so = std::io::stdout().lock();
     let r = merge::merge(&a.shards, &a.out)?;
     let i = &r.index;
     if a.json {
         let obj = serde_json::json!({"out": a.out.display().to_string(),
             "index": r.index_path.display().to_string(), "shards": r.shards,
             "landed": i.entries.len(), "not_landed": i.not_landed.len(), "failed": i.failed.len()});
-        println!("{obj}");
+        writeln!(so, "{obj}")?;
     } else {
-        println!(
+        writeln!(
+            so,
             "merged {} shards: {} entries landed, {} did not land, {} failed; wrote {}",
             r.shards,
             i.entries.len(),
             i.not_landed.len(),
             i.failed.len(),
             r.index_path.display()
-        );
+        )?;
     }
     Ok(0)
 }
 
 fn report_cmd(a: ReportArgs) -> anyhow::Result<i32> {
+    // Written with `?`, not println!: a closed pipe (`| head`) ends the command, not a panic.
+    let mut so = std::io::stdout().lock();
     let out = a.out.clone().unwrap_or_else(|| a.library.join("report"));
     let r = report::report(&a.library, &out)?;
     if a.json {
-        writeln!(std::io::stdout().lock(), "{}", serde_json::to_string(&r)?)?;
+        writeln!(so, "{}", serde_json::to_string(&r)?)?;
         return Ok(0);
     }
     let f = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |v| format!("{v:.p$}"));
-    println!(
+    writeln!(
+        so,
         "{:<12} {:>6} {:>9} {:>7} {:>11} {:>7} {:>17} {:>12}",
         "motion", "tasks", "feasible", "landed", "not landed", "failed", "energy J", "median err m"
-    );
+    )?;
     for (m, c) in &r.per_motion {
-        println!(
+        writeln!(
+            so,
             "{m:<12} {:>6} {:>9} {:>7} {:>11} {:>7} {:>17} {:>12}",
             c.tasks,
             c.feasible,
@@ -704,22 +712,25 @@ fn report_cmd(a: ReportArgs) -> anyhow::Result<i32> {
                 _ => "-".to_string(),
             },
             f(c.median_touchdown_error_m, 3)
-        );
+        )?;
         if c.unproved > 0 {
-            println!(
+            writeln!(
+                so,
                 "  {m}: {} entries carry no closed-loop proof (built before proofs)",
                 c.unproved
-            );
+            )?;
         }
     }
-    println!("{} tasks, {} landed ({})", r.tasks, r.landed, r.robot);
+    writeln!(so, "{} tasks, {} landed ({})", r.tasks, r.landed, r.robot)?;
     for w in &r.files {
-        println!("wrote {} ({} x {} px)", w.path, w.width_px, w.height_px);
+        writeln!(so, "wrote {} ({} x {} px)", w.path, w.width_px, w.height_px)?;
     }
     Ok(0)
 }
 
 fn export_dat_cmd(a: ExportDatArgs) -> anyhow::Result<i32> {
+    // Written with `?`, not println!: a closed pipe (`| head`) ends the command, not a panic.
+    let mut so = std::io::stdout().lock();
     let traj = cheetah_jump::trajectory::Trajectory::load(&a.trajectory)
         .with_context(|| format!("--trajectory {}", a.trajectory.display()))?;
     let dat = cheetah_jump::dat::DatPlan::from_trajectory(&traj)
@@ -727,19 +738,21 @@ fn export_dat_cmd(a: ExportDatArgs) -> anyhow::Result<i32> {
     dat.save(&a.out)
         .with_context(|| format!("--out {}", a.out.display()))?;
     if a.json {
-        println!(
+        writeln!(
+            so,
             "{}",
             serde_json::json!({"out": a.out.display().to_string(), "frames": dat.len(),
                 "duration_s": dat.len() as f64 * cheetah_jump::dat::DAT_FRAME_DT_S,
                 "bytes": dat.len() * cheetah_jump::dat::DAT_FRAME_BYTES})
-        );
+        )?;
     } else {
-        println!(
+        writeln!(
+            so,
             "wrote {}: {} frames of 1 ms ({} bytes)",
             a.out.display(),
             dat.len(),
             dat.len() * cheetah_jump::dat::DAT_FRAME_BYTES
-        );
+        )?;
     }
     Ok(0)
 }
@@ -841,12 +854,13 @@ fn build(a: BuildArgs) -> anyhow::Result<i32> {
             reused,
             to_plan,
         } => {
+            let line = format!("{total} tasks: {reused} finished before, {to_plan} to plan");
             if let Some(b) = &bar {
                 b.set_length(*to_plan as u64);
                 b.reset_eta();
-            }
-            if !a.quiet {
-                eprintln!("{total} tasks: {reused} finished before, {to_plan} to plan");
+                b.println(line);
+            } else if !a.quiet {
+                eprintln!("{line}");
             }
         }
         Progress::Done {

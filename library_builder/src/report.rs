@@ -63,12 +63,6 @@ fn x_label(m: MotionKind) -> &'static str {
     }
 }
 
-fn median(mut v: Vec<f64>) -> Option<f64> {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    (n > 0).then(|| 0.5 * (v[(n - 1) / 2] + v[n / 2]))
-}
-
 /// One point of a picture: the motion, where it sits, and how it ended (0 landed, 1 feasible but
 /// not landed, 2 no feasible plan).
 struct Point {
@@ -228,7 +222,7 @@ pub fn report(dir: &Path, out: &Path) -> anyhow::Result<Report> {
             motion: n.task.motion,
             x,
             y,
-            energy_j: Some(n.energy_j),
+            energy_j: n.energy_j,
             kind: 1,
         });
     }
@@ -249,7 +243,7 @@ pub fn report(dir: &Path, out: &Path) -> anyhow::Result<Report> {
     }
     for (m, v) in errors {
         if let Some(c) = per_motion.get_mut(m) {
-            c.median_touchdown_error_m = median(v);
+            c.median_touchdown_error_m = crate::survey::median(v);
         }
     }
     let motions: Vec<MotionKind> = MotionKind::ALL

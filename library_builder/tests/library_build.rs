@@ -202,10 +202,9 @@ fn build_proves_merges_resumes_and_refuses() {
     let (s1, s2) = (dir.join("shard1"), dir.join("shard2"));
     let v1 = build(&spec, &s1, &["--shard", "1/2", "--threads", "1"]);
     let v2 = build(&spec, &s2, &["--shard", "2/2", "--threads", "1"]);
-    assert_eq!(
-        v1["tasks"].as_u64().unwrap() + v2["tasks"].as_u64().unwrap(),
-        TASKS as u64
-    );
+    let (n1, n2) = (v1["tasks"].as_u64().unwrap(), v2["tasks"].as_u64().unwrap());
+    assert_eq!(n1 + n2, TASKS as u64);
+    assert!(n1.abs_diff(n2) <= 1, "shards of {n1} and {n2} tasks");
     assert_eq!(load_index(&s1).shard.map(|s| (s.k, s.n)), Some((1, 2)));
     let merged = dir.join("merged");
     let m = ok_json(run(&["merge", "--json", "--out"], &[&merged, &s2, &s1]));

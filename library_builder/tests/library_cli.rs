@@ -20,7 +20,7 @@ fn build_then_select() {
     let spec = dir.join("spec.yaml");
     std::fs::write(
         &spec,
-        "robot: mini-cheetah-paper\nseeds_per_task: 1\nmax_generations: 40\nfamilies:\n  - motion: yaw-spin\n    rotation_deg: [90, 180]\n",
+        "robot: mini-cheetah-paper\nseeds_per_task: 1\nmax_generations: 60\nfamilies:\n  - motion: front-jump\n    dx_m: [0.2, 0.3]\n",
     )
     .unwrap();
     let lib = dir.join("lib");
@@ -39,9 +39,10 @@ fn build_then_select() {
     };
     let v = run(&["--json", "--threads", "2"]);
     assert_eq!(v["tasks"], 2);
-    assert_eq!(v["feasible"], 2, "{v}");
+    // Both plans land on seed 1 (the selection below needs both entries).
+    assert_eq!(v["landed"], 2, "{v}");
     assert_eq!(v["planned"], 2);
-    assert_eq!(v["per_motion"]["yaw-spin"]["feasible"], 2);
+    assert_eq!(v["per_motion"]["front-jump"]["landed"], 2);
     let v = run(&["--json", "--quiet"]);
     assert_eq!(v["planned"], 0);
     assert_eq!(v["reused"], 2);
@@ -50,9 +51,9 @@ fn build_then_select() {
         .args([
             "select",
             "--motion",
-            "yaw-spin",
-            "--rotation",
-            "100",
+            "front-jump",
+            "--dx",
+            "0.27",
             "--json",
             "--library",
         ])
@@ -61,8 +62,8 @@ fn build_then_select() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(v["name"], "yaw-spin_rot90.0");
-    assert!((v["distance"].as_f64().unwrap() - 10.0 / 30.0).abs() < 1e-9);
+    assert_eq!(v["name"], "front-jump_dx0.300");
+    assert!((v["distance"].as_f64().unwrap() - 0.03 / 0.1).abs() < 1e-9);
     let file = PathBuf::from(v["file"].as_str().unwrap());
     assert!(cheetah_jump::trajectory::Trajectory::load(&file).is_ok());
 
@@ -117,7 +118,7 @@ fn build_then_select() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// `select --motion yaw-spin --rotation 100` on the two-spin library `lib` (90 and 180 deg): the
+/// `select --motion front-jump --dx 0.27` on the two-jump library `lib` (0.2 and 0.3 m): the
 /// chosen entry's file is checked against the index before it is handed out.
 fn checked_on_use(lib: &std::path::Path) {
     use cheetah_jump::library::Index;
@@ -128,9 +129,9 @@ fn checked_on_use(lib: &std::path::Path) {
             .args([
                 "select",
                 "--motion",
-                "yaw-spin",
-                "--rotation",
-                "100",
+                "front-jump",
+                "--dx",
+                "0.27",
                 "--library",
             ])
             .arg(lib)
@@ -148,21 +149,21 @@ fn checked_on_use(lib: &std::path::Path) {
         err.to_string()
     };
     assert!(select().status.success());
-    let e90 = original
+    let near = original
         .entries
         .iter()
-        .find(|e| e.name == "yaw-spin_rot90.0")
+        .find(|e| e.name == "front-jump_dx0.300")
         .unwrap();
-    let e180 = original
+    let other = original
         .entries
         .iter()
-        .find(|e| e.name != e90.name)
+        .find(|e| e.name != near.name)
         .unwrap();
-    let f90 = lib.join(&e90.file);
-    let bytes90 = std::fs::read(&f90).unwrap();
+    let near_file = lib.join(&near.file);
+    let near_bytes = std::fs::read(&near_file).unwrap();
     // The file replaced by random bytes.
     std::fs::write(
-        &f90,
+        &near_file,
         (0..5000)
             .map(|i| (i * 7919 % 251) as u8)
             .collect::<Vec<_>>(),
@@ -170,28 +171,28 @@ fn checked_on_use(lib: &std::path::Path) {
     .unwrap();
     let err = refused("random bytes");
     assert!(
-        err.contains("checksum") && err.contains("yaw-spin_rot90.0"),
+        err.contains("checksum") && err.contains("front-jump_dx0.300"),
         "{err}"
     );
     // The file replaced by another entry's (a valid trajectory of another task).
-    std::fs::copy(lib.join(&e180.file), &f90).unwrap();
+    std::fs::copy(lib.join(&other.file), &near_file).unwrap();
     assert!(refused("another entry's file").contains("checksum"));
     // The same, with an index that recorded no checksum: the file's own task gives it away.
     let mut no_sums = original.clone();
     no_sums.entries.iter_mut().for_each(|e| e.checksum = None);
     cheetah_jump::yaml::save(&no_sums, &index_path).unwrap();
     let err = refused("another entry's file, no checksum");
-    assert!(err.contains("rotation_deg"), "{err}");
+    assert!(err.contains("dx_m"), "{err}");
     // The right file, with the entry relabelled to another target in the index.
-    std::fs::write(&f90, &bytes90).unwrap();
+    std::fs::write(&near_file, &near_bytes).unwrap();
     let mut relabelled = no_sums.clone();
     relabelled
         .entries
         .iter_mut()
-        .filter(|e| e.name == e90.name)
-        .for_each(|e| e.rotation_deg = 100.0);
+        .filter(|e| e.name == near.name)
+        .for_each(|e| e.dx_m = 0.27);
     cheetah_jump::yaml::save(&relabelled, &index_path).unwrap();
-    assert!(refused("relabelled entry").contains("rotation_deg"));
+    assert!(refused("relabelled entry").contains("dx_m"));
     cheetah_jump::yaml::save(&original, &index_path).unwrap();
     assert!(select().status.success());
 }

@@ -77,9 +77,10 @@ pub struct NotLanded {
     /// Seeds tried.
     pub seeds: Vec<u64>,
     /// Of the best proved plan (landed closest, `pipeline`'s order): its seed, energy (J), the
-    /// simulated touchdown error (m) and rotation error (rad), and why the judge refused it.
-    pub seed: u64,
-    pub energy_j: f64,
+    /// simulated touchdown error (m) and rotation error (rad), and why the judge refused it (the
+    /// seed and energy are null for a task nothing was planned for: no world to prove it in).
+    pub seed: Option<u64>,
+    pub energy_j: Option<f64>,
     pub touchdown_error_m: Option<f64>,
     pub rotation_error_rad: Option<f64>,
     pub reason: String,

@@ -1,8 +1,7 @@
 //! One task, one seed: plan with DE (`planner::plan`, the take-offs in order), decode the best
 //! design into a trajectory, re-check it with the independent checker and, when asked, prove it in
-//! the closed loop (`verify`) and refine it there. `jump-library plan` and `jump-library survey`
-//! both go through [`plan_check_prove`], so a plan is accepted by the same steps wherever it is
-//! made.
+//! the closed loop (`verify`) and refine it there. `jump-library plan`, `survey` and `build` all go
+//! through [`plan_check_prove`], so a plan is accepted by the same steps wherever it is made.
 //!
 //! Refinement (after iterative learning against a robot): a plan that does not land is aimed where
 //! the closed loop's touchdown error says (`planner::model::Aim`: the aim moves by the error turned

@@ -4,6 +4,7 @@
 //! picks the library entry for a request (docs/library-format.md); `verify` proves a trajectory in
 //! the closed loop in process; `survey` counts how often plans land; `judge` judges a recorded run;
 //! `plot` draws a trajectory and an LCM log of its run.
+mod de_bench;
 mod judge_log;
 mod pipeline;
 mod plot;
@@ -82,6 +83,10 @@ enum Command {
     /// angles, joint torques with their limits, ground force per foot, phases shaded) as PNG and
     /// SVG, and an animation of the robot (side and top views) as GIF plus one still frame.
     Plot(PlotArgs),
+    /// The planner's DE engine on standard test problems (Rastrigin, Rosenbrock, Ackley in 12-D;
+    /// CEC 2006 g04, g06, g08, g24) over many seeds: success rate, evaluations to the target
+    /// error, wall time; the comparison with SciPy that `scripts/bench` runs.
+    DeBench(de_bench::DeBenchArgs),
 }
 
 #[derive(Args)]
@@ -1207,6 +1212,7 @@ fn main() -> anyhow::Result<()> {
         Command::Survey(a) => survey_cmd(a)?,
         Command::Judge(a) => judge_cmd(a)?,
         Command::Plot(a) => plot_cmd(a)?,
+        Command::DeBench(a) => de_bench::de_bench_cmd(a)?,
     };
     if code != 0 {
         std::process::exit(code);

@@ -213,6 +213,7 @@ fn main() -> Result<()> {
             .iter()
             .map(|(name, r)| {
                 let mean = r.rtt_us.iter().sum::<f64>() / r.rtt_us.len().max(1) as f64;
+                let [p50, p99] = percentiles(&r.rtt_us, [0.5, 0.99]);
                 serde_json::json!({
                     "type": name,
                     "fingerprint": format!("0x{:016x}", r.fingerprint),
@@ -220,6 +221,8 @@ fn main() -> Result<()> {
                     "matched": r.matched,
                     "mismatched": r.mismatched,
                     "mean_round_trip_us": mean,
+                    "p50_round_trip_us": p50,
+                    "p99_round_trip_us": p99,
                 })
             })
             .collect();
@@ -260,4 +263,15 @@ fn main() -> Result<()> {
         std::process::exit(1);
     }
     Ok(())
+}
+
+/// Nearest-rank quantiles of the round trips (NaN when none came back), as verify's tick times.
+fn percentiles<const N: usize>(values: &[f64], q: [f64; N]) -> [f64; N] {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    q.map(|q| {
+        v.get(((v.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    })
 }

@@ -5,8 +5,9 @@
 //! picks the library entry for a request (docs/library-format.md); `verify` proves a trajectory in
 //! the closed loop in process; `survey` counts how often plans land; `judge` judges a recorded run;
 //! `plot` draws a trajectory and an LCM log of its run; `export-dat` writes a sagittal plan as
-//! upstream's `.dat`.
+//! upstream's `.dat`; `de-bench` runs the planner's DE on benchmark problems (`scripts/bench`).
 mod build;
+mod de_bench;
 mod judge_log;
 mod merge;
 mod pipeline;
@@ -98,6 +99,10 @@ enum Command {
     /// angles, joint torques with their limits, ground force per foot, phases shaded) as PNG and
     /// SVG, and an animation of the robot (side and top views) as GIF plus one still frame.
     Plot(PlotArgs),
+    /// The planner's DE engine on standard test problems (Rastrigin, Rosenbrock, Ackley in 12-D;
+    /// CEC 2006 g04, g06, g08, g24) over many seeds: success rate, evaluations to the target
+    /// error, wall time; the comparison with SciPy that `scripts/bench` runs.
+    DeBench(de_bench::DeBenchArgs),
 }
 
 #[derive(Args)]
@@ -1477,6 +1482,7 @@ fn main() -> anyhow::Result<()> {
         Command::Survey(a) => survey_cmd(a)?,
         Command::Judge(a) => judge_cmd(a)?,
         Command::Plot(a) => plot_cmd(a)?,
+        Command::DeBench(a) => de_bench::de_bench_cmd(a)?,
     };
     if code != 0 {
         std::process::exit(code);

@@ -8,7 +8,7 @@
 //! `jump-library verify` uses it too).
 use anyhow::{bail, Context, Result};
 use cheetah_jump::cli::{node_exit, signal_exit_status, signal_name, stop_note, FloatRange, Stop};
-use cheetah_jump::controller::compensation::{compensate_leg_weight, compensate_unmodelled_torque};
+use cheetah_jump::controller::compensation::compensate_feed_forward;
 use cheetah_jump::controller::request::RequestSlot;
 use cheetah_jump::controller::wire::{
     command_to_lcm, control_request_from_lcm, control_response_to_lcm, est_from_lcm, leg_from_lcm,
@@ -16,9 +16,12 @@ use cheetah_jump::controller::wire::{
 };
 use cheetah_jump::controller::{
     Controller, ControllerConfig, DatPlayback, JumpRequest, Playable, RequestMotion, StateId,
-    TickInput, TickOutput,
+    Status, TickInput, TickOutput, TrajectoryRef,
 };
 use cheetah_jump::dat::DatPlan;
+use cheetah_jump::library::runtime::{
+    LibraryWorker, PlayOptions, Repertoire, ReplanSettings, DEFAULT_PLAY_WITHIN, DEFAULT_REACH,
+};
 use cheetah_jump::robot::RobotDescription;
 use cheetah_jump::trajectory::Trajectory;
 use cheetah_lcm::{
@@ -45,6 +48,8 @@ const RATE_HZ: FloatRange = FloatRange::closed(100.0, 10_000.0, "Hz");
 const FALLBACK_MS: FloatRange = FloatRange::above(0.0, 10_000.0, "ms");
 const AUTO_JUMP_DELAY_S: FloatRange = FloatRange::closed(0.0, 3600.0, "s");
 const DURATION_S: FloatRange = FloatRange::above(0.0, 1e7, "s");
+/// Library distances (`docs/library-format.md`, Selector: 0.1 m of travel counts 1).
+const LIBRARY_DISTANCE: FloatRange = FloatRange::closed(0.0, 100.0, "(normalised distance)");
 /// Messages handled at most between two ticks; a flood beyond it waits in liblcm's queue.
 const MAX_MESSAGES_PER_TICK: usize = 4096;
 /// liblcm's queue for each request channel (its default, 30, would drop a burst without a count).
@@ -77,13 +82,34 @@ struct Args {
     #[arg(long, value_name = "FRAME", requires = "dat")]
     dat_end_frame: Option<usize>,
     /// Planner trajectory file (JSON, docs/task-format.md) to play.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", group = "planned")]
     trajectory: Option<PathBuf>,
-    /// Play the trajectory's torques as planned, without adding what the planner's
-    /// single-rigid-body model leaves out: the rotor and link inertia (gear^2 I_rotor qdd, link
-    /// inertia about the joint), the joint losses, and the torque that carries the legs' own mass
-    /// with the trunk against gravity (added to stance joints by default; N m).
-    #[arg(long, requires = "trajectory")]
+    /// Pre-motion library to play (a directory from `jump-library build`, or its index.yaml):
+    /// every entry is checked and compensated at start, before the first tick (a bad entry
+    /// refuses the start, naming its file); each jump_request plays the nearest entry of its
+    /// motion that clears its obstacles, is planned for on a worker thread when it lies between
+    /// entries, or is refused beyond --library-reach (docs/controller.md, Library).
+    #[arg(long, value_name = "DIR|FILE", group = "planned", conflicts_with_all = ["dat", "trajectory", "auto_jump"])]
+    library: Option<PathBuf>,
+    /// Library: the nearest entry within this distance is played as it is; farther, the request
+    /// is planned for (0 to 100; distance 1 = 0.1 m of travel, 0.05 m of height or 30 deg).
+    #[arg(long, value_name = "D", default_value_t = DEFAULT_PLAY_WITHIN, value_parser = LIBRARY_DISTANCE, requires = "library", allow_negative_numbers = true)]
+    play_within: f64,
+    /// Library: a request farther than this from every entry of its motion is refused with the
+    /// nearest distance (FAULT_NO_TRAJECTORY), 0 to 100.
+    #[arg(long, value_name = "D", default_value_t = DEFAULT_REACH, value_parser = LIBRARY_DISTANCE, requires = "library", allow_negative_numbers = true)]
+    library_reach: f64,
+    /// Library: never plan between entries; play the nearest entry within --library-reach.
+    #[arg(long, requires = "library")]
+    no_replan: bool,
+    /// Library: threads of the planner between entries, 1 to 64 (the control loop keeps its own).
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=64), requires = "library")]
+    plan_threads: u16,
+    /// Play the trajectory's (or the library's) torques as planned, without adding what the
+    /// planner's single-rigid-body model leaves out: the rotor and link inertia (gear^2 I_rotor
+    /// qdd, link inertia about the joint), the joint losses, and the torque that carries the legs'
+    /// own mass with the trunk against gravity (added to stance joints by default; N m).
+    #[arg(long, requires = "planned")]
     no_ff_compensation: bool,
     /// Control rate, Hz, 100 to 10000: the controller clock advances 1/rate per tick.
     #[arg(long, value_name = "HZ", default_value_t = 500.0, value_parser = RATE_HZ, allow_negative_numbers = true)]
@@ -181,8 +207,7 @@ fn load_playable(
     if let Some(p) = &args.trajectory {
         let mut t = Trajectory::load(p).with_context(|| format!("--trajectory {}", p.display()))?;
         if !args.no_ff_compensation {
-            compensate_unmodelled_torque(&mut t, robot);
-            compensate_leg_weight(&mut t, robot);
+            compensate_feed_forward(&mut t, robot);
         }
         let name = p
             .file_name()
@@ -190,6 +215,15 @@ fn load_playable(
         return Ok((Some(Box::new(t)), name));
     }
     Ok((None, String::new()))
+}
+
+/// The name `jump_status` carries for the trajectory a status is about: a library entry's or a
+/// plan's (the controller's), the loaded file's (the node's), or none.
+fn trajectory_name<'a>(ctrl: &'a Controller, st: &Status, loaded: &'a str) -> &'a str {
+    match st.trajectory {
+        TrajectoryRef::Loaded => loaded,
+        other => ctrl.trajectory_name(other).unwrap_or(""),
+    }
 }
 
 fn main() -> std::process::ExitCode {
@@ -232,7 +266,56 @@ fn run() -> Result<Option<i32>> {
         .with_context(|| format!("--robot {}", args.robot))?;
     let (playable, traj_name) = load_playable(&args, &robot)?;
     let duration = playable.as_ref().map(|p| p.duration_s());
-    let mut ctrl = Controller::new(&robot, cfg, playable).context("building the controller")?;
+    let mut ctrl = match &args.library {
+        None => Controller::new(&robot, cfg, playable).context("building the controller")?,
+        Some(path) => {
+            let t0 = Instant::now();
+            let compensate = !args.no_ff_compensation;
+            let repertoire = Repertoire::load(path, &robot, compensate)
+                .with_context(|| format!("--library {}", path.display()))?;
+            let opts = PlayOptions {
+                play_within: args.play_within,
+                reach: args.library_reach,
+                replan: (!args.no_replan).then(|| ReplanSettings {
+                    threads: usize::from(args.plan_threads),
+                    ..ReplanSettings::default()
+                }),
+            };
+            if opts.play_within > opts.reach {
+                bail!(
+                    "--play-within {} is beyond --library-reach {}: nothing would be planned for",
+                    opts.play_within,
+                    opts.reach
+                );
+            }
+            let worker = LibraryWorker::spawn(
+                repertoire.library.clone(),
+                robot.clone(),
+                opts.clone(),
+                compensate,
+            )
+            .with_context(|| format!("--library {}", path.display()))?;
+            let entries = repertoire.library.index.entries.len();
+            let ctrl = Controller::with_library(&robot, cfg, repertoire, worker)
+                .with_context(|| format!("--library {}", path.display()))?;
+            out.event(
+                "library",
+                &format!(
+                    "{} with {entries} entries, each checked and compensated in {:.3} s; plays the nearest entry within {}, {} up to {}, refuses beyond",
+                    path.display(),
+                    t0.elapsed().as_secs_f64(),
+                    opts.play_within,
+                    if opts.replan.is_some() { "plans between entries" } else { "plays the nearest" },
+                    opts.reach
+                ),
+                serde_json::json!({"path": path, "entries": entries,
+                                   "load_s": t0.elapsed().as_secs_f64(),
+                                   "play_within": opts.play_within, "reach": opts.reach,
+                                   "replan": opts.replan.is_some()}),
+            );
+            ctrl
+        }
+    };
 
     let lcm = Lcm::new(args.lcm_url.as_deref())?;
     let inbox: Rc<RefCell<Inbox>> = Rc::default();
@@ -397,22 +480,38 @@ fn run() -> Result<Option<i32>> {
         lcm.publish(CH_COMMAND, &cmd_msg)?;
 
         let st = &output.status;
-        if input.request.is_some() {
-            if output.reply.is_some() {
+        // A library request is answered when the worker's answer comes (a later tick).
+        if let Some(r) = &input.request {
+            let replied = output
+                .reply
+                .is_some_and(|p| p.request_number == r.request_number);
+            if replied || ctrl.pending_request() == Some(r.request_number) {
                 replies += 1;
             } else {
                 repeats += 1;
             }
         }
         if let Some(reply) = &output.reply {
-            reply_to_lcm(reply, st, now_us(), &mut status_msg);
+            let name = trajectory_name(&ctrl, st, &traj_name);
+            reply_to_lcm(reply, st, name, now_us(), &mut status_msg);
             lcm.publish(CH_STATUS, &status_msg)?;
             out.event(
                 "reply",
-                &format!("request {}: {}", reply.request_number, status_msg.reason),
+                &format!(
+                    "request {}: {}{}",
+                    reply.request_number,
+                    status_msg.reason,
+                    if status_msg.trajectory_name.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" [{}]", status_msg.trajectory_name)
+                    }
+                ),
                 serde_json::json!({"t_s": t_s, "request_number": reply.request_number,
                                    "accepted": reply.accepted, "fault_code": reply.code as i8,
-                                   "reason": status_msg.reason}),
+                                   "reason": status_msg.reason,
+                                   "trajectory_name": status_msg.trajectory_name,
+                                   "library_distance": reply.detail.library_distance()}),
             );
         }
         // Every interface_request is answered, as upstream's robot program does, once the
@@ -437,7 +536,12 @@ fn run() -> Result<Option<i32>> {
         let wire_changed = st.wire_state as i8 != status_msg.state;
         if output.state_changed || wire_changed || t_s - last_status_s >= 0.1 - 1e-9 {
             last_status_s = t_s;
-            status_to_lcm(st, now_us(), &mut status_msg);
+            status_to_lcm(
+                st,
+                trajectory_name(&ctrl, st, &traj_name),
+                now_us(),
+                &mut status_msg,
+            );
             lcm.publish(CH_STATUS, &status_msg)?;
             if output.state_changed {
                 out.event(

@@ -150,7 +150,7 @@ pub fn verify(
             log.as_mut(),
             output.state_changed || k == 0 || wire != status_msg.state,
         ) {
-            status_to_lcm(&output.status, utime_us, &mut status_msg);
+            status_to_lcm(&output.status, "", utime_us, &mut status_msg);
             w.write_message(utime_us, "jump_status", &status_msg)?;
         }
         let state = output.status.state;

@@ -153,6 +153,14 @@ pub fn compensate_leg_weight(traj: &mut Trajectory, robot: &RobotDescription) ->
     add_torques(traj, &added)
 }
 
+/// Both compensations, as every planner trajectory the controller plays gets them (`--trajectory`,
+/// each library entry, each plan made for a request): [`compensate_unmodelled_torque`], then
+/// [`compensate_leg_weight`].
+pub fn compensate_feed_forward(traj: &mut Trajectory, robot: &RobotDescription) {
+    compensate_unmodelled_torque(traj, robot);
+    compensate_leg_weight(traj, robot);
+}
+
 /// Adds `added` (per frame, per joint; 0 where nothing is added) to the frames' torques and
 /// returns the RMS of the nonzero additions, N m.
 fn add_torques(traj: &mut Trajectory, added: &[[f64; 12]]) -> f64 {

@@ -23,6 +23,7 @@ pub mod wire;
 pub use fsm::{Controller, ControllerConfig, ControllerError, Gains};
 pub use playable::{DatPlayback, Playable, PlaybackSample};
 
+use crate::planner::task::MotionKind;
 use std::fmt;
 
 /// Joints of the robot (4 legs x 3 joints, index `leg * 3 + joint`).
@@ -153,6 +154,24 @@ pub struct JumpRequest {
     /// The largest |x|, |y|, length, width and height over the obstacles, m (NaN if any value
     /// was not finite; zeros without obstacles), for the range check of `request::RequestLimits`.
     pub obstacle_extent_m: [f64; 5],
+    /// The first `num_obstacles` boxes (at most [`MAX_REQUEST_OBSTACLES`]; the wire layer refuses
+    /// more), in the request's start frame: what the library's selector and the replanner read.
+    pub obstacles: [RequestObstacle; MAX_REQUEST_OBSTACLES],
+    pub num_obstacles: usize,
+}
+
+/// The most obstacles one `jump_request` may carry (a plan clears a handful of boxes; more would
+/// only make the request's copy through the tick larger).
+pub const MAX_REQUEST_OBSTACLES: usize = 4;
+
+/// One obstacle box of a `jump_request`, start frame (x forward, y left), m.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RequestObstacle {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub length_m: f64,
+    pub width_m: f64,
+    pub height_m: f64,
 }
 
 impl JumpRequest {
@@ -168,6 +187,8 @@ impl JumpRequest {
             target_pitch_rad: 0.0,
             obstacles_valid: true,
             obstacle_extent_m: [0.0; 5],
+            obstacles: [RequestObstacle::default(); MAX_REQUEST_OBSTACLES],
+            num_obstacles: 0,
         }
     }
 }
@@ -403,6 +424,66 @@ pub enum Detail {
     AlreadyStanding {
         state: StateId,
     },
+    // The library (`--library`): the choice runs on its worker thread (`library::runtime`).
+    /// Standing while the library's worker picks the entry for the request.
+    Choosing,
+    /// Standing while a trajectory between entries is planned; `nearest` is the nearest entry
+    /// (index in the library), `distance` the request's from it (`library::select::distance`).
+    Planning {
+        nearest: u32,
+        distance: f64,
+    },
+    /// The request is played with library entry `entry`, `distance` from the request.
+    LibraryEntry {
+        motion: RequestMotion,
+        entry: u32,
+        distance: f64,
+    },
+    /// Planning between entries failed (`why`), so the nearest entry is played.
+    NearestAfterFailedPlan {
+        motion: RequestMotion,
+        entry: u32,
+        distance: f64,
+        why: &'static str,
+    },
+    /// The request is played with a trajectory planned for it, warm-started from entry `nearest`
+    /// (`distance` from the request), in `plan_s` seconds.
+    PlannedForRequest {
+        motion: RequestMotion,
+        nearest: u32,
+        distance: f64,
+        plan_s: f64,
+    },
+    /// No entry within `limit` of the request: the nearest is `nearest`, `distance` away.
+    TooFarFromLibrary {
+        motion: MotionKind,
+        nearest: u32,
+        distance: f64,
+        limit: f64,
+    },
+    /// The library has no entry of `motion` (`with_obstacles`: none that clears the requested
+    /// obstacles).
+    NoEntryForMotion {
+        motion: MotionKind,
+        with_obstacles: bool,
+    },
+    /// The library's worker thread is gone or its queue is full.
+    LibraryUnavailable,
+}
+
+impl Detail {
+    /// The request's distance from the library entry this detail is about (the chosen one, or
+    /// the nearest of a refusal), for `jump_status.library_distance`.
+    pub fn library_distance(&self) -> Option<f64> {
+        match *self {
+            Detail::Planning { distance, .. }
+            | Detail::LibraryEntry { distance, .. }
+            | Detail::NearestAfterFailedPlan { distance, .. }
+            | Detail::PlannedForRequest { distance, .. }
+            | Detail::TooFarFromLibrary { distance, .. } => Some(distance),
+            _ => Option::None,
+        }
+    }
 }
 
 impl fmt::Display for Detail {
@@ -502,6 +583,39 @@ impl fmt::Display for Detail {
             AlreadyStanding { state } => {
                 write!(f, "request accepted: stand (already in {})", state.name())
             }
+            Choosing => write!(f, "standing, choosing the library entry for the request"),
+            Planning { nearest, distance } => write!(
+                f,
+                "request accepted: planning between library entries (nearest: entry {nearest}, {distance:.3} away); standing meanwhile"
+            ),
+            LibraryEntry { motion, entry, distance } => write!(
+                f,
+                "request accepted: {}: library entry {entry} (trajectory_name), {distance:.3} from the request",
+                motion.name()
+            ),
+            NearestAfterFailedPlan { motion, entry, distance, why } => write!(
+                f,
+                "request accepted: {}: planning between entries failed ({why}), playing the nearest library entry {entry} (trajectory_name), {distance:.3} from the request",
+                motion.name()
+            ),
+            PlannedForRequest { motion, nearest, distance, plan_s } => write!(
+                f,
+                "request accepted: {}: planned for the request in {:.0} ms (trajectory_name), warm-started from library entry {nearest}, {distance:.3} from the request",
+                motion.name(),
+                1e3 * plan_s
+            ),
+            TooFarFromLibrary { motion, nearest, distance, limit } => write!(
+                f,
+                "no trajectory in the library fits: the nearest {motion} entry ({nearest}) is {distance:.3} from the request, beyond the library's reach of {limit:.3} (distance: 0.1 m of travel, 0.05 m of height and 30 deg count 1 each)"
+            ),
+            NoEntryForMotion { motion, with_obstacles } => {
+                if with_obstacles {
+                    write!(f, "no trajectory in the library fits: no {motion} entry clears the requested obstacles")
+                } else {
+                    write!(f, "no trajectory in the library fits: the library has no {motion} entry")
+                }
+            }
+            LibraryUnavailable => write!(f, "the library's worker is not available (restart the controller)"),
         }
     }
 }
@@ -521,6 +635,25 @@ pub struct Status {
     pub faults: u32,
     /// Ticks whose feed-forward torque was clamped to the robot's limit, since start.
     pub torque_clamps: u64,
+    /// The trajectory the request is played with (`Controller::trajectory_name` names it).
+    pub trajectory: TrajectoryRef,
+    /// The request's distance from the library entry it is played with (None: no library
+    /// entry involved).
+    pub library_distance: Option<f64>,
+}
+
+/// Which trajectory a status is about.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TrajectoryRef {
+    /// None yet (a library before its first request).
+    #[default]
+    None,
+    /// The one trajectory the controller was built with (`--trajectory`, `--dat`).
+    Loaded,
+    /// Library entry `i` (index in the index's entries).
+    Entry(u32),
+    /// The trajectory planned for the request of this number.
+    Planned(i64),
 }
 
 /// The answer to a request that arrived this tick.
@@ -555,6 +688,8 @@ impl Default for TickOutput {
                 detail: Detail::None,
                 faults: 0,
                 torque_clamps: 0,
+                trajectory: TrajectoryRef::None,
+                library_distance: Option::None,
             },
             reply: None,
             state_changed: false,

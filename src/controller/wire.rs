@@ -3,7 +3,10 @@
 //! (`jump-library verify`) uses it so that the controller sees exactly what the wire would carry.
 //! Both request channels map here into the controller's one request type: `jump_request`, and
 //! upstream's `interface_request` setting `control_mode` (Cheetah-Software's `FSM_State.h` modes).
-use super::{JumpRequest, LegData, Reply, RequestMotion, StateEstimate, Status, TickOutput};
+use super::{
+    JumpRequest, LegData, Reply, RequestMotion, RequestObstacle, StateEstimate, Status, TickOutput,
+    MAX_REQUEST_OBSTACLES,
+};
 use cheetah_lcm::{
     ControlParameterRequestLcmt, ControlParameterResponesLcmt, JumpRequestLcmt, JumpStatusLcmt,
     LegControlCommandLcmt, LegControlDataLcmt, StateEstimatorLcmt,
@@ -52,31 +55,63 @@ pub fn command_to_lcm(out: &TickOutput, msg: &mut LegControlCommandLcmt) {
     msg.kd_joint = f(&c.kd_joint_n_m_s_rad);
 }
 
-/// The tick's status as a `jump_status` message, reason "state: detail" (the message's strings are
-/// reused, so a steady publisher does not allocate).
-pub fn status_to_lcm(st: &Status, utime_us: i64, msg: &mut JumpStatusLcmt) {
+/// `jump_status.library_distance` when no library entry is involved.
+pub const NO_LIBRARY_DISTANCE: f32 = -1.0;
+
+/// The tick's status as a `jump_status` message, reason "state: detail", `trajectory_name` the
+/// trajectory the request plays (`Controller::trajectory_name`, or the loaded file's name) and
+/// `library_distance` the request's from its library entry (the message's strings are reused, so
+/// a steady publisher does not allocate).
+pub fn status_to_lcm(st: &Status, trajectory_name: &str, utime_us: i64, msg: &mut JumpStatusLcmt) {
     msg.utime = utime_us;
     msg.request_number = st.request_number;
     msg.state = st.wire_state as i8;
     msg.progress = st.progress as f32;
     msg.fault_code = st.fault_code as i8;
+    if msg.trajectory_name != trajectory_name {
+        msg.trajectory_name.clear();
+        msg.trajectory_name.push_str(trajectory_name);
+    }
+    msg.library_distance = st
+        .detail
+        .library_distance()
+        .or(st.library_distance)
+        .map_or(NO_LIBRARY_DISTANCE, |d| d as f32);
     msg.reason.clear();
     let _ = write!(msg.reason, "{}: {}", st.state.name(), st.detail);
 }
 
 /// The answer to a request as a `jump_status` message: the request's number, the reply's code and
-/// reason, the controller's state and progress after it.
-pub fn reply_to_lcm(reply: &Reply, st: &Status, utime_us: i64, msg: &mut JumpStatusLcmt) {
-    status_to_lcm(st, utime_us, msg);
+/// reason, the controller's state and progress after it; `library_distance` the request's from
+/// the library entry the reply is about (the chosen one, or the nearest of a refusal), and
+/// `trajectory_name` empty for a refusal.
+pub fn reply_to_lcm(
+    reply: &Reply,
+    st: &Status,
+    trajectory_name: &str,
+    utime_us: i64,
+    msg: &mut JumpStatusLcmt,
+) {
+    status_to_lcm(
+        st,
+        if reply.accepted { trajectory_name } else { "" },
+        utime_us,
+        msg,
+    );
     msg.request_number = reply.request_number;
     msg.fault_code = reply.code as i8;
+    msg.library_distance = reply
+        .detail
+        .library_distance()
+        .map_or(NO_LIBRARY_DISTANCE, |d| d as f32);
     msg.reason.clear();
     let _ = write!(msg.reason, "{}", reply.detail);
 }
 
 /// `jump_request` as the controller's request. The variable-length obstacle arrays stay here:
 /// they are reduced to whether their lengths agree with `num_obstacles` (and the sizes are not
-/// negative) and to their largest magnitudes, which the controller checks against its ranges.
+/// negative), to their largest magnitudes, which the controller checks against its ranges, and to
+/// the first [`MAX_REQUEST_OBSTACLES`] boxes; a request with more is refused (`Invalid`).
 pub fn request_from_lcm(m: &JumpRequestLcmt) -> JumpRequest {
     let n = m.num_obstacles;
     let arrays = [
@@ -100,9 +135,27 @@ pub fn request_from_lcm(m: &JumpRequestLcmt) -> JumpRequest {
             }
         })
     };
+    let count = if obstacles_valid { n as usize } else { 0 };
+    let mut obstacles = [RequestObstacle::default(); MAX_REQUEST_OBSTACLES];
+    for (k, o) in obstacles.iter_mut().enumerate().take(count) {
+        *o = RequestObstacle {
+            x_m: m.obstacle_x_m[k] as f64,
+            y_m: m.obstacle_y_m[k] as f64,
+            length_m: m.obstacle_length_m[k] as f64,
+            width_m: m.obstacle_width_m[k] as f64,
+            height_m: m.obstacle_height_m[k] as f64,
+        };
+    }
+    let motion = if count > MAX_REQUEST_OBSTACLES {
+        RequestMotion::Invalid {
+            reason: "jump_request.num_obstacles: at most 4 obstacles per request",
+        }
+    } else {
+        RequestMotion::from_code(m.motion)
+    };
     JumpRequest {
         request_number: m.request_number,
-        motion: RequestMotion::from_code(m.motion),
+        motion,
         target_dx_m: m.target_dx_m as f64,
         target_dy_m: m.target_dy_m as f64,
         target_dz_m: m.target_dz_m as f64,
@@ -110,6 +163,8 @@ pub fn request_from_lcm(m: &JumpRequestLcmt) -> JumpRequest {
         target_pitch_rad: m.target_pitch_rad as f64,
         obstacles_valid,
         obstacle_extent_m: arrays.map(extent),
+        obstacles,
+        num_obstacles: count.min(MAX_REQUEST_OBSTACLES),
     }
 }
 

@@ -1,9 +1,11 @@
 //! The pre-motion library (paper, section III-E): many jumps planned offline from a spec
 //! ([`spec`]), stored as trajectory files with a YAML index sorted by energy ([`index`], built by
 //! [`build`](mod@build)), and the selector that picks the entry to play for a request at run time
-//! ([`select`]). Format: `docs/library-format.md`.
+//! ([`select`]), and the library at run time: loaded for play, chosen from and planned between
+//! off the control tick ([`runtime`]). Format: `docs/library-format.md`.
 pub mod build;
 pub mod index;
+pub mod runtime;
 pub mod select;
 pub mod spec;
 

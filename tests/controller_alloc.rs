@@ -1,5 +1,6 @@
 //! The control tick allocates nothing: a counting global allocator over a whole run (passive,
-//! stand-up, stand, crouch, the stock back flip, landing, stand) and a fault.
+//! stand-up, stand, crouch, the stock back flip, landing, stand) and a fault; the body controllers;
+//! a library's requests, chosen and planned on its worker.
 mod alloc_counter;
 mod controller_common;
 use cheetah_jump::controller::{RequestMotion, StateId};
@@ -94,6 +95,73 @@ fn the_body_controllers_do_not_allocate() {
         StateId::Landing,
         StateId::Stand,
     ] {
+        assert!(states[s as usize], "{s:?} never reached");
+    }
+}
+
+/// A library's requests (`Controller::with_library`): the tick hands the query to the worker and
+/// picks its answers up (an entry, "planning", a plan made for the request, moved in without a
+/// copy; the plan it replaces goes back to the worker to be freed), without allocating. Requests:
+/// the 0.3 m entry, then 0.33 m (between entries: planned), then 0.36 m (planned again, the first
+/// plan recycled), each played from stand to stand.
+#[test]
+fn a_library_request_does_not_allocate() {
+    use cheetah_jump::library::runtime::PlayOptions;
+    let mut rig = library_rig(PlayOptions::default());
+    rig.history.reserve(64);
+    let mut counted = 0u64;
+    let mut ticks = 0u64;
+    let mut replies = Vec::with_capacity(16);
+    let mut states = [false; 7];
+    let wall = std::time::Instant::now();
+    for (n, dx) in [(1, 0.3), (2, 0.33), (3, 0.36)] {
+        let mut sent = false;
+        let mut left_stand = false;
+        loop {
+            let request = (!sent).then(|| front(n, dx));
+            sent = true;
+            let mut out = rig.out;
+            // Both ticks are counted (the rig's own code does not allocate either), so that
+            // whichever tick picks the worker's answer up is measured.
+            let before = alloc_counter::thread_allocations();
+            rig.tick_with(request);
+            counted += alloc_counter::thread_allocations() - before;
+            if let Some(r) = rig.out.reply {
+                replies.push((r.request_number, r.detail));
+            }
+            let mut inp = rig.input;
+            inp.t_s += 1e-6;
+            inp.request = None;
+            let before = alloc_counter::thread_allocations();
+            rig.ctrl.tick(&inp, &mut out);
+            counted += alloc_counter::thread_allocations() - before;
+            ticks += 1;
+            if let Some(r) = out.reply {
+                replies.push((r.request_number, r.detail));
+            }
+            states[out.status.state as usize] = true;
+            left_stand |= out.status.state != StateId::Stand;
+            if left_stand && out.status.state == StateId::Stand {
+                break;
+            }
+            assert!(
+                wall.elapsed() < std::time::Duration::from_secs(120),
+                "request {n} not played: {replies:?}"
+            );
+        }
+    }
+    assert_eq!(counted, 0, "allocations in {ticks} ticks");
+    let planned = replies
+        .iter()
+        .filter(|(_, d)| {
+            matches!(
+                d,
+                cheetah_jump::controller::Detail::PlannedForRequest { .. }
+            )
+        })
+        .count();
+    assert_eq!(planned, 2, "two requests played from plans: {replies:?}");
+    for s in [StateId::Crouch, StateId::Jump, StateId::Landing] {
         assert!(states[s as usize], "{s:?} never reached");
     }
 }

@@ -710,3 +710,192 @@ fn choose(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::RequestObstacle;
+
+    fn front(dx: f64) -> JumpRequest {
+        let mut r = JumpRequest::new(1, RequestMotion::FrontJump);
+        r.target_dx_m = dx;
+        r
+    }
+
+    #[test]
+    fn the_wire_motions_map_to_the_planners() {
+        let q = RequestQuery::of(&front(0.3)).unwrap();
+        assert_eq!(
+            (q.motion, q.dx_m, q.rotation_deg),
+            (MotionKind::FrontJump, 0.3, 0.0)
+        );
+        assert_eq!(
+            RequestQuery::of(&front(-0.2)).unwrap().motion,
+            MotionKind::RearJump
+        );
+        let mut flip = front(0.0);
+        flip.target_pitch_rad = std::f64::consts::TAU;
+        let q = RequestQuery::of(&flip).unwrap();
+        assert_eq!(q.motion, MotionKind::FrontFlip);
+        assert!((q.rotation_deg - 360.0).abs() < 1e-9);
+        assert_eq!(
+            q.dx_m, DEFAULT_FLIP_TRAVEL_M,
+            "a flip's 0 travel is the default"
+        );
+        // Upstream's control_mode 9: no targets, the default back flip.
+        let q = RequestQuery::of(&JumpRequest::new(1, RequestMotion::BackFlip)).unwrap();
+        assert_eq!(q.motion, MotionKind::BackFlip);
+        assert_eq!((q.dx_m, q.rotation_deg), (-DEFAULT_FLIP_TRAVEL_M, 360.0));
+        let mut bf = JumpRequest::new(1, RequestMotion::BackFlip);
+        bf.target_pitch_rad = -std::f64::consts::TAU;
+        bf.target_dx_m = -0.3;
+        let q = RequestQuery::of(&bf).unwrap();
+        assert!((q.rotation_deg - 360.0).abs() < 1e-9 && q.dx_m == -0.3);
+        let mut side = JumpRequest::new(1, RequestMotion::SideJump);
+        side.target_dy_m = -0.25;
+        let q = RequestQuery::of(&side).unwrap();
+        assert_eq!(
+            (q.motion, q.dx_m, q.dy_m),
+            (MotionKind::RightJump, 0.0, -0.25)
+        );
+        let mut spin = JumpRequest::new(1, RequestMotion::SpinJump);
+        spin.target_yaw_rad = -std::f64::consts::FRAC_PI_2;
+        let q = RequestQuery::of(&spin).unwrap();
+        assert_eq!(q.motion, MotionKind::YawSpin);
+        assert!((q.rotation_deg + 90.0).abs() < 1e-9);
+        let q = RequestQuery::of(&JumpRequest::new(1, RequestMotion::SpinJump)).unwrap();
+        assert_eq!(q.rotation_deg, 180.0, "the spin's default half turn");
+    }
+
+    #[test]
+    fn requests_that_are_no_query_are_refused_naming_the_field() {
+        let reason = |r: &JumpRequest| match RequestQuery::of(r) {
+            Err(Detail::InvalidRequest { reason }) => reason,
+            other => panic!("{other:?}"),
+        };
+        let mut diagonal = front(0.3);
+        diagonal.target_dy_m = 0.1;
+        assert!(reason(&diagonal).contains("target_dy_m"));
+        let mut turning = front(0.3);
+        turning.target_yaw_rad = 0.3;
+        assert!(reason(&turning).contains("target_yaw_rad"));
+        let mut backwards = front(0.0);
+        backwards.target_pitch_rad = -4.0;
+        assert!(reason(&backwards).contains("MOTION_BACK_FLIP"));
+        let mut spin = JumpRequest::new(1, RequestMotion::SpinJump);
+        spin.num_obstacles = 1;
+        spin.obstacles[0].length_m = 0.1;
+        assert!(reason(&spin).contains("num_obstacles"));
+        assert!(reason(&JumpRequest::new(1, RequestMotion::Loaded)).contains("four jump motions"));
+        let mut flat = front(0.3);
+        flat.num_obstacles = 1;
+        assert!(reason(&flat).contains("obstacle_length_m"));
+    }
+
+    #[test]
+    fn boxes_become_bands_across_the_travel_axis() {
+        let mut r = front(0.5);
+        r.num_obstacles = 1;
+        r.obstacles[0] = RequestObstacle {
+            x_m: 0.25,
+            y_m: 0.3,
+            length_m: 0.05,
+            width_m: 1.0,
+            height_m: 0.1,
+        };
+        let q = RequestQuery::of(&r).unwrap();
+        let o = q.query().ground_obstacles[0];
+        assert_eq!(q.query().ground_obstacles.len(), 1);
+        assert!((o.start_m - 0.225).abs() < 1e-12 && (o.end_m - 0.275).abs() < 1e-12);
+        assert_eq!((o.height_m, o.margin_m), (0.1, DEFAULT_OBSTACLE_MARGIN_M));
+        let mut side = JumpRequest::new(1, RequestMotion::SideJump);
+        side.target_dy_m = 0.4;
+        side.num_obstacles = 1;
+        side.obstacles[0] = RequestObstacle {
+            y_m: 0.2,
+            width_m: 0.02,
+            height_m: 0.05,
+            ..RequestObstacle::default()
+        };
+        let o = RequestQuery::of(&side).unwrap().ground_obstacles[0];
+        assert!((o.start_m - 0.19).abs() < 1e-12 && (o.end_m - 0.21).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_decision_plays_plans_or_refuses_by_distance() {
+        // Synthetic front jumps every 0.01 m from 0 to 0.09 m.
+        let lib = Library::synthetic(90);
+        let opts = PlayOptions::default();
+        let q = |dx| RequestQuery::of(&front(dx)).unwrap();
+        let Decision::Play { entry, distance } = decide(&lib, &q(0.05), &opts) else {
+            panic!()
+        };
+        assert!(distance < 1e-9);
+        assert_eq!(lib.index.entries[entry].dx_m, 0.05);
+        let d = decide(&lib, &q(0.2), &opts);
+        assert!(
+            matches!(d, Decision::Plan { distance, .. } if (distance - 1.1).abs() < 1e-9),
+            "{d:?}"
+        );
+        let no_replan = PlayOptions {
+            replan: None,
+            ..PlayOptions::default()
+        };
+        assert!(matches!(
+            decide(&lib, &q(0.2), &no_replan),
+            Decision::Play { .. }
+        ));
+        match decide(&lib, &q(0.5), &opts) {
+            Decision::Refuse(Detail::TooFarFromLibrary {
+                distance, limit, ..
+            }) => assert!((distance - 4.1).abs() < 1e-9 && limit == DEFAULT_REACH),
+            d => panic!("{d:?}"),
+        }
+        let empty = Library::synthetic(0);
+        assert_eq!(
+            decide(&empty, &q(0.1), &opts),
+            Decision::Refuse(Detail::NoEntryForMotion {
+                motion: MotionKind::FrontJump,
+                with_obstacles: false
+            })
+        );
+        // Every synthetic front jump clears a box at 0.28-0.30 m, none one at 0.5 m.
+        let mut r = front(0.05);
+        r.num_obstacles = 1;
+        r.obstacles[0] = RequestObstacle {
+            x_m: 0.5,
+            length_m: 0.02,
+            width_m: 1.0,
+            height_m: 0.05,
+            ..RequestObstacle::default()
+        };
+        assert_eq!(
+            decide(&lib, &RequestQuery::of(&r).unwrap(), &opts),
+            Decision::Refuse(Detail::NoEntryForMotion {
+                motion: MotionKind::FrontJump,
+                with_obstacles: true
+            })
+        );
+    }
+
+    #[test]
+    fn the_warm_start_interpolates_between_the_entries_around_the_request() {
+        let mut lib = Library::synthetic(27);
+        // Front jumps at 0, 0.01 and 0.02 m, with designs 0, 10, 20 (one variable).
+        for e in lib.index.entries.iter_mut() {
+            e.design = vec![1000.0 * e.dx_m];
+            e.design_names = vec!["x".into()];
+        }
+        let q = RequestQuery::of(&front(0.013)).unwrap();
+        let (nearest, _) = lib.select_with_distance(&q.query()).unwrap();
+        let i = entry_index(&lib, nearest);
+        assert_eq!(lib.index.entries[i].dx_m, 0.01);
+        let c = warm_start_centre(&lib, &q, i);
+        assert!((c[0] - 13.0).abs() < 1e-9, "{c:?}");
+        // Beyond the last entry: the nearest's design.
+        let q = RequestQuery::of(&front(0.03)).unwrap();
+        let (nearest, _) = lib.select_with_distance(&q.query()).unwrap();
+        let i = entry_index(&lib, nearest);
+        assert_eq!(warm_start_centre(&lib, &q, i), vec![20.0]);
+    }
+}

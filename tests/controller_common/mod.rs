@@ -7,9 +7,16 @@ use cheetah_jump::controller::{
     RequestMotion, StateId, TickInput, TickOutput, WireState,
 };
 use cheetah_jump::dat::DatPlan;
+use cheetah_jump::library::build::entry_from_trajectory;
+use cheetah_jump::library::runtime::{LibraryWorker, PlayOptions, Repertoire};
+use cheetah_jump::library::Library;
+use cheetah_jump::planner::constraints::planner_de_settings;
+use cheetah_jump::planner::plan;
+use cheetah_jump::planner::task::{MotionKind, Task};
 use cheetah_jump::robot::{quat_wxyz_from_rot_world_body, LegKinematics, RobotDescription};
 use nalgebra::{Rotation3, Vector3};
 use std::path::PathBuf;
+use std::sync::OnceLock;
 
 /// Upstream's `.dat` plans and their licence, kept in the repository (`data/cheetah-software/`).
 pub fn upstream_data() -> PathBuf {
@@ -53,8 +60,15 @@ impl Rig {
         let playable: Option<Box<dyn Playable>> =
             plan.clone().map(|p| Box::new(p) as Box<dyn Playable>);
         let plan = plan.map(|p| Box::new(p) as Box<dyn Playable>);
-        let dt_s = cfg.dt_s;
         let ctrl = Controller::new(&robot, cfg, playable).unwrap();
+        Self::with_controller(ctrl, plan)
+    }
+
+    /// A rig around a controller built elsewhere (a library's), with the plan the attitude
+    /// follows in the jump (None: upright).
+    pub fn with_controller(ctrl: Controller, plan: Option<Box<dyn Playable>>) -> Self {
+        let robot = robot();
+        let dt_s = ctrl.config().dt_s;
         let mut input = TickInput::default();
         for i in 0..12 {
             input.leg.q_rad[i] = LYING_Q[i % 3];
@@ -249,4 +263,54 @@ pub fn unavailable() -> Option<String> {
     }
     println!("skipped: {why}");
     Some(why)
+}
+
+/// A front jump of 0.3 m on the test robot (planned once for every test of the file).
+pub fn front_jump() -> &'static cheetah_jump::trajectory::Trajectory {
+    static T: OnceLock<cheetah_jump::trajectory::Trajectory> = OnceLock::new();
+    T.get_or_init(|| {
+        let mut task = Task::new(MotionKind::FrontJump);
+        task.dx_m = Some(0.3);
+        let planned = plan::plan(&robot(), &task, &planner_de_settings(1)).unwrap();
+        assert!(planned.result.feasible());
+        planned
+            .problem
+            .trajectory(&planned.result.best_x, planned.result.best_eval.energy_j)
+            .unwrap()
+    })
+}
+
+/// A library of that one entry, in memory (no files: the controller reads none).
+pub fn one_entry_library() -> Repertoire {
+    let traj = front_jump().clone();
+    let mut library = Library::synthetic(0);
+    library.index.robot = robot().name;
+    library.index.entries.push(entry_from_trajectory(
+        "front-jump_dx0.300",
+        &traj,
+        String::new(),
+        Some(1),
+        None,
+        None,
+    ));
+    Repertoire {
+        library,
+        trajectories: vec![traj],
+    }
+}
+
+pub fn library_rig(opts: PlayOptions) -> Rig {
+    let rep = one_entry_library();
+    let worker = LibraryWorker::spawn(rep.library.clone(), robot(), opts, false).unwrap();
+    let ctrl =
+        Controller::with_library(&robot(), ControllerConfig::default(), rep, worker).unwrap();
+    let mut rig = Rig::with_controller(ctrl, None);
+    rig.run_until(StateId::Stand, 5.0);
+    rig
+}
+
+pub fn front(n: i64, dx_m: f64) -> JumpRequest {
+    let mut r = JumpRequest::new(n, RequestMotion::FrontJump);
+    r.target_dx_m = dx_m;
+    r
 }

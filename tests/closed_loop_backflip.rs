@@ -10,7 +10,7 @@
 mod controller_common;
 use cheetah_jump::robot::rot_world_body_from_quat_wxyz;
 use cheetah_lcm::{JumpRequestLcmt, JumpStatusLcmt, Lcm, SimulatorLcmt};
-use controller_common::{sim_binary, unavailable, upstream_data};
+use controller_common::{build_lcm_gen_client, is_reply, sim_binary, unavailable, upstream_data};
 use nalgebra::Vector3;
 use std::cell::RefCell;
 use std::process::{Child, Command, Stdio};
@@ -34,16 +34,6 @@ struct Run {
     /// Ground truth: (time, unwrapped rotation about -y, height, body z axis . world z).
     truth: Vec<Truth>,
     statuses: Vec<JumpStatusLcmt>,
-}
-
-/// A `jump_status` sent on a state change or the 10 Hz beat (its reason begins with the state's
-/// name), not as a reply.
-fn is_state_status(m: &JumpStatusLcmt) -> bool {
-    [
-        "passive", "stand_up", "stand", "crouch", "jump", "landing", "fault",
-    ]
-    .iter()
-    .any(|s| m.reason.starts_with(&format!("{s}: ")))
 }
 
 /// Handles messages until the node exits. A lock-step simulator cannot finish without commands:
@@ -104,7 +94,7 @@ fn run_with_requests(
         let a = Rc::clone(&answered);
         let sub = lcm
             .subscribe("jump_status", move |_, m: JumpStatusLcmt, _| {
-                if !is_state_status(&m) {
+                if is_reply(&m) {
                     a.set(m.request_number);
                 }
             })
@@ -318,43 +308,12 @@ int main(int argc, char **argv) {
 
 /// Builds the client from `lcm-gen -c` of upstream's field lists and `CLIENT_C`.
 fn build_client(dir: &std::path::Path) -> std::path::PathBuf {
-    let gen = dir.join("gen");
-    std::fs::create_dir_all(&gen).unwrap();
+    std::fs::create_dir_all(dir).unwrap();
     let req = dir.join("control_parameter_request_lcmt.lcm");
     let resp = dir.join("control_parameter_respones_lcmt.lcm");
     std::fs::write(&req, UPSTREAM_REQUEST_LCM).unwrap();
     std::fs::write(&resp, UPSTREAM_RESPONSE_LCM).unwrap();
-    let st = Command::new("lcm-gen")
-        .args(["-c", "--c-cpath"])
-        .arg(&gen)
-        .arg("--c-hpath")
-        .arg(&gen)
-        .arg(&req)
-        .arg(&resp)
-        .status()
-        .expect("lcm-gen (Debian package liblcm-bin)");
-    assert!(st.success(), "lcm-gen failed");
-    let main_c = dir.join("client.c");
-    std::fs::write(&main_c, CLIENT_C).unwrap();
-    let exe = dir.join("client");
-    let out = Command::new("cc")
-        .arg("-O1")
-        .arg("-I")
-        .arg(&gen)
-        .arg("-o")
-        .arg(&exe)
-        .arg(&main_c)
-        .arg(gen.join("control_parameter_request_lcmt.c"))
-        .arg(gen.join("control_parameter_respones_lcmt.c"))
-        .arg("-llcm")
-        .output()
-        .expect("cc (Debian package gcc or clang)");
-    assert!(
-        out.status.success(),
-        "cc failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    exe
+    build_lcm_gen_client(dir, &[req, resp], CLIENT_C)
 }
 
 /// Runs the simulator and the node with `mc_flip.dat` loaded (no --auto-jump); once the node

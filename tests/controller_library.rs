@@ -155,3 +155,78 @@ fn a_cancel_while_planning_keeps_the_robot_standing() {
         assert_eq!(rig.state(), StateId::Stand);
     }
 }
+
+/// A library directory of the one entry, written as `jump-library build` writes one.
+fn library_dir(name: &str) -> std::path::PathBuf {
+    use cheetah_jump::library::index::{file_checksum, INDEX_FILE};
+    let dir = std::env::temp_dir().join(format!("cheetah-lib-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("trajectories")).unwrap();
+    let mut rep = one_entry_library();
+    let entry = &mut rep.library.index.entries[0];
+    let file = dir.join(&entry.file);
+    front_jump().save(&file).unwrap();
+    // As read back (the entry is made from the file, as the build makes it).
+    let traj = cheetah_jump::trajectory::Trajectory::load(&file).unwrap();
+    *entry = cheetah_jump::library::build::entry_from_trajectory(
+        &entry.name.clone(),
+        &traj,
+        file_checksum(&file).unwrap(),
+        Some(1),
+        None,
+        None,
+    );
+    cheetah_jump::yaml::save(&rep.library.index, &dir.join(INDEX_FILE)).unwrap();
+    dir
+}
+
+/// `cheetah-jump --library`: a good library loads (by its directory or its index file); a
+/// changed trajectory file, a library of another robot and a missing index refuse the start with
+/// status 1, naming the file and the reason, before anything is sent.
+#[test]
+fn a_bad_library_refuses_the_start_naming_the_file() {
+    use cheetah_jump::library::runtime::Repertoire;
+    let dir = library_dir("load");
+    let rep = Repertoire::load(&dir, &robot(), true).unwrap();
+    assert_eq!(rep.trajectories.len(), 1);
+    let by_index = Repertoire::load(&dir.join("index.yaml"), &robot(), false).unwrap();
+    assert_eq!(by_index.library.index, rep.library.index);
+    let paper = cheetah_jump::robot::RobotDescription::builtin("mini-cheetah-paper").unwrap();
+    let e = Repertoire::load(&dir, &paper, true)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("index.yaml") && e.contains("robot") && e.contains("mini-cheetah-paper"),
+        "{e}"
+    );
+    let refused = |args: &[&std::ffi::OsStr]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_cheetah-jump"))
+            .args(args)
+            .args([
+                "--duration",
+                "0.1",
+                "--lcm-url",
+                "udpm://239.255.76.67:7667?ttl=0",
+            ])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1), "{out:?}");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    // A trajectory file changed after the build.
+    let file = dir.join("trajectories/front-jump_dx0.300.traj.json");
+    let mut text = std::fs::read_to_string(&file).unwrap();
+    text.push(' ');
+    std::fs::write(&file, text).unwrap();
+    let e = refused(&["--library".as_ref(), dir.as_os_str()]);
+    assert!(
+        e.contains("--library") && e.contains("front-jump_dx0.300") && e.contains("checksum"),
+        "{e}"
+    );
+    let e = refused(&["--library".as_ref(), dir.join("nowhere").as_os_str()]);
+    assert!(
+        e.contains("nowhere") && e.contains("no library here"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

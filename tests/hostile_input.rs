@@ -9,7 +9,7 @@
 mod controller_common;
 use cheetah_jump::controller::ControllerConfig;
 use cheetah_lcm::{JumpRequestLcmt, JumpStatusLcmt, Lcm};
-use controller_common::{sim_binary, unavailable, upstream_data};
+use controller_common::{is_reply, sim_binary, unavailable, upstream_data};
 use std::cell::RefCell;
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
@@ -33,17 +33,6 @@ fn flip() -> String {
         .join("mc_flip.dat")
         .to_string_lossy()
         .into_owned()
-}
-
-const STATES: [&str; 7] = [
-    "passive", "stand_up", "stand", "crouch", "jump", "landing", "fault",
-];
-
-/// A `jump_status` that answers a request (state statuses begin with the state's name).
-fn is_reply(m: &JumpStatusLcmt) -> bool {
-    !STATES
-        .iter()
-        .any(|s| m.reason.starts_with(&format!("{s}: ")))
 }
 
 /// A simulator and a controller node on one URL, and a test client that hears `jump_status`.

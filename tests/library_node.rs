@@ -21,7 +21,9 @@ use cheetah_jump::library::Library;
 use cheetah_jump::robot::RobotDescription;
 use cheetah_jump::trajectory::Trajectory;
 use cheetah_lcm::{JumpStatusLcmt, Lcm, SimulatorLcmt};
-use controller_common::{jump_library_binary, sim_binary, unavailable};
+use controller_common::{
+    build_lcm_gen_client, is_reply, jump_library_binary, sim_binary, status_state, unavailable,
+};
 use nalgebra::{Rotation3, Vector3};
 use std::cell::RefCell;
 use std::collections::BTreeMap;
@@ -147,40 +149,12 @@ int main(int argc, char **argv) {
 "#;
 
 fn build_client(dir: &Path) -> PathBuf {
-    let gen = dir.join("gen");
-    std::fs::create_dir_all(&gen).unwrap();
     let lcm_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("lcm-types/lcm");
-    let st = Command::new("lcm-gen")
-        .args(["-c", "--c-cpath"])
-        .arg(&gen)
-        .arg("--c-hpath")
-        .arg(&gen)
-        .arg(lcm_dir.join("jump_request_lcmt.lcm"))
-        .arg(lcm_dir.join("jump_status_lcmt.lcm"))
-        .status()
-        .expect("lcm-gen (Debian package liblcm-bin)");
-    assert!(st.success(), "lcm-gen failed");
-    let main_c = dir.join("client.c");
-    std::fs::write(&main_c, CLIENT_C).unwrap();
-    let exe = dir.join("client");
-    let out = Command::new("cc")
-        .arg("-O1")
-        .arg("-I")
-        .arg(&gen)
-        .arg("-o")
-        .arg(&exe)
-        .arg(&main_c)
-        .arg(gen.join("jump_request_lcmt.c"))
-        .arg(gen.join("jump_status_lcmt.c"))
-        .arg("-llcm")
-        .output()
-        .expect("cc (Debian package gcc or clang)");
-    assert!(
-        out.status.success(),
-        "cc failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    exe
+    let files = [
+        lcm_dir.join("jump_request_lcmt.lcm"),
+        lcm_dir.join("jump_status_lcmt.lcm"),
+    ];
+    build_lcm_gen_client(dir, &files, CLIENT_C)
 }
 
 /// What one request got: the client's lines for it, its reply, the node's statuses.
@@ -204,16 +178,6 @@ struct SequenceRun {
     requests: BTreeMap<i64, RequestRun>,
     samples: Vec<TruthSample>,
     node_events: Vec<serde_json::Value>,
-}
-
-const STATES: [&str; 7] = [
-    "passive", "stand_up", "stand", "crouch", "jump", "landing", "fault",
-];
-
-fn is_reply(m: &JumpStatusLcmt) -> bool {
-    !STATES
-        .iter()
-        .any(|s| m.reason.starts_with(&format!("{s}: ")))
 }
 
 fn run_sequence() -> Option<SequenceRun> {
@@ -465,11 +429,11 @@ fn jump_samples(run: &SequenceRun, n: i64) -> (Vec<TruthSample>, RunFacts) {
         .iter()
         .find(|m| m.state == JumpStatusLcmt::STATE_FAULT)
         .map(|m| m.reason.clone());
-    let last = r.statuses.last().map_or("", |m| m.reason.as_str());
-    let final_state = STATES
-        .iter()
-        .find(|s| last.starts_with(&format!("{s}: ")))
-        .unwrap_or(&"?")
+    let final_state = r
+        .statuses
+        .last()
+        .and_then(status_state)
+        .unwrap_or("?")
         .to_string();
     let facts = RunFacts {
         jump_start: Some(0),
@@ -585,31 +549,28 @@ fn a_library_node_answers_plays_and_refuses_a_sequence_over_udpm() {
         );
     }
     let reply = |n: i64| run.requests[&n].reply.clone().unwrap();
-    // The entries, at their distances (0: the request is the entry's task).
-    for (n, name) in [
-        (1, "front-jump_dx0.300"),
-        (3, "yaw-spin_rot90.0"),
-        (4, "back-flip_dx-0.300"),
-    ] {
+    // Each reply: its fault code, a piece of its reason, the trajectory it names, its distance.
+    let expect = |n: i64, code: i8, reason: &str, name: &str, distance: f32| {
         let r = reply(n);
-        assert_eq!(r.fault_code, JumpStatusLcmt::FAULT_NONE, "{}", r.reason);
-        assert_eq!(r.trajectory_name, name, "{}", r.reason);
-        assert!(r.library_distance.abs() < 1e-3, "{}", r.library_distance);
-        assert!(r.reason.contains("library entry"), "{}", r.reason);
-    }
-    // Between entries: planned (the worker says so first), 0.03 m from the 0.4 m entry = 0.3.
-    let r = reply(2);
-    assert_eq!(r.fault_code, JumpStatusLcmt::FAULT_NONE, "{}", r.reason);
-    assert!(
-        r.reason.contains("planning between library entries"),
-        "{}",
-        r.reason
-    );
-    assert!(
-        (r.library_distance - 0.3).abs() < 1e-3,
-        "{}",
-        r.library_distance
-    );
+        let what = format!("request {n}: {} [{}]", r.reason, r.trajectory_name);
+        assert_eq!(r.fault_code, code, "{what}");
+        assert!(r.reason.contains(reason), "{what}");
+        assert_eq!(r.trajectory_name, name, "{what}");
+        assert!(
+            (r.library_distance - distance).abs() < 1e-3,
+            "{what}: {}",
+            r.library_distance
+        );
+    };
+    // The entries, at their distances (0: the request is the entry's task).
+    expect(1, 0, "library entry", "front-jump_dx0.300", 0.0);
+    expect(3, 0, "library entry", "yaw-spin_rot90.0", 0.0);
+    expect(4, 0, "library entry", "back-flip_dx-0.300", 0.0);
+    // Between entries: planned (the worker says so first, naming no trajectory yet), 0.03 m from
+    // the 0.4 m entry = 0.3.
+    expect(2, 0, "planning between library entries", "", 0.3);
+    // Far outside: refused, with the reason and the nearest entry's distance (0.6 m = 6).
+    expect(5, 2, "no trajectory in the library fits", "", 6.0);
     let played = run.requests[&2]
         .statuses
         .iter()
@@ -627,25 +588,6 @@ fn a_library_node_answers_plays_and_refuses_a_sequence_over_udpm() {
         "{}",
         played.trajectory_name
     );
-    // Far outside: refused, with the reason and the nearest entry's distance (0.6 m = 6).
-    let r = reply(5);
-    assert_eq!(
-        r.fault_code,
-        JumpStatusLcmt::FAULT_NO_TRAJECTORY,
-        "{}",
-        r.reason
-    );
-    assert!(
-        r.reason.contains("no trajectory in the library fits"),
-        "{}",
-        r.reason
-    );
-    assert!(
-        (r.library_distance - 6.0).abs() < 1e-3,
-        "{}",
-        r.library_distance
-    );
-    assert!(r.trajectory_name.is_empty());
     assert!(
         run.requests[&5]
             .statuses

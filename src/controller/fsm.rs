@@ -863,14 +863,7 @@ impl Controller {
         inp: &TickInput,
         rot: Rotation3<f64>,
     ) -> Option<Reply> {
-        let reply = |accepted, code, detail| {
-            Some(Reply {
-                request_number: req.request_number,
-                accepted,
-                code,
-                detail,
-            })
-        };
+        let reply = reply_for(req.request_number);
         match request::check_number(req.request_number, self.last_request_number) {
             // Acted on once: the same number again is ignored without a reply.
             NumberCheck::Repeat => return None,
@@ -982,14 +975,7 @@ impl Controller {
     /// refused as such even while the robot is busy, and one the library can serve is played only
     /// from stand. The reply comes with the worker's answer ([`Self::handle_answer`]).
     fn library_request(&mut self, req: &JumpRequest) -> Option<Reply> {
-        let reply = |accepted, code, detail| {
-            Some(Reply {
-                request_number: req.request_number,
-                accepted,
-                code,
-                detail,
-            })
-        };
+        let reply = reply_for(req.request_number);
         let query = match RequestQuery::of(req) {
             Ok(q) => q,
             Err(detail) => return reply(false, FaultCode::BadRequest, detail),
@@ -1029,14 +1015,7 @@ impl Controller {
             }
             return None;
         };
-        let reply = |accepted, code, detail| {
-            Some(Reply {
-                request_number: n,
-                accepted,
-                code,
-                detail,
-            })
-        };
+        let reply = reply_for(n);
         if let Answer::Refused { code, detail, .. } = answer {
             self.pending = None;
             return reply(false, code, detail);
@@ -1203,6 +1182,18 @@ impl Controller {
             },
             library_distance: self.pending.map_or(self.active_distance, |_| None),
         }
+    }
+}
+
+/// The request handlers' replies to request `request_number`.
+fn reply_for(request_number: i64) -> impl Fn(bool, FaultCode, Detail) -> Option<Reply> {
+    move |accepted, code, detail| {
+        Some(Reply {
+            request_number,
+            accepted,
+            code,
+            detail,
+        })
     }
 }
 

@@ -22,7 +22,7 @@ use crate::planner::task::{
 use crate::robot::RobotDescription;
 use crate::trajectory::Trajectory;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError, TrySendError};
+use std::sync::mpsc::{self, Receiver, SyncSender, TrySendError};
 use std::time::Instant;
 
 /// Default largest distance (`select::distance`) at which the nearest entry is played as it is:
@@ -273,7 +273,8 @@ impl RequestQuery {
                 MotionPlane::Lateral => (b.y_m, b.width_m),
                 _ => (b.x_m, b.length_m),
             };
-            if !(size > 0.0) {
+            // NaN is refused before the tick gets here (`RequestLimits::check`); > 0 is needed.
+            if size.is_nan() || size <= 0.0 {
                 return bad("jump_request.obstacle_length_m (obstacle_width_m for a side jump): a box along the travel axis must be longer than 0");
             }
             *o = Obstacle {
@@ -634,10 +635,7 @@ impl LibraryWorker {
 
     /// The next answer, if one is ready. Never waits.
     pub fn poll(&self) -> Option<Answer> {
-        match self.answers.try_recv() {
-            Ok(a) => Some(a),
-            Err(TryRecvError::Empty | TryRecvError::Disconnected) => None,
-        }
+        self.answers.try_recv().ok()
     }
 
     /// Gives a plan back to the worker to free; returns it if the queue is full (the caller

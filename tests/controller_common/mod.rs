@@ -314,3 +314,62 @@ pub fn front(n: i64, dx_m: f64) -> JumpRequest {
     r.target_dx_m = dx_m;
     r
 }
+
+/// The controller's state names (`StateId::name`): a `jump_status` sent on a state change or the
+/// 10 Hz beat begins with one and ": ".
+pub const STATE_NAMES: [&str; 7] = [
+    "passive", "stand_up", "stand", "crouch", "jump", "landing", "fault",
+];
+
+/// The state a state status is about (None: the status is a reply to a request).
+pub fn status_state(m: &cheetah_lcm::JumpStatusLcmt) -> Option<&'static str> {
+    STATE_NAMES
+        .iter()
+        .find(|s| m.reason.starts_with(&format!("{s}: ")))
+        .copied()
+}
+
+/// A `jump_status` that answers a request (state statuses begin with the state's name).
+pub fn is_reply(m: &cheetah_lcm::JumpStatusLcmt) -> bool {
+    status_state(m).is_none()
+}
+
+/// A C program built from `lcm-gen -c` of `lcm_files` and `main_c` (in `dir`), linked with liblcm.
+pub fn build_lcm_gen_client(dir: &std::path::Path, lcm_files: &[PathBuf], main_c: &str) -> PathBuf {
+    use std::process::Command;
+    let gen = dir.join("gen");
+    std::fs::create_dir_all(&gen).unwrap();
+    let st = Command::new("lcm-gen")
+        .args(["-c", "--c-cpath"])
+        .arg(&gen)
+        .arg("--c-hpath")
+        .arg(&gen)
+        .args(lcm_files)
+        .status()
+        .expect("lcm-gen (Debian package liblcm-bin)");
+    assert!(st.success(), "lcm-gen failed");
+    let main_path = dir.join("client.c");
+    std::fs::write(&main_path, main_c).unwrap();
+    let exe = dir.join("client");
+    let generated = lcm_files.iter().map(|f| {
+        let stem = f.file_stem().unwrap().to_string_lossy().into_owned();
+        gen.join(format!("{stem}.c"))
+    });
+    let out = Command::new("cc")
+        .arg("-O1")
+        .arg("-I")
+        .arg(&gen)
+        .arg("-o")
+        .arg(&exe)
+        .arg(&main_path)
+        .args(generated)
+        .arg("-llcm")
+        .output()
+        .expect("cc (Debian package gcc or clang)");
+    assert!(
+        out.status.success(),
+        "cc failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    exe
+}

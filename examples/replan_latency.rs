@@ -48,6 +48,11 @@ struct Args {
     generations: Option<usize>,
     #[arg(long)]
     spread: Option<f64>,
+    /// Also write each request's seed-1 replan (without the controller's feed-forward
+    /// compensation, as `jump-library plan` writes a plan) to DIR/<task>.traj.json, for
+    /// `jump-library verify --trajectory` to prove in the closed loop.
+    #[arg(long, value_name = "DIR")]
+    save: Option<PathBuf>,
     /// One JSON object on stdout.
     #[arg(long)]
     json: bool,
@@ -165,6 +170,17 @@ fn main() -> Result<()> {
                 ok += 1;
                 replan_ok += 1;
                 energy.get_or_insert(p.trajectory.energy_j);
+            }
+        }
+        if let Some(dir) = &a.save {
+            let s = ReplanSettings {
+                seed: 1,
+                ..settings.clone()
+            };
+            if let Ok(p) = replan(&robot, &library, q, entry, &s, false, &pool) {
+                std::fs::create_dir_all(dir)?;
+                let file = p.name.trim_start_matches("planned:").to_string() + ".traj.json";
+                p.trajectory.save(&dir.join(file))?;
             }
         }
         let cold = if a.no_cold {

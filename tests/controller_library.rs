@@ -16,6 +16,15 @@ use cheetah_jump::planner::task::MotionKind;
 use controller_common::*;
 use std::time::{Duration, Instant};
 
+/// Sends `req` and returns the reply, which may come in the same tick (the worker can answer
+/// before the tick looks) or a later one.
+fn ask(rig: &mut Rig, req: JumpRequest) -> Reply {
+    match rig.tick_with(Some(req)).reply {
+        Some(r) => r,
+        None => next_reply(rig),
+    }
+}
+
 /// Ticks (the robot standing) until the controller replies, at most 60 s of wall time.
 fn next_reply(rig: &mut Rig) -> Reply {
     let t0 = Instant::now();
@@ -34,10 +43,7 @@ fn next_reply(rig: &mut Rig) -> Reply {
 #[test]
 fn a_request_at_an_entry_plays_it() {
     let mut rig = library_rig(PlayOptions::default());
-    let out = rig.tick_with(Some(front(1, 0.3)));
-    assert!(out.reply.is_none(), "the worker answers, not the tick");
-    assert_eq!(rig.ctrl.pending_request(), Some(1));
-    let r = next_reply(&mut rig);
+    let r = ask(&mut rig, front(1, 0.3));
     assert!(r.accepted, "{}", r.detail);
     let Detail::LibraryEntry {
         entry, distance, ..
@@ -64,8 +70,7 @@ fn a_request_at_an_entry_plays_it() {
 fn requests_the_library_cannot_serve_are_refused_with_the_reason() {
     let mut rig = library_rig(PlayOptions::default());
     // 0.6 m from the 0.3 m entry: distance 6, beyond the reach of 1.5.
-    rig.tick_with(Some(front(1, 0.9)));
-    let r = next_reply(&mut rig);
+    let r = ask(&mut rig, front(1, 0.9));
     assert_eq!((r.accepted, r.code), (false, FaultCode::NoTrajectory));
     match r.detail {
         Detail::TooFarFromLibrary {
@@ -82,8 +87,7 @@ fn requests_the_library_cannot_serve_are_refused_with_the_reason() {
         .contains("no trajectory in the library fits"));
     let mut flip = JumpRequest::new(2, RequestMotion::BackFlip);
     flip.target_pitch_rad = -std::f64::consts::TAU;
-    rig.tick_with(Some(flip));
-    let r = next_reply(&mut rig);
+    let r = ask(&mut rig, flip);
     assert_eq!(r.code, FaultCode::NoTrajectory);
     assert_eq!(
         r.detail,
@@ -108,8 +112,7 @@ fn requests_the_library_cannot_serve_are_refused_with_the_reason() {
 fn a_request_between_entries_is_planned_then_played() {
     let mut rig = library_rig(PlayOptions::default());
     // 0.03 m from the entry: distance 0.3, beyond play_within 0.2.
-    rig.tick_with(Some(front(1, 0.33)));
-    let r = next_reply(&mut rig);
+    let r = ask(&mut rig, front(1, 0.33));
     assert!(r.accepted, "{}", r.detail);
     assert!(
         matches!(r.detail, Detail::Planning { nearest: 0, distance } if (distance - 0.3).abs() < 1e-9),
@@ -138,9 +141,9 @@ fn a_request_between_entries_is_planned_then_played() {
 #[test]
 fn a_cancel_while_planning_keeps_the_robot_standing() {
     let mut rig = library_rig(PlayOptions::default());
-    rig.tick_with(Some(front(1, 0.33)));
-    let r = next_reply(&mut rig);
+    let r = ask(&mut rig, front(1, 0.33));
     assert!(matches!(r.detail, Detail::Planning { .. }), "{}", r.detail);
+    assert_eq!(rig.ctrl.pending_request(), Some(1), "planning");
     let r = rig
         .tick_with(Some(JumpRequest::new(2, RequestMotion::Cancel)))
         .reply

@@ -467,7 +467,7 @@ pub enum Detail {
         motion: MotionKind,
         with_obstacles: bool,
     },
-    /// The library's worker thread is gone or its queue is full.
+    /// The library's worker could not take the request (queue full, thread gone) or failed on it.
     LibraryUnavailable,
 }
 
@@ -615,7 +615,10 @@ impl fmt::Display for Detail {
                     write!(f, "no trajectory in the library fits: the library has no {motion} entry")
                 }
             }
-            LibraryUnavailable => write!(f, "the library's worker is not available (restart the controller)"),
+            LibraryUnavailable => write!(
+                f,
+                "the library's worker could not take or answer the request (its queue full, a failure in planning, or gone)"
+            ),
         }
     }
 }

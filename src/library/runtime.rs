@@ -613,8 +613,23 @@ impl LibraryWorker {
                     };
                     let mut send = |a: Answer| answer_tx.send(a).is_ok();
                     let ctx = (&library, &robot, &opts, compensate, &pool);
+                    // A panic in the planner must not leave the request pending for ever: it is
+                    // refused, and the worker takes the next one.
+                    let chosen = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        choose(ctx, request_number, &query, &mut send)
+                    }));
+                    let alive = match chosen {
+                        Ok(alive) => alive,
+                        Err(_) => answer_tx
+                            .send(Answer::Refused {
+                                request_number,
+                                code: FaultCode::Internal,
+                                detail: Detail::LibraryUnavailable,
+                            })
+                            .is_ok(),
+                    };
                     // The controller is gone: so is the worker.
-                    if !choose(ctx, request_number, &query, &mut send) {
+                    if !alive {
                         return;
                     }
                 }

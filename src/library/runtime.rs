@@ -389,6 +389,7 @@ pub enum ReplanError {
     Setup,
     Infeasible,
     Checker,
+    Invalid,
     Playable,
 }
 
@@ -399,6 +400,9 @@ impl ReplanError {
             ReplanError::Setup => "the planner refused the task",
             ReplanError::Infeasible => "DE found no feasible design near the entries",
             ReplanError::Checker => "the independent checker refused the plan",
+            ReplanError::Invalid => {
+                "the plan breaks a rule of trajectory files (Trajectory::validate)"
+            }
             ReplanError::Playable => "the plan is outside the robot's joint limits",
         }
     }
@@ -479,7 +483,8 @@ pub struct PlannedTrajectory {
 
 /// Plans `q` on `robot` near library entry `nearest`: DE with `settings`, warm-started at
 /// [`warm_start_centre`] (Latin hypercube around it), on `pool`; the design is then generated,
-/// checked by the independent checker (`planner::checker`), compensated like the entries
+/// checked by the independent checker (`planner::checker`) and by the rules of a trajectory file
+/// (`Trajectory::validate`), compensated like the entries
 /// (`compensate`) and checked against the joint limits as the controller checks every trajectory
 /// (`controller::fsm::check_playable`).
 pub fn replan(
@@ -507,6 +512,11 @@ pub fn replan(
     if !crate::planner::checker::check(&traj, robot).passed() {
         return Err(ReplanError::Checker);
     }
+    // What a trajectory file must be to load (`Trajectory::load`), so that the node plays
+    // nothing it would refuse from a file: measured, the checker passes a front flip whose
+    // ab/ad angle steps by 0.11 rad between two frames, which the file's rules refuse.
+    traj.validate("the plan for the request")
+        .map_err(|_| ReplanError::Invalid)?;
     if compensate {
         compensate_feed_forward(&mut traj, robot);
     }

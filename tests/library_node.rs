@@ -637,7 +637,7 @@ fn a_library_node_answers_plays_and_refuses_a_sequence_over_udpm() {
 }
 
 #[test]
-#[ignore = "issue 11 (not every library entry is proved: the unrefined 0.4 m front jump and 90 deg spin miss the judge's limits) and issue 10 (flips do not land in the simulator)"]
+#[ignore = "known to fail: issue 11 (library entries are not yet proved: the unrefined 90 deg spin and the 0.37 m plan made from the 0.4 m entry miss the judge's attitude limit) and issue 10 (flips do not land in the simulator)"]
 fn every_jump_of_the_sequence_lands() {
     let Some(run) = run_sequence() else { return };
     let verdicts = verdicts(&run);

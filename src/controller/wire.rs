@@ -277,6 +277,36 @@ mod tests {
     use super::*;
 
     #[test]
+    fn obstacles_reach_the_request_and_more_than_four_are_refused() {
+        let mut m = JumpRequestLcmt {
+            request_number: 3,
+            motion: JumpRequestLcmt::MOTION_FRONT_JUMP,
+            num_obstacles: 2,
+            obstacle_x_m: vec![0.2, 0.4],
+            obstacle_y_m: vec![0.0, 0.1],
+            obstacle_length_m: vec![0.05, 0.1],
+            obstacle_width_m: vec![1.0, 2.0],
+            obstacle_height_m: vec![0.1, 0.15],
+            ..Default::default()
+        };
+        let r = request_from_lcm(&m);
+        assert_eq!((r.motion, r.num_obstacles), (RequestMotion::FrontJump, 2));
+        assert_eq!(r.obstacles[1].x_m, 0.4f32 as f64);
+        assert_eq!(r.obstacles[1].height_m, 0.15f32 as f64);
+        let five = |v: f32| vec![v; 5];
+        m.num_obstacles = 5;
+        m.obstacle_x_m = five(0.2);
+        m.obstacle_y_m = five(0.0);
+        m.obstacle_length_m = five(0.05);
+        m.obstacle_width_m = five(1.0);
+        m.obstacle_height_m = five(0.1);
+        assert!(matches!(
+            request_from_lcm(&m).motion,
+            RequestMotion::Invalid { reason } if reason.contains("num_obstacles")
+        ));
+    }
+
+    #[test]
     fn the_response_echoes_upstreams_fields() {
         let req = control_mode_request(42, 9.0);
         let r = control_response_to_lcm(&req);

@@ -78,11 +78,11 @@ const SEQUENCE: [(i64, i8, f32, f32, f32, &str); 5] = [
     ),
 ];
 
-fn url() -> String {
-    // A port of our own so that parallel runs in the same namespace do not cross.
+/// A port of our own per sequence so that parallel runs in the same namespace do not cross.
+fn url(run: u32) -> String {
     format!(
         "udpm://239.255.76.67:{}?ttl=0",
-        8800 + std::process::id() % 400
+        8800 + (std::process::id() * 2 + run) % 400
     )
 }
 
@@ -184,8 +184,14 @@ fn run_sequence() -> Option<SequenceRun> {
     if unavailable().is_some() {
         return None;
     }
+    // One sequence at a time (with --include-ignored both tests run), each with its own URL and
+    // directory.
+    static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    static RUNS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let k = RUNS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
     let planner = jump_library_binary().expect("jump-library is built next to cheetah-jump");
-    let dir = std::env::temp_dir().join(format!("cheetah-library-node-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("cheetah-library-node-{}-{k}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let spec = dir.join("spec.yaml");
@@ -249,7 +255,7 @@ fn run_sequence() -> Option<SequenceRun> {
     let client = build_client(&dir);
     let robot = RobotDescription::builtin("mini-cheetah").unwrap();
 
-    let u = url();
+    let u = url(k);
     let lcm = Lcm::new(Some(&u)).unwrap();
     let samples: Rc<RefCell<Vec<TruthSample>>> = Rc::default();
     let s = Rc::clone(&samples);

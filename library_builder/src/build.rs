@@ -162,33 +162,14 @@ fn entry_from_trajectory(
     plan_time_s: f64,
     verdict: &cheetah_jump::judge::Verdict,
 ) -> Entry {
-    let t = &traj.task;
-    let start_height_m = t
-        .start_height_m
-        .or_else(|| traj.frames.first().map(|f| f.com_pos_world_m[2]))
-        .unwrap_or(f64::NAN);
     Entry {
-        name: name.to_string(),
-        file: trajectory_file(name),
-        motion: t.motion,
-        dx_m: t.dx_m,
-        dy_m: t.dy_m,
-        dz_m: t.dz_m,
-        rotation_deg: t.rotation_deg,
-        platform_edge_m: t.platform_edge_m,
-        start_height_m,
-        takeoff: t.takeoff,
-        ground_obstacles: t.ground_obstacles.clone(),
-        aerial_obstacles: t.aerial_obstacles.clone(),
-        energy_j: traj.energy_j,
         seed: Some(seed),
         evaluations: Some(evaluations),
         plan_time_s: Some(plan_time_s),
-        design: traj.design.clone(),
-        design_names: traj.design_names.clone(),
         checksum: Some(checksum),
         touchdown_error_m: verdict.touchdown_error_m,
         rotation_error_rad: verdict.rotation_error_rad,
+        ..Entry::of_trajectory(name, trajectory_file(name), traj)
     }
 }
 

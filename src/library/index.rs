@@ -165,6 +165,39 @@ pub struct Failure {
 pub const CHECKER_LEVEL: usize = crate::planner::model::N_LEVELS;
 
 impl Entry {
+    /// The entry of trajectory `traj` stored at `file` (relative to the library directory) under
+    /// `name`: its task, energy and design; the run that found it and its proof left unset.
+    pub fn of_trajectory(name: &str, file: String, traj: &Trajectory) -> Entry {
+        let t = &traj.task;
+        let start_height_m = t
+            .start_height_m
+            .or_else(|| traj.frames.first().map(|f| f.com_pos_world_m[2]))
+            .unwrap_or(f64::NAN);
+        Entry {
+            name: name.to_string(),
+            file,
+            motion: t.motion,
+            dx_m: t.dx_m,
+            dy_m: t.dy_m,
+            dz_m: t.dz_m,
+            rotation_deg: t.rotation_deg,
+            platform_edge_m: t.platform_edge_m,
+            start_height_m,
+            takeoff: t.takeoff,
+            ground_obstacles: t.ground_obstacles.clone(),
+            aerial_obstacles: t.aerial_obstacles.clone(),
+            energy_j: traj.energy_j,
+            seed: None,
+            evaluations: None,
+            plan_time_s: None,
+            design: traj.design.clone(),
+            design_names: traj.design_names.clone(),
+            checksum: None,
+            touchdown_error_m: None,
+            rotation_error_rad: None,
+        }
+    }
+
     /// The entry was proved in the closed loop when it was built (an index written before the
     /// build proved its entries has no proof).
     pub fn proved(&self) -> bool {

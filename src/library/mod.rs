@@ -1,9 +1,12 @@
 //! The pre-motion library (paper, section III-E): many jumps planned offline from a spec
-//! ([`spec`]), stored as trajectory files with a YAML index sorted by energy ([`index`]), and the
-//! selector that picks the entry to play for a request at run time ([`select`]). The build, which
-//! proves every entry in the closed loop, is `jump-library build` (`library_builder/src/build.rs`:
-//! it needs the simulator, which this crate does not depend on). Format: `docs/library-format.md`.
+//! ([`spec`]), stored as trajectory files with a YAML index sorted by energy ([`index`]), the
+//! selector that picks the entry to play for a request ([`select`]), and the library at run time:
+//! loaded for play, chosen from and planned between off the control tick ([`runtime`]). The build,
+//! which proves every entry in the closed loop, is `jump-library build`
+//! (`library_builder/src/build.rs`: it needs the simulator, which this crate does not depend on).
+//! Format: `docs/library-format.md`.
 pub mod index;
+pub mod runtime;
 pub mod select;
 pub mod spec;
 

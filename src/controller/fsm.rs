@@ -15,9 +15,11 @@ use super::stand::Stand;
 use super::stand_up::StandUp;
 use super::{
     Detail, FaultCode, JumpRequest, LegCommand, Reply, RequestMotion, StateId, Status, TickInput,
-    TickOutput, WireState, NUM_JOINTS,
+    TickOutput, TrajectoryRef, WireState, NUM_JOINTS,
 };
+use crate::library::runtime::{Answer, LibraryWorker, PlannedTrajectory, Repertoire, RequestQuery};
 use crate::robot::{LegKinematics, RobotDescription, NUM_LEGS};
+use crate::trajectory::Trajectory;
 use nalgebra::{Matrix3, Rotation3};
 
 /// Smallest normal force of a foot the body controllers count as in contact, N.
@@ -362,12 +364,64 @@ struct Fixed {
     inertia_body_kg_m2: Matrix3<f64>,
     stand_height_m: f64,
     playable: Option<Box<dyn Playable>>,
-    first_frame_q_rad: [f64; NUM_JOINTS],
+    /// The library's trajectories and names, in index order (`Controller::with_library`).
+    library: Option<LibraryTrajectories>,
     request_limits: RequestLimits,
 }
 
+/// The library's entries as the controller plays them.
+struct LibraryTrajectories {
+    trajectories: Vec<Trajectory>,
+    names: Vec<String>,
+}
+
+/// The trajectory `which` names: the loaded one, a library entry or the plan for a request.
+fn active_playable<'a>(
+    fixed: &'a Fixed,
+    planned: &'a Option<Box<PlannedTrajectory>>,
+    which: TrajectoryRef,
+) -> Option<&'a dyn Playable> {
+    match which {
+        TrajectoryRef::None => None,
+        TrajectoryRef::Loaded => fixed.playable.as_deref(),
+        TrajectoryRef::Entry(i) => fixed
+            .library
+            .as_ref()
+            .and_then(|l| l.trajectories.get(i as usize))
+            .map(|t| t as &dyn Playable),
+        TrajectoryRef::Planned(_) => planned.as_deref().map(|p| &p.trajectory as &dyn Playable),
+    }
+}
+
+/// The joint angles of a trajectory's first frame (what the crouch ramps to).
+fn first_frame_q_rad(p: Option<&dyn Playable>) -> [f64; NUM_JOINTS] {
+    let mut s = PlaybackSample::default();
+    match p {
+        Some(p) => {
+            p.sample(0.0, &mut s);
+            s.joints.q_rad
+        }
+        None => [0.0; NUM_JOINTS],
+    }
+}
+
+/// A library request the worker has not answered for good yet.
+#[derive(Clone, Copy, Debug)]
+struct Pending {
+    request_number: i64,
+    motion: RequestMotion,
+    /// Planning between entries (from the nearest, its distance).
+    planning: Option<(u32, f64)>,
+}
+
 impl Fixed {
-    fn ctx(&self, rot: Rotation3<f64>, inputs_fresh: bool, faults: u32) -> Ctx<'_> {
+    fn ctx<'a>(
+        &'a self,
+        playable: Option<&'a dyn Playable>,
+        rot: Rotation3<f64>,
+        inputs_fresh: bool,
+        faults: u32,
+    ) -> Ctx<'a> {
         Ctx {
             cfg: &self.cfg,
             kin: &self.kin,
@@ -379,7 +433,7 @@ impl Fixed {
             mass_kg: self.mass_kg,
             inertia_body_kg_m2: self.inertia_body_kg_m2,
             stand_height_m: self.stand_height_m,
-            playable: self.playable.as_deref(),
+            playable,
             tilt_rad: safety::tilt_from_upright(&rot),
             rot,
             inputs_fresh,
@@ -402,6 +456,15 @@ pub struct Controller {
     torque_clamps: u64,
     /// The body controllers' force distribution (built once, solved without allocating).
     qp: ForceQp,
+    /// The library's worker thread (`with_library`), the request it works on, the plan it made
+    /// for the last planned request, and a plan it could not take back to free.
+    worker: Option<LibraryWorker>,
+    pending: Option<Pending>,
+    planned: Option<Box<PlannedTrajectory>>,
+    kept: Option<Box<PlannedTrajectory>>,
+    /// The trajectory a request plays (and its distance from the request in the library).
+    active: TrajectoryRef,
+    active_distance: Option<f64>,
 }
 
 impl Controller {
@@ -413,25 +476,76 @@ impl Controller {
         cfg: ControllerConfig,
         playable: Option<Box<dyn Playable>>,
     ) -> Result<Self, ControllerError> {
-        cfg.validate()?;
         let bounds = JointBounds::from_robot(robot);
-        let mut first_frame_q_rad = [0.0; NUM_JOINTS];
         if let Some(p) = playable.as_deref() {
             check_playable(p, &bounds)?;
-            let mut s = PlaybackSample::default();
-            p.sample(0.0, &mut s);
-            first_frame_q_rad = s.joints.q_rad;
         }
+        let friction = playable.as_deref().map(|p| p.ground_friction());
+        let active = if playable.is_some() {
+            TrajectoryRef::Loaded
+        } else {
+            TrajectoryRef::None
+        };
+        let mut c = Self::build(robot, cfg, playable, None, friction)?;
+        c.active = active;
+        Ok(c)
+    }
+
+    /// A controller that plays `repertoire` (`library::runtime::Repertoire::load`): each
+    /// `jump_request` goes to `worker`, which picks the nearest entry (or plans between entries,
+    /// or refuses) off the tick; the tick plays its answer. Every entry's trajectory is checked
+    /// as `new` checks one (finite, inside the joint limits at every millisecond), and the entries
+    /// must share one ground friction (the force QP is built for it); a refusal names the entry's
+    /// file.
+    pub fn with_library(
+        robot: &RobotDescription,
+        cfg: ControllerConfig,
+        repertoire: Repertoire,
+        worker: LibraryWorker,
+    ) -> Result<Self, ControllerError> {
+        let bounds = JointBounds::from_robot(robot);
+        let lib = &repertoire.library;
+        let friction = repertoire.trajectories.first().map(|t| t.ground_friction());
+        for (e, t) in lib.index.entries.iter().zip(&repertoire.trajectories) {
+            let in_file = |source| ControllerError::InFile {
+                path: lib.file_path(e),
+                source: Box::new(source),
+            };
+            check_playable(t, &bounds).map_err(in_file)?;
+            if Some(t.ground_friction()) != friction {
+                return Err(in_file(ControllerError::Trajectory(format!(
+                    "planned for ground friction {}, the library's first entry for {}: one controller plays one ground",
+                    t.ground_friction(),
+                    friction.unwrap_or_default()
+                ))));
+            }
+        }
+        let names = lib.index.entries.iter().map(|e| e.name.clone()).collect();
+        let library = LibraryTrajectories {
+            trajectories: repertoire.trajectories,
+            names,
+        };
+        let mut c = Self::build(robot, cfg, None, Some(library), friction)?;
+        c.worker = Some(worker);
+        Ok(c)
+    }
+
+    fn build(
+        robot: &RobotDescription,
+        cfg: ControllerConfig,
+        playable: Option<Box<dyn Playable>>,
+        library: Option<LibraryTrajectories>,
+        ground_friction: Option<f64>,
+    ) -> Result<Self, ControllerError> {
+        cfg.validate()?;
+        let bounds = JointBounds::from_robot(robot);
         let stand_q_rad = std::array::from_fn(|i| robot.stand_q_rad[i % 3]);
         let kin = LegKinematics::new(robot);
         let stand_height_m = -kin
             .foot_pos_hip(0, &nalgebra::Vector3::from(robot.stand_q_rad))
             .z;
-        let ground_friction = playable
-            .as_deref()
-            .map_or(crate::planner::task::DEFAULT_GROUND_FRICTION, |p| {
-                p.ground_friction()
-            });
+        let ground_friction =
+            ground_friction.unwrap_or(crate::planner::task::DEFAULT_GROUND_FRICTION);
         let qp = ForceQp::new(cfg.friction_fraction * ground_friction, FZ_MIN_N).map_err(|e| {
             ControllerError::Config {
                 field: "friction_fraction",
@@ -453,7 +567,7 @@ impl Controller {
                 bounds,
                 stand_q_rad,
                 playable,
-                first_frame_q_rad,
+                library,
                 request_limits: RequestLimits::for_robot(robot),
                 cfg,
             },
@@ -465,6 +579,12 @@ impl Controller {
             active_request: 0,
             faults: 0,
             torque_clamps: 0,
+            worker: None,
+            pending: None,
+            planned: None,
+            kept: None,
+            active: TrajectoryRef::None,
+            active_distance: None,
         })
     }
 
@@ -480,8 +600,36 @@ impl Controller {
         &self.fixed.bounds
     }
 
+    /// The trajectory the last request plays (the loaded one before any).
     pub fn playable(&self) -> Option<&dyn Playable> {
-        self.fixed.playable.as_deref()
+        active_playable(&self.fixed, &self.planned, self.active)
+    }
+
+    /// The name of a library entry or a planned trajectory (`Status::trajectory`); None for the
+    /// loaded trajectory (the node knows its file) and for none.
+    pub fn trajectory_name(&self, which: TrajectoryRef) -> Option<&str> {
+        match which {
+            TrajectoryRef::Entry(i) => self
+                .fixed
+                .library
+                .as_ref()
+                .and_then(|l| l.names.get(i as usize))
+                .map(String::as_str),
+            TrajectoryRef::Planned(n) if which == self.active || n == self.active_request => {
+                self.planned.as_deref().map(|p| p.name.as_str())
+            }
+            _ => None,
+        }
+    }
+
+    /// The library's entry names in index order (empty without a library).
+    pub fn library_names(&self) -> &[String] {
+        self.fixed.library.as_ref().map_or(&[], |l| &l.names)
+    }
+
+    /// The library request waiting for the worker's answer (its reply comes then).
+    pub fn pending_request(&self) -> Option<i64> {
+        self.pending.map(|p| p.request_number)
     }
 
     /// The last request number acted on (None before any): the node's `--auto-jump` sends the
@@ -526,18 +674,28 @@ impl Controller {
             self.fault(&inp, FaultCode::StaleInput, detail, false);
         }
 
-        // 2. Requests.
+        // 2. Requests, then (if no request was answered this tick) the library worker's next
+        // answer: one reply per tick.
         if let Some(req) = inp.request {
             out.reply = self.handle_request(&req, &inp, rot_m);
+        }
+        if out.reply.is_none() {
+            if let Some(answer) = self.worker.as_ref().and_then(|w| w.poll()) {
+                out.reply = self.handle_answer(answer, &inp, rot_m);
+            }
         }
 
         // 3. The state's command (a transition runs the new state's first tick at once).
         let mut cmd = LegCommand::zero_torque();
         let mut detail = Detail::None;
         for _ in 0..4 {
-            let ctx = self
-                .fixed
-                .ctx(rot_m, stale.is_none() && rot.is_some(), self.faults);
+            let playable = active_playable(&self.fixed, &self.planned, self.active);
+            let ctx = self.fixed.ctx(
+                playable,
+                rot_m,
+                stale.is_none() && rot.is_some(),
+                self.faults,
+            );
             let step = match &mut self.state {
                 State::Passive(s) => s.run(&ctx, &inp, &mut cmd),
                 State::StandUp(s) => s.run(&ctx, &inp, &mut cmd),
@@ -609,11 +767,13 @@ impl Controller {
     }
 
     fn ctx(&self, rot: Rotation3<f64>, inputs_fresh: bool) -> Ctx<'_> {
-        self.fixed.ctx(rot, inputs_fresh, self.faults)
+        let playable = active_playable(&self.fixed, &self.planned, self.active);
+        self.fixed.ctx(playable, rot, inputs_fresh, self.faults)
     }
 
     fn run_fault(&mut self, inp: &TickInput, rot: Rotation3<f64>, cmd: &mut LegCommand) -> Detail {
-        let ctx = self.fixed.ctx(rot, false, self.faults);
+        let playable = active_playable(&self.fixed, &self.planned, self.active);
+        let ctx = self.fixed.ctx(playable, rot, false, self.faults);
         match &mut self.state {
             State::Fault(f) => f.run(&ctx, inp, cmd).detail,
             _ => Detail::None,
@@ -657,7 +817,7 @@ impl Controller {
                 &ctx,
                 inp,
                 &self.last_q_des_rad,
-                &self.fixed.first_frame_q_rad,
+                &first_frame_q_rad(ctx.playable),
             )),
             (StateId::Jump, _) => State::Jump(Jump::enter(&ctx, inp)),
             (StateId::Landing, prev) => {
@@ -703,14 +863,7 @@ impl Controller {
         inp: &TickInput,
         rot: Rotation3<f64>,
     ) -> Option<Reply> {
-        let reply = |accepted, code, detail| {
-            Some(Reply {
-                request_number: req.request_number,
-                accepted,
-                code,
-                detail,
-            })
-        };
+        let reply = reply_for(req.request_number);
         match request::check_number(req.request_number, self.last_request_number) {
             // Acted on once: the same number again is ignored without a reply.
             NumberCheck::Repeat => return None,
@@ -749,6 +902,7 @@ impl Controller {
             }
             // Passive is always allowed, as upstream's mode 0: zero torque, held until a stand.
             RequestMotion::Passive => {
+                self.pending = None;
                 self.state = State::Passive(Passive::held());
                 return reply(true, FaultCode::None, Detail::PassiveRequested);
             }
@@ -775,6 +929,10 @@ impl Controller {
             };
         }
         if req.motion == RequestMotion::Cancel {
+            // A request the library's worker still works on: its answer will be ignored.
+            if self.pending.take().is_some() {
+                return reply(true, FaultCode::None, Detail::Cancelled);
+            }
             if state == StateId::Crouch {
                 self.crouch_to_stand(inp, rot);
                 return reply(true, FaultCode::None, Detail::Cancelled);
@@ -783,6 +941,9 @@ impl Controller {
         }
         if let Some(detail) = self.fixed.request_limits.check(req) {
             return reply(false, FaultCode::BadRequest, detail);
+        }
+        if self.worker.is_some() {
+            return self.library_request(req);
         }
         if state != StateId::Stand {
             return reply(false, FaultCode::Busy, Detail::NotReady { state });
@@ -801,19 +962,170 @@ impl Controller {
                 },
             );
         }
-        self.active_request = req.request_number;
-        let ctx = self.ctx(rot, true);
-        self.state = State::Crouch(Crouch::enter(
-            &ctx,
-            inp,
-            &self.last_q_des_rad,
-            &self.fixed.first_frame_q_rad,
-        ));
+        self.start_crouch(req.request_number, TrajectoryRef::Loaded, None, inp, rot);
         reply(
             true,
             FaultCode::None,
             Detail::Accepted { motion: req.motion },
         )
+    }
+
+    /// A jump request with a library: mapped to the selector's query here (a malformed request is
+    /// refused at once) and handed to the worker, in any state: a request no trajectory fits is
+    /// refused as such even while the robot is busy, and one the library can serve is played only
+    /// from stand. The reply comes with the worker's answer ([`Self::handle_answer`]).
+    fn library_request(&mut self, req: &JumpRequest) -> Option<Reply> {
+        let reply = reply_for(req.request_number);
+        let query = match RequestQuery::of(req) {
+            Ok(q) => q,
+            Err(detail) => return reply(false, FaultCode::BadRequest, detail),
+        };
+        if self.pending.is_some() {
+            return reply(false, FaultCode::Busy, Detail::Choosing);
+        }
+        let submitted = self
+            .worker
+            .as_ref()
+            .is_some_and(|w| w.submit(req.request_number, query));
+        if !submitted {
+            return reply(false, FaultCode::Internal, Detail::LibraryUnavailable);
+        }
+        self.pending = Some(Pending {
+            request_number: req.request_number,
+            motion: req.motion,
+            planning: None,
+        });
+        None
+    }
+
+    /// The library worker's answer to the pending request: play the entry or the plan it names
+    /// (crouch, then the jump), say that it plans, or pass its refusal on. An answer to a request
+    /// no longer pending (cancelled, or the robot left stand) is dropped; a plan in it goes back
+    /// to the worker to be freed.
+    fn handle_answer(
+        &mut self,
+        answer: Answer,
+        inp: &TickInput,
+        rot: Rotation3<f64>,
+    ) -> Option<Reply> {
+        let n = answer.request_number();
+        let Some(pending) = self.pending.filter(|p| p.request_number == n) else {
+            if let Answer::Planned { plan, .. } = answer {
+                self.recycle(plan);
+            }
+            return None;
+        };
+        let reply = reply_for(n);
+        if let Answer::Refused { code, detail, .. } = answer {
+            self.pending = None;
+            return reply(false, code, detail);
+        }
+        let state = self.state.id();
+        if state != StateId::Stand {
+            self.pending = None;
+            if let Answer::Planned { plan, .. } = answer {
+                self.recycle(plan);
+            }
+            return reply(false, FaultCode::Busy, Detail::NotReady { state });
+        }
+        let motion = pending.motion;
+        match answer {
+            Answer::Refused { .. } => None,
+            Answer::Planning {
+                nearest, distance, ..
+            } => {
+                let nearest = nearest as u32;
+                self.pending = Some(Pending {
+                    planning: Some((nearest, distance)),
+                    ..pending
+                });
+                reply(
+                    true,
+                    FaultCode::None,
+                    Detail::Planning { nearest, distance },
+                )
+            }
+            Answer::Entry {
+                entry,
+                distance,
+                why,
+                ..
+            } => {
+                let count = self
+                    .fixed
+                    .library
+                    .as_ref()
+                    .map_or(0, |l| l.trajectories.len());
+                if entry >= count {
+                    self.pending = None;
+                    return reply(false, FaultCode::Internal, Detail::LibraryUnavailable);
+                }
+                let entry = entry as u32;
+                self.start_crouch(n, TrajectoryRef::Entry(entry), Some(distance), inp, rot);
+                let detail = match why {
+                    None => Detail::LibraryEntry {
+                        motion,
+                        entry,
+                        distance,
+                    },
+                    Some(why) => Detail::NearestAfterFailedPlan {
+                        motion,
+                        entry,
+                        distance,
+                        why,
+                    },
+                };
+                reply(true, FaultCode::None, detail)
+            }
+            Answer::Planned { plan, .. } => {
+                let detail = Detail::PlannedForRequest {
+                    motion,
+                    nearest: plan.nearest as u32,
+                    distance: plan.distance,
+                    plan_s: plan.plan_s,
+                };
+                let distance = plan.distance;
+                if let Some(old) = self.planned.replace(plan) {
+                    self.recycle(old);
+                }
+                self.start_crouch(n, TrajectoryRef::Planned(n), Some(distance), inp, rot);
+                reply(true, FaultCode::None, detail)
+            }
+        }
+    }
+
+    /// Accepted: crouch towards the first frame of `which`, then play it.
+    fn start_crouch(
+        &mut self,
+        request_number: i64,
+        which: TrajectoryRef,
+        distance: Option<f64>,
+        inp: &TickInput,
+        rot: Rotation3<f64>,
+    ) {
+        self.pending = None;
+        self.active = which;
+        self.active_distance = distance;
+        self.active_request = request_number;
+        let ctx = self.ctx(rot, true);
+        self.state = State::Crouch(Crouch::enter(
+            &ctx,
+            inp,
+            &self.last_q_des_rad,
+            &first_frame_q_rad(ctx.playable),
+        ));
+    }
+
+    /// A plan no longer played goes back to the worker to be freed off the tick (kept here if
+    /// the worker's queue is full).
+    fn recycle(&mut self, plan: Box<PlannedTrajectory>) {
+        let back = match &self.worker {
+            Some(w) => w.recycle(plan),
+            None => Some(plan),
+        };
+        if back.is_some() {
+            self.kept = back;
+        }
     }
 
     /// A cancelled crouch: back to stand from the last command.
@@ -823,13 +1135,10 @@ impl Controller {
     }
 
     fn status(&self, detail: Detail) -> Status {
-        let duration = self
-            .fixed
-            .playable
-            .as_deref()
-            .map_or(0.0, |p| p.duration_s());
+        let duration = self.playable().map_or(0.0, |p| p.duration_s());
         let (wire_state, progress, fault_code) = match &self.state {
             State::Passive(_) | State::StandUp(_) => (WireState::Idle, 0.0, FaultCode::None),
+            State::Stand(_) if self.pending.is_some() => (WireState::Prepare, 0.0, FaultCode::None),
             State::Stand(s) if s.after_jump => (WireState::Done, 1.0, FaultCode::None),
             State::Stand(_) => (WireState::Idle, 0.0, FaultCode::None),
             State::Crouch(_) => (WireState::Prepare, 0.0, FaultCode::None),
@@ -849,8 +1158,12 @@ impl Controller {
             State::Landing(_) => (WireState::Landing, 1.0, FaultCode::None),
             State::Fault(f) => (WireState::Fault, 0.0, f.code),
         };
-        let detail = match &self.state {
-            State::Fault(f) => f.detail,
+        let detail = match (&self.state, self.pending) {
+            (State::Fault(f), _) => f.detail,
+            (State::Stand(_), Some(p)) => match p.planning {
+                Some((nearest, distance)) => Detail::Planning { nearest, distance },
+                None => Detail::Choosing,
+            },
             _ => detail,
         };
         Status {
@@ -862,12 +1175,32 @@ impl Controller {
             detail,
             faults: self.faults,
             torque_clamps: self.torque_clamps,
+            // While the library chooses, no trajectory is the request's yet.
+            trajectory: match self.pending {
+                Some(_) => TrajectoryRef::None,
+                None => self.active,
+            },
+            library_distance: self.pending.map_or(self.active_distance, |_| None),
         }
     }
 }
 
-/// The trajectory is finite and inside the joint limits at every millisecond (and at its end).
-fn check_playable(p: &dyn Playable, bounds: &JointBounds) -> Result<(), ControllerError> {
+/// The request handlers' replies to request `request_number`.
+fn reply_for(request_number: i64) -> impl Fn(bool, FaultCode, Detail) -> Option<Reply> {
+    move |accepted, code, detail| {
+        Some(Reply {
+            request_number,
+            accepted,
+            code,
+            detail,
+        })
+    }
+}
+
+/// The trajectory is finite and inside the joint limits at every millisecond (and at its end):
+/// the check of every trajectory the controller plays, run before it is handed over (at start,
+/// and on the library's worker for a plan made for a request).
+pub fn check_playable(p: &dyn Playable, bounds: &JointBounds) -> Result<(), ControllerError> {
     let duration = p.duration_s();
     if !(duration.is_finite() && duration >= 0.0) {
         return Err(ControllerError::Trajectory(format!(

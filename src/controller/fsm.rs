@@ -150,10 +150,13 @@ impl Default for ControllerConfig {
             attitude_tol_rad: 1.0,
             landing_tilt_limit_rad: 1.2,
             joint_limit_margin_rad: 0.3,
+            // Position gains twice the attitude's share: on the one pair of feet of the two-feet
+            // phase the CoM drifts from its plan otherwise (survey --seeds 5: 32 of 72 feasible
+            // plans land against 27 of 72 at kp 60, kd 12; docs/controller.md).
             stance_control: BodyControl {
                 enabled: true,
-                kp_pos_1_s2: [60.0, 60.0, 60.0],
-                kd_vel_1_s: [12.0, 12.0, 12.0],
+                kp_pos_1_s2: [120.0, 120.0, 120.0],
+                kd_vel_1_s: [20.0, 20.0, 20.0],
                 kp_rot_1_s2: [80.0, 80.0, 80.0],
                 kd_omega_1_s: [12.0, 12.0, 12.0],
                 fz_max_n: 300.0,

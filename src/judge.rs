@@ -32,6 +32,38 @@ pub const LIMITS: LandingLimits = LandingLimits {
     rate_at_rest_rad_s: 0.2,
 };
 
+/// The fraction of the touchdown limits within which a landing proved in process also lands over
+/// the network: the f32 wire and the two nodes' timing move the touchdown by millimetres and
+/// hundredths of a radian, so a proof at the edge of a limit lands there half the time.
+/// Refinement aims inside it; the udpm tests hold to landing the entries proved inside it.
+pub const WIRE_MARGIN: f64 = 0.5;
+
+impl LandingLimits {
+    /// The larger of the touchdown errors over their limits (infinite for a missing error).
+    pub fn worst_fraction(
+        &self,
+        touchdown_error_m: Option<f64>,
+        rotation_error_rad: Option<f64>,
+    ) -> f64 {
+        let e = touchdown_error_m.unwrap_or(f64::INFINITY) / self.position_m;
+        let r = rotation_error_rad.unwrap_or(f64::INFINITY) / self.attitude_rad;
+        // NaN compares false: a NaN error is never within a margin.
+        if e.is_nan() || r.is_nan() {
+            return f64::INFINITY;
+        }
+        e.max(r)
+    }
+
+    /// Both touchdown errors within [`WIRE_MARGIN`] of the limits.
+    pub fn within_wire_margin(
+        &self,
+        touchdown_error_m: Option<f64>,
+        rotation_error_rad: Option<f64>,
+    ) -> bool {
+        self.worst_fraction(touchdown_error_m, rotation_error_rad) <= WIRE_MARGIN
+    }
+}
+
 /// One sample of the ground truth, one per control tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TruthSample {

@@ -1,7 +1,7 @@
 //! The one judge of "landed" on synthetic runs whose answers are known: a hop that lands exactly on
 //! its target, one that lands long, one that does not turn although a flip was asked for, one that
-//! never jumps, one that is still moving at the end and one with a fault.
-use cheetah_jump::judge::{judge, RunFacts, TruthSample, LIMITS};
+//! never jumps, one that is still moving at the end and one with a fault; and the wire margin of a proof.
+use cheetah_jump::judge::{judge, RunFacts, TruthSample, LIMITS, WIRE_MARGIN};
 use cheetah_jump::planner::model::Phase;
 use cheetah_jump::planner::task::{MotionKind, Task};
 use cheetah_jump::trajectory::{
@@ -193,4 +193,20 @@ fn no_jump_a_fault_or_motion_at_the_end_is_not_landed() {
         "{:?}",
         v.problems
     );
+}
+
+#[test]
+fn the_wire_margin_holds_errors_inside_its_fraction_of_the_limits_and_never_a_missing_or_nan_one() {
+    let l = LIMITS;
+    let m = WIRE_MARGIN;
+    // Each error alone decides: the worse of the two fractions.
+    assert!(l.within_wire_margin(Some(0.99 * m * l.position_m), Some(0.0)));
+    assert!(!l.within_wire_margin(Some(1.01 * m * l.position_m), Some(0.0)));
+    assert!(!l.within_wire_margin(Some(0.0), Some(1.01 * m * l.attitude_rad)));
+    let f = l.worst_fraction(Some(0.5 * l.position_m), Some(0.25 * l.attitude_rad));
+    assert!((f - 0.5).abs() < 1e-12, "{f}");
+    // A proof without a touchdown, or with a NaN error, is never inside the margin.
+    assert!(!l.within_wire_margin(None, Some(0.0)));
+    assert!(!l.within_wire_margin(Some(f64::NAN), Some(0.0)));
+    assert!(!l.within_wire_margin(Some(0.0), Some(f64::NAN)));
 }

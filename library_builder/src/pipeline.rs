@@ -33,10 +33,6 @@ const REFINE_GENERATIONS: usize = 80;
 const REFINE_SPREAD: f64 = 0.05;
 /// The parts of a refinement step tried in turn when the aimed task has no feasible design.
 const REFINE_STEP_FRACTIONS: [f64; 3] = [1.0, 0.5, 0.25];
-/// Refinement goes on until the touchdown errors are within this fraction of the judge's limits,
-/// so that a plan proved in process also lands over the network (whose f32 wire and timing move
-/// the touchdown by a few millimetres and hundredths of a radian).
-const REFINE_MARGIN: f64 = 0.5;
 
 /// The closed loop a plan is proved in, and whether a plan that does not land is refined there.
 pub struct Proof<'a> {
@@ -155,9 +151,12 @@ fn prove(
     })
 }
 
-/// Landed with the errors inside [`REFINE_MARGIN`] of the limits.
+/// Landed with the errors inside the judge's wire margin (`judge::WIRE_MARGIN`): refinement goes
+/// on until then, so that a plan proved in process also lands over the network.
 fn settled(v: &Verdict) -> bool {
-    v.landed && miss(v).1 <= REFINE_MARGIN
+    v.landed
+        && v.limits
+            .within_wire_margin(v.touchdown_error_m, v.rotation_error_rad)
 }
 
 /// A proved plan: its trajectory, the checker's report, the closed loop's verdict.
@@ -166,9 +165,11 @@ type Proved = (Trajectory, CheckReport, Verdict);
 /// How far a verdict is from landing, for keeping the best plan: landed first, then the larger of
 /// the position error over its limit and the rotation error over its limit.
 pub fn miss(v: &Verdict) -> (bool, f64) {
-    let e = v.touchdown_error_m.unwrap_or(f64::INFINITY) / v.limits.position_m;
-    let r = v.rotation_error_rad.unwrap_or(f64::INFINITY) / v.limits.attitude_rad;
-    (!v.landed, e.max(r))
+    (
+        !v.landed,
+        v.limits
+            .worst_fraction(v.touchdown_error_m, v.rotation_error_rad),
+    )
 }
 
 /// The touchdown's signed errors: along the travel axis (m) and about the rotation axis (rad).

@@ -1,7 +1,8 @@
 //! What every binary of the workspace does the same way at its command line: the one check of a
 //! number flag (finite and inside the flag's range, the flag named in the error, as clap's own
-//! errors do), and the stop on SIGINT or SIGTERM (a flag that the run loop polls, so that a
-//! signalled run ends as one that reached its `--duration`: files closed, summary printed).
+//! errors do), the stop on SIGINT or SIGTERM (a flag that the run loop polls, so that a
+//! signalled run ends as one that reached its `--duration`: files closed, summary printed), and a
+//! node's events (one line each, text or JSON) and exit status.
 use std::ffi::OsStr;
 use std::fmt;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -171,6 +172,38 @@ pub fn stop_note(signal: Option<i32>) -> String {
             signal_exit_status(s)
         )
     })
+}
+
+/// The events of a node (`cheetah-jump`, `cheetah-sim`): one line each, `[KIND] text`, or with
+/// `--json` one JSON object `{"event": KIND, ...fields}`.
+///
+/// Both forms go to stdout: an event is the node's output, the record of its run, whoever reads
+/// it (a person, `scripts/demo`, the tests), and stderr is left to what went wrong (the
+/// `BINARY: error: ...` of [`node_exit`], warnings); `>run.jsonl` keeps the whole run and `2>`
+/// only its failures, in either form.
+#[derive(Clone, Copy, Debug)]
+pub struct Events {
+    pub json: bool,
+}
+
+impl Events {
+    /// Prints event `kind`: `text` for a person, or `fields` (an object, or null for none) with
+    /// `"event": kind` as JSON. A closed stdout (the reader went away) must not stop or panic the
+    /// node, so a failed write is ignored.
+    pub fn event(&self, kind: &str, text: &str, fields: serde_json::Value) {
+        use std::io::Write as _;
+        let mut out = std::io::stdout().lock();
+        let _ = if self.json {
+            let mut v = match fields {
+                serde_json::Value::Object(o) => o,
+                _ => serde_json::Map::new(),
+            };
+            v.insert("event".into(), kind.into());
+            writeln!(out, "{}", serde_json::Value::Object(v))
+        } else {
+            writeln!(out, "[{kind}] {text}")
+        };
+    }
 }
 
 /// A node's exit: 0 when it ended by itself, 128 + the signal that stopped it cleanly, 1 with

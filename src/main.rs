@@ -7,7 +7,9 @@
 //! channels included, is `cheetah_jump::controller::wire` (the in-process closed loop of
 //! `jump-library verify` uses it too).
 use anyhow::{bail, Context, Result};
-use cheetah_jump::cli::{node_exit, signal_exit_status, signal_name, stop_note, FloatRange, Stop};
+use cheetah_jump::cli::{
+    node_exit, signal_exit_status, signal_name, stop_note, Events, FloatRange, Stop,
+};
 use cheetah_jump::controller::compensation::compensate_feed_forward;
 use cheetah_jump::controller::request::RequestSlot;
 use cheetah_jump::controller::wire::{
@@ -30,7 +32,6 @@ use cheetah_lcm::{
 };
 use clap::Parser;
 use std::cell::RefCell;
-use std::io::Write as _;
 use std::path::PathBuf;
 use std::rc::Rc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -64,7 +65,8 @@ const REQUEST_QUEUE: usize = 4096;
              (control_mode 0 passive, 1/3/6 stand, 9 back flip, 11 front jump; answered on \
              interface_response); publishes leg_control_command, \
              jump_status (see docs/controller.md, docs/lcm.md).",
-    after_help = "Exit status: 0 at --duration, 1 on an error, 128 + the signal when stopped by \
+    after_help = "Exit status: 0 at --duration, 1 on an error, 2 on a usage error (a flag unknown, \
+                  missing or out of range), 128 + the signal when stopped by \
                   SIGINT (130) or SIGTERM (143), after the summary; a second signal ends it at once."
 )]
 struct Args {
@@ -135,7 +137,8 @@ struct Args {
     /// SIGTERM).
     #[arg(long, value_name = "S", value_parser = DURATION_S, allow_negative_numbers = true)]
     duration: Option<f64>,
-    /// Machine-readable output: one JSON object per line on stdout.
+    /// Events as JSON, one object per line on stdout [default: one `[event] text` line each on
+    /// stdout].
     #[arg(long)]
     json: bool,
 }
@@ -144,26 +147,6 @@ fn now_us() -> i64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_micros() as i64)
-}
-
-/// Text or JSON lines on stdout.
-struct Out {
-    json: bool,
-}
-
-impl Out {
-    fn event(&self, kind: &str, text: &str, fields: serde_json::Value) {
-        if self.json {
-            let mut v = serde_json::json!({ "event": kind });
-            if let (Some(o), serde_json::Value::Object(f)) = (v.as_object_mut(), fields) {
-                o.extend(f);
-            }
-            // A closed stdout (the reader went away) must not stop or panic the node.
-            let _ = writeln!(std::io::stdout().lock(), "{v}");
-        } else {
-            let _ = writeln!(std::io::stdout().lock(), "[{kind}] {text}");
-        }
-    }
 }
 
 /// What the LCM handlers leave for the loop.
@@ -233,7 +216,7 @@ fn main() -> std::process::ExitCode {
 /// The node; returns the signal that stopped it, if one did.
 fn run() -> Result<Option<i32>> {
     let args = Args::parse();
-    let out = Out { json: args.json };
+    let out = Events { json: args.json };
     let period_s = 1.0 / args.rate;
     let cfg = match &args.config {
         Some(p) => {

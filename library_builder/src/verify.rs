@@ -8,7 +8,9 @@
 //! state change, as the nodes publish them) for `jump-library plot`.
 use anyhow::{bail, Context};
 use cheetah_jump::controller::compensation::{compensate_leg_weight, compensate_unmodelled_torque};
-use cheetah_jump::controller::wire::{command_to_lcm, est_from_lcm, leg_from_lcm, status_to_lcm};
+use cheetah_jump::controller::wire::{
+    command_to_lcm, est_from_lcm, leg_command_from_lcm, leg_from_lcm, status_to_lcm,
+};
 use cheetah_jump::controller::{
     Controller, ControllerConfig, JumpRequest, RequestMotion, StateId, TickInput, TickOutput,
 };
@@ -173,7 +175,7 @@ pub fn verify(
         );
         states.push(state);
         command_to_lcm(&output, &mut msg);
-        if sim.set_command(&messages::command_from_lcm(&msg)).is_err() {
+        if sim.set_command(&leg_command_from_lcm(&msg)).is_err() {
             rejected += 1;
         }
         let jumped = jump_tick.is_some();

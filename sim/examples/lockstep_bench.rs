@@ -7,8 +7,9 @@
 //!
 //! Arguments: path of the cheetah-sim binary, control rate (Hz), simulated seconds.
 use anyhow::{bail, Context, Result};
+use cheetah_jump::controller::wire::leg_command_to_lcm;
 use cheetah_lcm::{Lcm, LegControlDataLcmt};
-use cheetah_sim::messages::{command_to_lcm, CH_COMMAND, CH_DATA};
+use cheetah_sim::messages::{CH_COMMAND, CH_DATA};
 use cheetah_sim::LegCommand;
 use std::cell::Cell;
 use std::process::Command;
@@ -40,7 +41,7 @@ fn main() -> Result<()> {
     for (i, v) in q.iter_mut().enumerate() {
         *v = robot.stand_q_rad[i % 3];
     }
-    let cmd = command_to_lcm(&LegCommand::joint_pd(q, 80.0, 2.0));
+    let cmd = leg_command_to_lcm(&LegCommand::joint_pd(q, 80.0, 2.0));
     let wait = |n: u64| -> Result<()> {
         let t0 = Instant::now();
         while replies.get() < n {

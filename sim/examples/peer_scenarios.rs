@@ -154,8 +154,8 @@ fn m3(m: &Matrix3<f64>) -> Value {
 }
 
 fn command_json(ticks: usize, c: &LegCommand) -> Value {
-    json!({ "ticks": ticks, "q_des": c.q_des, "qd_des": c.qd_des, "tau_ff": c.tau_ff,
-            "kp": c.kp_joint, "kd": c.kd_joint })
+    json!({ "ticks": ticks, "q_des": c.q_des_rad, "qd_des": c.qd_des_rad_s, "tau_ff": c.tau_ff_n_m,
+            "kp": c.kp_joint_n_m_rad, "kd": c.kd_joint_n_m_s_rad })
 }
 
 fn export(robot: &RobotDescription, data: &Path, path: &Path) -> Result<()> {

@@ -751,7 +751,7 @@ impl Workspace {
     /// Foot position and velocity of `leg` in the hip frame (trunk axes, origin at the ab/ad
     /// pivot) and the 3x3 Jacobian `d p / d q_leg`, from the model's own chain.
     #[inline]
-    pub fn leg_foot_hip(&self, model: &Model, leg: usize) -> LegKinematics {
+    pub fn leg_foot_hip(&self, model: &Model, leg: usize) -> FootKinematics {
         let rb = self.rot_world[0];
         let rbt = rb.transpose();
         let shank = 1 + leg * 3 + 2;
@@ -767,7 +767,7 @@ impl Workspace {
             let origin_body = rbt * (self.pos_world[i] - self.pos_world[0]);
             jac.set_column(j, &axis_body.cross(&(p_body - origin_body)));
         }
-        LegKinematics { pos_hip, jac }
+        FootKinematics { pos_hip, jac }
     }
 }
 
@@ -857,7 +857,7 @@ fn mat_vec_off_axis<const AX: usize>(m: &Matrix6<f64>, c: &Vector6<f64>) -> Vect
 
 /// Foot position in the hip frame and its Jacobian.
 #[derive(Clone, Copy, Debug)]
-pub struct LegKinematics {
+pub struct FootKinematics {
     pub pos_hip: Vector3<f64>,
     pub jac: Matrix3<f64>,
 }

@@ -10,8 +10,10 @@ pub mod sim;
 pub mod spatial;
 pub mod world;
 
+/// The leg command is the controller's (`leg_control_command_lcmt` in f64): one type on both
+/// sides of the wire.
+pub use cheetah_jump::controller::LegCommand;
 pub use dynamics::{Accel, JointVec, State, Workspace};
 pub use model::{Model, PointKind};
-pub use motor::LegCommand;
 pub use sim::{CollisionEvent, Drive, Simulator, Surface};
 pub use world::World;

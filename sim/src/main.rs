@@ -3,7 +3,10 @@
 //! Cheetah bridge. Lock-step (one control period per command, deterministic) or real time (wall
 //! clock, last command held, 50 ms watchdog). `--bench` runs headless without LCM.
 use anyhow::{bail, Context, Result};
-use cheetah_jump::cli::{node_exit, signal_exit_status, signal_name, stop_note, FloatRange, Stop};
+use cheetah_jump::cli::{
+    node_exit, signal_exit_status, signal_name, stop_note, Events, FloatRange, Stop,
+};
+use cheetah_jump::controller::wire::leg_command_from_lcm;
 use cheetah_jump::robot::RobotDescription;
 use cheetah_lcm::log::LogWriter;
 use cheetah_lcm::LegControlCommandLcmt;
@@ -13,7 +16,6 @@ use clap::Parser;
 use std::cell::Cell;
 use std::cell::RefCell;
 use std::collections::VecDeque;
-use std::io::Write as _;
 use std::path::PathBuf;
 use std::rc::Rc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -31,7 +33,8 @@ const DURATION_S: FloatRange = FloatRange::above(0.0, 1e7, "s");
     name = "cheetah-sim",
     about = "Mini Cheetah simulator on the Mini Cheetah LCM channels (leg_control_command in; \
              leg_control_data, state_estimator, simulator_state out)",
-    after_help = "Exit status: 0 at --duration, 1 on an error, 128 + the signal when stopped by \
+    after_help = "Exit status: 0 at --duration, 1 on an error, 2 on a usage error (a flag unknown, \
+                  missing or out of range), 128 + the signal when stopped by \
                   SIGINT (130) or SIGTERM (143), after the log is closed and the summary printed; \
                   a second signal ends it at once."
 )]
@@ -72,7 +75,8 @@ struct Args {
     /// where the stiffness detected from its stages keeps it stable (docs/simulator.md).
     #[arg(long)]
     fixed_step: bool,
-    /// Machine-readable output: one JSON object per line on stdout.
+    /// Events as JSON, one object per line on stdout [default: one `[event] text` line each on
+    /// stdout].
     #[arg(long)]
     json: bool,
 }
@@ -91,23 +95,6 @@ struct Stats {
     watchdog_trips: u64,
     collisions: u64,
     periods: u64,
-}
-
-struct Out {
-    json: bool,
-}
-
-impl Out {
-    fn event(&self, kind: &str, text: &str, fields: serde_json::Value) {
-        if self.json {
-            let mut v = fields;
-            v["event"] = serde_json::Value::from(kind);
-            // A closed stdout (the reader went away) must not stop or panic the node.
-            let _ = writeln!(std::io::stdout().lock(), "{v}");
-        } else {
-            let _ = writeln!(std::io::stderr().lock(), "cheetah-sim: {text}");
-        }
-    }
 }
 
 fn now_us() -> i64 {
@@ -132,7 +119,7 @@ fn main() -> std::process::ExitCode {
 /// The simulator; returns the signal that stopped it, if one did.
 fn run() -> Result<Option<i32>> {
     let args = Args::parse();
-    let out = Out { json: args.json };
+    let out = Events { json: args.json };
     let robot = RobotDescription::resolve(&args.robot)
         .with_context(|| format!("--robot {}", args.robot))?;
     let mut world = match &args.world {
@@ -171,7 +158,7 @@ fn bench(
     robot: &RobotDescription,
     period: f64,
     duration: f64,
-    out: &Out,
+    out: &Events,
 ) -> Result<()> {
     let cmd = stand_command(robot);
     let n = (duration / period).round() as u64;
@@ -206,7 +193,7 @@ fn bench(
 
 fn run_node(
     args: &Args,
-    out: &Out,
+    out: &Events,
     sim: &mut Simulator,
     world: &World,
     period: f64,
@@ -320,7 +307,7 @@ fn run_node(
             let Some(m) = next else { break };
             taken += 1;
             stats.commands += 1;
-            let cmd = messages::command_from_lcm(&m);
+            let cmd = leg_command_from_lcm(&m);
             match sim.set_command(&cmd) {
                 Ok(()) => {
                     got = true;

@@ -1,11 +1,10 @@
-//! Conversions between the simulator and the Mini Cheetah LCM messages: the command in, and
-//! `leg_control_data`, `state_estimator` and the ground truth `simulator_state` out, with
+//! Conversions between the simulator and the Mini Cheetah LCM messages (the command in is the
+//! controller's `wire::leg_command_from_lcm`): `leg_control_data`, `state_estimator` and the ground truth `simulator_state` out, with
 //! optional Gaussian sensor noise on the measurements (never on the ground truth).
 use crate::model::PointKind;
-use crate::motor::LegCommand;
 use crate::sim::Simulator;
 use crate::world::SensorNoise;
-use cheetah_lcm::{LegControlCommandLcmt, LegControlDataLcmt, SimulatorLcmt, StateEstimatorLcmt};
+use cheetah_lcm::{LegControlDataLcmt, SimulatorLcmt, StateEstimatorLcmt};
 use nalgebra::Vector3;
 
 /// Channel names.
@@ -13,41 +12,6 @@ pub const CH_COMMAND: &str = "leg_control_command";
 pub const CH_DATA: &str = "leg_control_data";
 pub const CH_ESTIMATOR: &str = "state_estimator";
 pub const CH_SIMULATOR: &str = "simulator_state";
-
-/// The wire command as f64. Non-finite values pass through: [`LegCommand::is_finite`] and the
-/// simulator refuse them.
-pub fn command_from_lcm(m: &LegControlCommandLcmt) -> LegCommand {
-    let f = |a: &[f32; 12]| a.map(|v| v as f64);
-    LegCommand {
-        tau_ff: f(&m.tau_ff),
-        f_ff: f(&m.f_ff),
-        q_des: f(&m.q_des),
-        qd_des: f(&m.qd_des),
-        p_des: f(&m.p_des),
-        v_des: f(&m.v_des),
-        kp_cartesian: f(&m.kp_cartesian),
-        kd_cartesian: f(&m.kd_cartesian),
-        kp_joint: f(&m.kp_joint),
-        kd_joint: f(&m.kd_joint),
-    }
-}
-
-/// The command on the wire (for clients and tests).
-pub fn command_to_lcm(c: &LegCommand) -> LegControlCommandLcmt {
-    let f = |a: &[f64; 12]| a.map(|v| v as f32);
-    LegControlCommandLcmt {
-        tau_ff: f(&c.tau_ff),
-        f_ff: f(&c.f_ff),
-        q_des: f(&c.q_des),
-        qd_des: f(&c.qd_des),
-        p_des: f(&c.p_des),
-        v_des: f(&c.v_des),
-        kp_cartesian: f(&c.kp_cartesian),
-        kd_cartesian: f(&c.kd_cartesian),
-        kp_joint: f(&c.kp_joint),
-        kd_joint: f(&c.kd_joint),
-    }
-}
 
 /// A small deterministic Gaussian source (xorshift64* and Box-Muller) for sensor noise.
 #[derive(Clone, Debug)]

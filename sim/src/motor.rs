@@ -1,64 +1,9 @@
 //! The motor boards: the Cheetah leg law evaluated at the physics rate from the latest command,
 //! Cheetah-Software's `ActuatorModel` torque-speed curve, the per-joint clamp of the robot
 //! description, then the joint's viscous damping and (smoothed) dry friction.
+use cheetah_jump::controller::LegCommand;
 use cheetah_jump::robot::RobotDescription;
 use nalgebra::{Matrix3, Vector3};
-
-/// A `leg_control_command`, f64, index `leg * 3 + joint`; gains are the diagonals of the 3x3
-/// gain matrices.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct LegCommand {
-    pub tau_ff: [f64; 12],
-    pub f_ff: [f64; 12],
-    pub q_des: [f64; 12],
-    pub qd_des: [f64; 12],
-    pub p_des: [f64; 12],
-    pub v_des: [f64; 12],
-    pub kp_cartesian: [f64; 12],
-    pub kd_cartesian: [f64; 12],
-    pub kp_joint: [f64; 12],
-    pub kd_joint: [f64; 12],
-}
-
-impl LegCommand {
-    /// True when every value is finite: a command with NaN or infinity is never applied.
-    pub fn is_finite(&self) -> bool {
-        [
-            &self.tau_ff,
-            &self.f_ff,
-            &self.q_des,
-            &self.qd_des,
-            &self.p_des,
-            &self.v_des,
-            &self.kp_cartesian,
-            &self.kd_cartesian,
-            &self.kp_joint,
-            &self.kd_joint,
-        ]
-        .iter()
-        .all(|a| a.iter().all(|v| v.is_finite()))
-    }
-
-    /// True when the Cartesian terms of `leg` (`f_ff`, `kp_cartesian`, `kd_cartesian`) are not
-    /// all zero. When they are, `J^T` multiplies an exact zero force, so the foot kinematics
-    /// need not be evaluated.
-    pub fn uses_cartesian(&self, leg: usize) -> bool {
-        let o = leg * 3;
-        (o..o + 3).any(|i| {
-            self.f_ff[i] != 0.0 || self.kp_cartesian[i] != 0.0 || self.kd_cartesian[i] != 0.0
-        })
-    }
-
-    /// Joint PD to `q_des` with gains `kp`, `kd` on all joints, nothing else.
-    pub fn joint_pd(q_des: [f64; 12], kp: f64, kd: f64) -> Self {
-        Self {
-            q_des,
-            kp_joint: [kp; 12],
-            kd_joint: [kd; 12],
-            ..Self::default()
-        }
-    }
-}
 
 /// The leg law for one leg: `tau = tau_ff + J^T (f_ff + Kp_c (p_des - p) + Kd_c (v_des - v)) +
 /// Kp_j (q_des - q) + Kd_j (qd_des - qd)`, with `p`, `v`, `J` in the hip frame.
@@ -73,13 +18,13 @@ pub fn leg_law(
 ) -> Vector3<f64> {
     let o = leg * 3;
     let v3 = |a: &[f64; 12]| Vector3::new(a[o], a[o + 1], a[o + 2]);
-    let force = v3(&cmd.f_ff)
-        + v3(&cmd.kp_cartesian).component_mul(&(v3(&cmd.p_des) - p_hip))
-        + v3(&cmd.kd_cartesian).component_mul(&(v3(&cmd.v_des) - v_hip));
-    v3(&cmd.tau_ff)
+    let force = v3(&cmd.f_ff_n)
+        + v3(&cmd.kp_cartesian_n_m).component_mul(&(v3(&cmd.p_des_m) - p_hip))
+        + v3(&cmd.kd_cartesian_n_s_m).component_mul(&(v3(&cmd.v_des_m_s) - v_hip));
+    v3(&cmd.tau_ff_n_m)
         + jac.transpose() * force
-        + v3(&cmd.kp_joint).component_mul(&(v3(&cmd.q_des) - q))
-        + v3(&cmd.kd_joint).component_mul(&(v3(&cmd.qd_des) - qd))
+        + v3(&cmd.kp_joint_n_m_rad).component_mul(&(v3(&cmd.q_des_rad) - q))
+        + v3(&cmd.kd_joint_n_m_s_rad).component_mul(&(v3(&cmd.qd_des_rad_s) - qd))
 }
 
 /// The drive: torque-speed curve of the motor model (battery voltage, back EMF, winding
@@ -231,14 +176,14 @@ mod tests {
         let mut c = LegCommand::default();
         let leg = 2;
         for j in 0..3 {
-            c.tau_ff[6 + j] = 0.1 * j as f64;
-            c.f_ff[6 + j] = 1.0 + j as f64;
-            c.p_des[6 + j] = 0.01 * j as f64;
-            c.kp_cartesian[6 + j] = 100.0;
-            c.kd_cartesian[6 + j] = 2.0;
-            c.q_des[6 + j] = 0.5;
-            c.kp_joint[6 + j] = 10.0;
-            c.kd_joint[6 + j] = 1.0;
+            c.tau_ff_n_m[6 + j] = 0.1 * j as f64;
+            c.f_ff_n[6 + j] = 1.0 + j as f64;
+            c.p_des_m[6 + j] = 0.01 * j as f64;
+            c.kp_cartesian_n_m[6 + j] = 100.0;
+            c.kd_cartesian_n_s_m[6 + j] = 2.0;
+            c.q_des_rad[6 + j] = 0.5;
+            c.kp_joint_n_m_rad[6 + j] = 10.0;
+            c.kd_joint_n_m_s_rad[6 + j] = 1.0;
         }
         let q = Vector3::new(0.1, -0.8, 1.6);
         let qd = Vector3::new(0.0, 1.0, -1.0);
@@ -260,9 +205,9 @@ mod tests {
     #[test]
     fn without_cartesian_terms_the_kinematics_do_not_matter() {
         let mut c = LegCommand::joint_pd([0.3; 12], 80.0, 2.0);
-        c.tau_ff[4] = 1.5;
-        c.p_des[4] = 0.2;
-        c.v_des[5] = -1.0;
+        c.tau_ff_n_m[4] = 1.5;
+        c.p_des_m[4] = 0.2;
+        c.v_des_m_s[5] = -1.0;
         let q = Vector3::new(0.1, -0.8, 1.6);
         let qd = Vector3::new(0.4, 1.0, -1.0);
         let p = Vector3::new(0.0, -0.06, -0.3);
@@ -277,7 +222,11 @@ mod tests {
         }
         for field in 0..3 {
             let mut d = c;
-            let a = [&mut d.f_ff, &mut d.kp_cartesian, &mut d.kd_cartesian];
+            let a = [
+                &mut d.f_ff_n,
+                &mut d.kp_cartesian_n_m,
+                &mut d.kd_cartesian_n_s_m,
+            ];
             a.into_iter().nth(field).unwrap()[7] = 1.0;
             assert!(d.uses_cartesian(2) && !d.uses_cartesian(1) && !d.uses_cartesian(3));
         }

@@ -3,7 +3,7 @@
 //! (`cheetah-interface.md`) describes it: a short hold, the crouch to frame 0, playback of two
 //! 1 ms frames per 2 ms tick with `1.2 tau / 2` per leg as feed-forward, then from frame 600 a
 //! ramp over 50 frames to the landing posture with stiffer gains.
-use crate::motor::LegCommand;
+use cheetah_jump::controller::LegCommand;
 use std::path::{Path, PathBuf};
 
 /// Columns of a plan frame.
@@ -178,14 +178,14 @@ impl StockBackflip {
             let pair = leg / 2;
             for j in 0..3 {
                 let i = leg * 3 + j;
-                cmd.q_des[i] = q[pair][j];
-                cmd.qd_des[i] = qd[pair][j];
-                cmd.tau_ff[i] = tau[pair][j];
-                cmd.kp_joint[i] = kp;
-                cmd.kd_joint[i] = kd;
+                cmd.q_des_rad[i] = q[pair][j];
+                cmd.qd_des_rad_s[i] = qd[pair][j];
+                cmd.tau_ff_n_m[i] = tau[pair][j];
+                cmd.kp_joint_n_m_rad[i] = kp;
+                cmd.kd_joint_n_m_s_rad[i] = kd;
             }
             // Ab/ad splays outward by 0.2 rad over the landing ramp.
-            cmd.q_des[leg * 3] = s * 0.2 * cheetah_jump::robot::side_sign(leg);
+            cmd.q_des_rad[leg * 3] = s * 0.2 * cheetah_jump::robot::side_sign(leg);
         }
         cmd
     }

@@ -6,10 +6,9 @@
 //! backward-Euler step solved exactly by the articulated-body recursion (docs/simulator.md).
 use crate::dynamics::{Accel, JointCosSin, JointVec, State, Workspace};
 use crate::model::{Model, PointKind, NUM_POINTS};
-use crate::motor::{
-    actuator_torque, joint_losses, leg_law, LegCommand, DRY_FRICTION_SMOOTHING_RAD_S,
-};
+use crate::motor::{actuator_torque, joint_losses, leg_law, DRY_FRICTION_SMOOTHING_RAD_S};
 use crate::world::{Posture, StepMode, World};
+use cheetah_jump::controller::LegCommand;
 use cheetah_jump::robot::{RobotDescription, NUM_LEGS};
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3, Vector6};
 

@@ -34,9 +34,9 @@ fn physics_steps_do_not_allocate() {
     });
     let mut sim = Simulator::new(&r, &w).unwrap();
     let mut cmd = LegCommand::joint_pd([0.0, -0.8, 1.6].repeat(4).try_into().unwrap(), 80.0, 2.0);
-    cmd.kp_cartesian = [100.0; 12];
-    cmd.kd_cartesian = [5.0; 12];
-    cmd.p_des = [0.0, 0.0, -0.28].repeat(4).try_into().unwrap();
+    cmd.kp_cartesian_n_m = [100.0; 12];
+    cmd.kd_cartesian_n_s_m = [5.0; 12];
+    cmd.p_des_m = [0.0, 0.0, -0.28].repeat(4).try_into().unwrap();
     sim.set_command(&cmd).unwrap();
     sim.advance(0.05, |_| {});
     settle();

@@ -4,9 +4,10 @@
 //! log file holds the run; undecodable commands are counted, absurd finite ones counted as
 //! clamped; SIGTERM and SIGINT close the log and print the summary; bad float flags are refused. Needs a multicast route (scripts/test runs the tests inside a network
 //! namespace that has one, or use scripts/lcm-sandbox).
+use cheetah_jump::controller::wire::leg_command_to_lcm;
 use cheetah_lcm::log::LogReader;
 use cheetah_lcm::{Lcm, LegControlDataLcmt, StateEstimatorLcmt};
-use cheetah_sim::messages::{command_to_lcm, CH_COMMAND, CH_DATA, CH_ESTIMATOR};
+use cheetah_sim::messages::{CH_COMMAND, CH_DATA, CH_ESTIMATOR};
 use cheetah_sim::LegCommand;
 use std::cell::RefCell;
 use std::process::{Command, Stdio};
@@ -95,7 +96,7 @@ fn lockstep_over_udpm_with_a_test_client() {
         .spawn()
         .unwrap();
     let q = stand_q();
-    let good = command_to_lcm(&LegCommand::joint_pd(q, 80.0, 2.0));
+    let good = leg_command_to_lcm(&LegCommand::joint_pd(q, 80.0, 2.0));
     let mut nan = good.clone();
     nan.q_des[4] = f32::NAN;
     let wait_for = |n: usize| {
@@ -178,7 +179,7 @@ fn realtime_watchdog_zeroes_the_torque_once_commands_stop() {
         .stderr(Stdio::inherit())
         .spawn()
         .unwrap();
-    let cmd = command_to_lcm(&LegCommand::joint_pd(stand_q(), 80.0, 2.0));
+    let cmd = leg_command_to_lcm(&LegCommand::joint_pd(stand_q(), 80.0, 2.0));
     // Answer every published period with a command for 0.2 s of wall time, then go silent.
     let t0 = Instant::now();
     let mut answered = 0;
@@ -243,7 +244,7 @@ fn undecodable_commands_are_counted_and_absurd_ones_clamped() {
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
-    let good = command_to_lcm(&LegCommand::joint_pd(stand_q(), 80.0, 2.0));
+    let good = leg_command_to_lcm(&LegCommand::joint_pd(stand_q(), 80.0, 2.0));
     let mut absurd = good.clone();
     absurd.tau_ff = [1e30; 12];
     absurd.kp_joint = [3.4e38; 12];
@@ -328,7 +329,7 @@ fn sigterm_closes_the_log_and_prints_the_summary() {
             .stdout(Stdio::piped())
             .spawn()
             .unwrap();
-        let cmd = command_to_lcm(&LegCommand::joint_pd(stand_q(), 80.0, 2.0));
+        let cmd = leg_command_to_lcm(&LegCommand::joint_pd(stand_q(), 80.0, 2.0));
         let t0 = Instant::now();
         let mut sent = 0;
         while sent < 20 {

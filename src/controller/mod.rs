@@ -207,7 +207,9 @@ pub struct TickInput {
     pub request: Option<JumpRequest>,
 }
 
-/// A full leg command (`leg_control_command_lcmt`, f64, SI). The leg law on the robot side is
+/// A full leg command (`leg_control_command_lcmt`, f64, SI, index `leg * 3 + joint`; gains are the
+/// diagonals of the 3x3 gain matrices): what the controller sends and the simulator's motor boards
+/// apply. The leg law on the robot side is
 /// `tau = tau_ff + J^T (f_ff + Kp_c (p_des - p) + Kd_c (v_des - v)) + Kp_j (q_des - q) + Kd_j (qd_des - qd)`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LegCommand {
@@ -227,6 +229,33 @@ impl LegCommand {
     /// Every field zero: no torque at all.
     pub fn zero_torque() -> Self {
         Self::default()
+    }
+
+    /// Joint PD to `q_des` with gains `kp` (N m/rad), `kd` (N m s/rad) on all joints, nothing else.
+    pub fn joint_pd(q_des: [f64; NUM_JOINTS], kp: f64, kd: f64) -> Self {
+        Self {
+            q_des_rad: q_des,
+            kp_joint_n_m_rad: [kp; NUM_JOINTS],
+            kd_joint_n_m_s_rad: [kd; NUM_JOINTS],
+            ..Self::default()
+        }
+    }
+
+    /// True when every value is finite: a command with NaN or infinity is never applied.
+    pub fn is_finite(&self) -> bool {
+        self.first_non_finite().is_none()
+    }
+
+    /// True when the Cartesian terms of `leg` (`f_ff`, `kp_cartesian`, `kd_cartesian`) are not
+    /// all zero. When they are, `J^T` multiplies an exact zero force, so the foot kinematics
+    /// need not be evaluated.
+    pub fn uses_cartesian(&self, leg: usize) -> bool {
+        let o = leg * 3;
+        (o..o + 3).any(|i| {
+            self.f_ff_n[i] != 0.0
+                || self.kp_cartesian_n_m[i] != 0.0
+                || self.kd_cartesian_n_s_m[i] != 0.0
+        })
     }
 
     /// Every field, in declaration order, with its name (for the final guard and tests).

@@ -4,8 +4,8 @@
 //! Both request channels map here into the controller's one request type: `jump_request`, and
 //! upstream's `interface_request` setting `control_mode` (Cheetah-Software's `FSM_State.h` modes).
 use super::{
-    JumpRequest, LegData, Reply, RequestMotion, RequestObstacle, StateEstimate, Status, TickOutput,
-    MAX_REQUEST_OBSTACLES,
+    JumpRequest, LegCommand, LegData, Reply, RequestMotion, RequestObstacle, StateEstimate, Status,
+    TickOutput, MAX_REQUEST_OBSTACLES,
 };
 use cheetah_lcm::{
     ControlParameterRequestLcmt, ControlParameterResponesLcmt, JumpRequestLcmt, JumpStatusLcmt,
@@ -41,18 +41,41 @@ pub fn est_from_lcm(m: &StateEstimatorLcmt) -> StateEstimate {
 
 /// The tick's command into a `leg_control_command` message.
 pub fn command_to_lcm(out: &TickOutput, msg: &mut LegControlCommandLcmt) {
-    let c = &out.command;
+    *msg = leg_command_to_lcm(&out.command);
+}
+
+/// A leg command as the wire carries it (f32).
+pub fn leg_command_to_lcm(c: &LegCommand) -> LegControlCommandLcmt {
     let f = |a: &[f64; 12]| a.map(|v| v as f32);
-    msg.tau_ff = f(&c.tau_ff_n_m);
-    msg.f_ff = f(&c.f_ff_n);
-    msg.q_des = f(&c.q_des_rad);
-    msg.qd_des = f(&c.qd_des_rad_s);
-    msg.p_des = f(&c.p_des_m);
-    msg.v_des = f(&c.v_des_m_s);
-    msg.kp_cartesian = f(&c.kp_cartesian_n_m);
-    msg.kd_cartesian = f(&c.kd_cartesian_n_s_m);
-    msg.kp_joint = f(&c.kp_joint_n_m_rad);
-    msg.kd_joint = f(&c.kd_joint_n_m_s_rad);
+    LegControlCommandLcmt {
+        tau_ff: f(&c.tau_ff_n_m),
+        f_ff: f(&c.f_ff_n),
+        q_des: f(&c.q_des_rad),
+        qd_des: f(&c.qd_des_rad_s),
+        p_des: f(&c.p_des_m),
+        v_des: f(&c.v_des_m_s),
+        kp_cartesian: f(&c.kp_cartesian_n_m),
+        kd_cartesian: f(&c.kd_cartesian_n_s_m),
+        kp_joint: f(&c.kp_joint_n_m_rad),
+        kd_joint: f(&c.kd_joint_n_m_s_rad),
+    }
+}
+
+/// The wire's leg command as f64 (what the simulator's motor boards apply). Non-finite values
+/// pass through: [`LegCommand::is_finite`] and the simulator refuse them.
+pub fn leg_command_from_lcm(m: &LegControlCommandLcmt) -> LegCommand {
+    LegCommand {
+        tau_ff_n_m: f64s(&m.tau_ff),
+        f_ff_n: f64s(&m.f_ff),
+        q_des_rad: f64s(&m.q_des),
+        qd_des_rad_s: f64s(&m.qd_des),
+        p_des_m: f64s(&m.p_des),
+        v_des_m_s: f64s(&m.v_des),
+        kp_cartesian_n_m: f64s(&m.kp_cartesian),
+        kd_cartesian_n_s_m: f64s(&m.kd_cartesian),
+        kp_joint_n_m_rad: f64s(&m.kp_joint),
+        kd_joint_n_m_s_rad: f64s(&m.kd_joint),
+    }
 }
 
 /// `jump_status.library_distance` when no library entry is involved.

@@ -1,6 +1,6 @@
 //! `jump-library build`: the pre-motion library of a spec, every entry proved. Each task (or, with
-//! `--shard K/N`, each task of a deterministic slice) goes through the one plan-check-prove path
-//! (`pipeline::plan_check_prove`: DE, the independent checker, the closed loop with the judge of
+//! `--shard K/N`, each task of a deterministic slice) goes through the one planning path
+//! (`pipeline::plan_task`: DE, the independent checker, the closed loop with the judge of
 //! `verify`, refinement against the simulator), seed after seed until a plan lands. A landed plan's
 //! trajectory is written, read back and, unless the file holds exactly the proved plan, proved
 //! again as read; a task whose plans never land is listed in `not_landed` with the reason, one
@@ -21,8 +21,7 @@ use cheetah_jump::library::index::{
 };
 use cheetah_jump::library::spec::fnv1a64;
 use cheetah_jump::library::{Entry, Failure, Index, LibraryTask, LoadedSpec, NotLanded, Shard};
-use cheetah_jump::planner::constraints::{planner_de_settings, JumpScratch};
-use cheetah_jump::planner::de::Evaluation;
+use cheetah_jump::planner::constraints::planner_de_settings;
 use cheetah_jump::planner::model::{LEVELS, N_LEVELS};
 use cheetah_jump::planner::plan::takeoffs_to_try;
 use cheetah_jump::planner::task::Task;
@@ -182,9 +181,9 @@ fn reason(v: &cheetah_jump::judge::Verdict) -> String {
     }
 }
 
-/// Plans one task: seeds `base_seed..base_seed + seeds_per_task`, each through
-/// `pipeline::plan_check_prove` with refinement, until a plan lands; writes its trajectory.
-pub fn plan_task(
+/// Builds one task: seeds `base_seed..base_seed + seeds_per_task` through `pipeline::plan_task`
+/// with refinement, until a plan lands as written; writes its trajectory.
+pub fn build_task(
     spec: &LoadedSpec,
     task: &LibraryTask,
     out_dir: &Path,
@@ -216,7 +215,6 @@ pub fn plan_task(
         .num_threads(1)
         .build()
         .context("a one-thread pool for the task")?;
-    let mut scratch = JumpScratch::default();
     // The best failure so far: (level, violation, worst excess, the checks the checker refused).
     let mut best_failure: Option<(usize, f64, f64, String)> = None;
     let mut note = |level: usize, violation: f64, worst: f64, checks: String| {
@@ -229,35 +227,18 @@ pub fn plan_task(
     };
     // The proved plan that came closest to landing: (miss, its record).
     let mut best_miss: Option<((bool, f64), NotLanded)> = None;
-    for &seed in &seeds {
-        let started = Instant::now();
-        let mut settings = planner_de_settings(seed);
-        if let Some(g) = spec.spec.max_generations {
-            settings.max_generations = g;
-        }
-        let outcome = pool
-            .install(|| pipeline::plan_check_prove(robot, &task.task, &settings, Some(&proof)))
-            .map_err(|e| anyhow::anyhow!("task `{}`: {e}", task.name))?
-            .with_context(|| format!("task `{}`, seed {seed}", task.name))?;
-        let plan_time_s = started.elapsed().as_secs_f64();
-        let evaluations: u64 = outcome.planned.attempts.iter().map(|a| a.evaluations).sum();
+    let mut landed = None;
+    // A run is accepted when its plan lands as written (and read back); every other run is noted.
+    let mut accept = |run: &pipeline::SeedRun| -> anyhow::Result<bool> {
+        let (seed, outcome) = (run.seed, &run.outcome);
         if !outcome.feasible() {
-            let p = &outcome.planned;
-            let mut eval = Evaluation::default();
-            let mut worst = [0.0; N_LEVELS];
-            p.problem.evaluate_detailed(
-                &p.result.best_x,
-                &mut scratch,
-                false,
-                &mut eval,
-                &mut worst,
-            );
+            let (eval, worst) = outcome.detail();
             let i = eval.first_violated().unwrap_or(0).min(N_LEVELS - 1);
             note(i, eval.violation[i], worst[i], String::new());
-            continue;
+            return Ok(false);
         }
         let Some((traj, report)) = &outcome.checked else {
-            continue;
+            return Ok(false);
         };
         if !report.passed() {
             let fails = report.failures();
@@ -270,10 +251,10 @@ pub fn plan_task(
                 .map(|c| format!("{} ({} {} > {})", c.name, c.worst, c.unit, c.allowed))
                 .collect();
             note(CHECKER_LEVEL, fails.len() as f64, excess, names.join(", "));
-            continue;
+            return Ok(false);
         }
         let Some(verdict) = &outcome.proof else {
-            continue;
+            return Ok(false);
         };
         let mut not_landed = |v: &cheetah_jump::judge::Verdict, why: String| {
             let m = pipeline::miss(v);
@@ -295,7 +276,7 @@ pub fn plan_task(
         };
         if !verdict.landed {
             not_landed(verdict, reason(verdict));
-            continue;
+            return Ok(false);
         }
         let path = out_dir.join(trajectory_file(&task.name));
         traj.save(&path)?;
@@ -316,17 +297,37 @@ pub fn plan_task(
                     reason(&verdict)
                 ),
             );
-            continue;
+            return Ok(false);
         }
-        return Ok(Outcome::Landed(entry_from_trajectory(
+        let evaluations: u64 = outcome.planned.attempts.iter().map(|a| a.evaluations).sum();
+        landed = Some(entry_from_trajectory(
             &task.name,
             &read,
             file_checksum(&path)?,
             seed,
             evaluations,
-            plan_time_s,
+            run.wall_time_s,
             &verdict,
-        )));
+        ));
+        Ok(true)
+    };
+    let mut settings = planner_de_settings(spec.spec.base_seed);
+    if let Some(g) = spec.spec.max_generations {
+        settings.max_generations = g;
+    }
+    pool.install(|| {
+        pipeline::plan_task(
+            robot,
+            &task.task,
+            &settings,
+            seeds.iter().copied(),
+            Some(&proof),
+            &mut accept,
+        )
+    })
+    .with_context(|| format!("task `{}`", task.name))?;
+    if let Some(entry) = landed {
+        return Ok(Outcome::Landed(entry));
     }
     if let Some((_, n)) = best_miss {
         return Ok(Outcome::NotLanded(n));
@@ -458,7 +459,7 @@ pub fn build(
         }
         let task = &tasks[ti];
         // The record is written after the trajectory, so a record always has its file.
-        let result = plan_task(spec, task, out_dir, config).and_then(|outcome| {
+        let result = build_task(spec, task, out_dir, config).and_then(|outcome| {
             let record = TaskRecord {
                 builder_version: BUILDER_VERSION.to_string(),
                 robot_hash: spec.robot_hash.clone(),

@@ -464,7 +464,7 @@ pub fn run_problem(p: Problem, a: &DeBenchArgs) -> Result<ProblemRow> {
     })
 }
 
-pub fn de_bench_cmd(a: DeBenchArgs) -> Result<i32> {
+pub fn de_bench_cmd(a: DeBenchArgs) -> Result<crate::exit::Exit> {
     if !(a.f.is_finite() && a.f > 0.0 && a.f <= 2.0) {
         bail!("--f: {} is outside (0, 2]", a.f);
     }
@@ -501,7 +501,7 @@ pub fn de_bench_cmd(a: DeBenchArgs) -> Result<i32> {
         let out = serde_json::json!({ "engine": "cheetah-jump planner::de", "problems": rows });
         writeln!(std::io::stdout().lock(), "{out}")?;
     }
-    Ok(0)
+    Ok(crate::exit::Exit::Success)
 }
 
 #[cfg(test)]

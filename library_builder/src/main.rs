@@ -8,12 +8,14 @@
 //! upstream's `.dat`; `de-bench` runs the planner's DE on benchmark problems (`scripts/bench`).
 mod build;
 mod de_bench;
+mod exit;
 mod judge_log;
 mod merge;
 mod pipeline;
 mod plot;
 mod report;
 mod survey;
+mod task_args;
 mod verify;
 
 use anyhow::{bail, Context};
@@ -21,30 +23,24 @@ use build::{Outcome, Progress};
 use cheetah_jump::cli::FloatRange;
 use cheetah_jump::controller::StateId;
 use cheetah_jump::library::{Library, LoadedSpec, Query};
-use cheetah_jump::planner::constraints::{planner_de_settings, JumpScratch};
-use cheetah_jump::planner::de::{DeSettings, Evaluation, Strategy};
+use cheetah_jump::planner::constraints::planner_de_settings;
+use cheetah_jump::planner::de::{DeSettings, Strategy};
 use cheetah_jump::planner::fitness::FitnessKind;
 use cheetah_jump::planner::model::{SetupError, LEVELS, N_LEVELS};
-use cheetah_jump::planner::task::{MotionKind, Obstacle, Takeoff, Task};
+use cheetah_jump::planner::task::MotionKind;
 use cheetah_jump::robot::RobotDescription;
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
+use exit::Exit;
+use pipeline::PlanError;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
+use task_args::{field_flag, TargetArgs, TaskArgs};
 
-/// Any finite number: the task's validation (`Task::resolve`) checks the range and names the flag.
-const FINITE_M: FloatRange = FloatRange::finite("m");
-const FINITE_DEG: FloatRange = FloatRange::finite("deg");
 /// The planner's wall-clock budget.
 const TIME_BUDGET_S: FloatRange = FloatRange::above(0.0, 86_400.0, "s");
 /// The animation's frame rate.
 const FPS_HZ: FloatRange = FloatRange::above(0.0, 100.0, "Hz");
-/// A task's ground friction coefficient (`planner::task::GROUND_FRICTION_RANGE`).
-const FRICTION: FloatRange = FloatRange::closed(
-    cheetah_jump::planner::task::GROUND_FRICTION_RANGE.0,
-    cheetah_jump::planner::task::GROUND_FRICTION_RANGE.1,
-    "(Coulomb coefficient)",
-);
 /// DE needs four individuals (a target and three distinct donors); beyond 10000 the initial
 /// population alone outlasts any time budget.
 const POPULATION: std::ops::RangeInclusive<u64> = 4..=10_000;
@@ -121,7 +117,7 @@ struct JudgeArgs {
     json: bool,
 }
 
-fn judge_cmd(a: JudgeArgs) -> anyhow::Result<i32> {
+fn judge_cmd(a: JudgeArgs) -> anyhow::Result<Exit> {
     let traj = cheetah_jump::trajectory::Trajectory::load(&a.trajectory)
         .with_context(|| format!("--trajectory {}", a.trajectory.display()))?;
     let v = judge_log::judge_log(&traj, &a.log, &a.events)?;
@@ -136,7 +132,11 @@ fn judge_cmd(a: JudgeArgs) -> anyhow::Result<i32> {
     } else {
         println!("NOT LANDED: {}", v.problems.join("; "));
     }
-    Ok(if v.landed { 0 } else { 5 })
+    Ok(if v.landed {
+        Exit::Success
+    } else {
+        Exit::NotLanded
+    })
 }
 
 #[derive(Args)]
@@ -216,7 +216,7 @@ struct PlotArgs {
     json: bool,
 }
 
-fn survey_cmd(a: SurveyArgs) -> anyhow::Result<i32> {
+fn survey_cmd(a: SurveyArgs) -> anyhow::Result<Exit> {
     let names: Vec<String> = if a.robots.is_empty() {
         cheetah_jump::robot::BUILTIN_ROBOTS
             .iter()
@@ -261,7 +261,7 @@ fn load_config(path: Option<&Path>) -> anyhow::Result<cheetah_jump::controller::
     }
 }
 
-fn plot_cmd(a: PlotArgs) -> anyhow::Result<i32> {
+fn plot_cmd(a: PlotArgs) -> anyhow::Result<Exit> {
     let robot_name = match (&a.robot, &a.trajectory) {
         (Some(r), _) => r.clone(),
         (None, Some(t)) => {
@@ -315,7 +315,7 @@ fn plot_cmd(a: PlotArgs) -> anyhow::Result<i32> {
             );
         }
     }
-    Ok(0)
+    Ok(Exit::Success)
 }
 
 #[derive(Args)]
@@ -447,7 +447,7 @@ fn verify_library(
     a: &VerifyArgs,
     dir: &Path,
     config: &cheetah_jump::controller::ControllerConfig,
-) -> anyhow::Result<i32> {
+) -> anyhow::Result<Exit> {
     let lib = Library::load(dir).with_context(|| format!("--library {}", dir.display()))?;
     let robot_name = a.robot.clone().unwrap_or_else(|| lib.index.robot.clone());
     let robot =
@@ -501,7 +501,11 @@ fn verify_library(
         }
         println!("{landed} of {} entries landed", rows.len());
     }
-    Ok(if landed == rows.len() { 0 } else { 5 })
+    Ok(if landed == rows.len() {
+        Exit::Success
+    } else {
+        Exit::NotLanded
+    })
 }
 
 /// The simulator world of `--world FILE`, or flat ground.
@@ -521,7 +525,7 @@ fn load_world(
     }
 }
 
-fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
+fn verify_cmd(a: VerifyArgs) -> anyhow::Result<Exit> {
     let config = load_config(a.config.as_deref())?;
     if let Some(dir) = &a.library {
         return verify_library(&a, dir, &config);
@@ -584,7 +588,11 @@ fn verify_cmd(a: VerifyArgs) -> anyhow::Result<i32> {
             }
         );
     }
-    Ok(if r.landed { 0 } else { 5 })
+    Ok(if r.landed {
+        Exit::Success
+    } else {
+        Exit::NotLanded
+    })
 }
 
 /// `--shard K/N`: shard K (1-based) of N.
@@ -694,7 +702,7 @@ struct ExportDatArgs {
     json: bool,
 }
 
-fn merge_cmd(a: MergeArgs) -> anyhow::Result<i32> {
+fn merge_cmd(a: MergeArgs) -> anyhow::Result<Exit> {
     // Written with `?`, not println!: a closed pipe (`| head`) ends the command, not a panic.
     let mut so = std::io::stdout().lock();
     let r = merge::merge(&a.shards, &a.out)?;
@@ -715,17 +723,17 @@ fn merge_cmd(a: MergeArgs) -> anyhow::Result<i32> {
             r.index_path.display()
         )?;
     }
-    Ok(0)
+    Ok(Exit::Success)
 }
 
-fn report_cmd(a: ReportArgs) -> anyhow::Result<i32> {
+fn report_cmd(a: ReportArgs) -> anyhow::Result<Exit> {
     // Written with `?`, not println!: a closed pipe (`| head`) ends the command, not a panic.
     let mut so = std::io::stdout().lock();
     let out = a.out.clone().unwrap_or_else(|| a.library.join("report"));
     let r = report::report(&a.library, &out)?;
     if a.json {
         writeln!(so, "{}", serde_json::to_string(&r)?)?;
-        return Ok(0);
+        return Ok(Exit::Success);
     }
     let f = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |v| format!("{v:.p$}"));
     writeln!(
@@ -760,10 +768,10 @@ fn report_cmd(a: ReportArgs) -> anyhow::Result<i32> {
     for w in &r.files {
         writeln!(so, "wrote {} ({} x {} px)", w.path, w.width_px, w.height_px)?;
     }
-    Ok(0)
+    Ok(Exit::Success)
 }
 
-fn export_dat_cmd(a: ExportDatArgs) -> anyhow::Result<i32> {
+fn export_dat_cmd(a: ExportDatArgs) -> anyhow::Result<Exit> {
     // Written with `?`, not println!: a closed pipe (`| head`) ends the command, not a panic.
     let mut so = std::io::stdout().lock();
     let traj = cheetah_jump::trajectory::Trajectory::load(&a.trajectory)
@@ -789,51 +797,24 @@ fn export_dat_cmd(a: ExportDatArgs) -> anyhow::Result<i32> {
             dat.len() * cheetah_jump::dat::DAT_FRAME_BYTES
         )?;
     }
-    Ok(0)
+    Ok(Exit::Success)
 }
 
 #[derive(Args)]
+#[command(mut_arg("motion", |a| a.required(true)))]
 struct SelectArgs {
     /// Library directory (holding index.yaml).
     #[arg(long, value_name = "DIR")]
     library: PathBuf,
-    /// Motion: front-jump rear-jump left-jump right-jump yaw-spin front-flip back-flip left-flip
-    /// right-flip.
-    #[arg(long, value_name = "KIND")]
-    motion: MotionKind,
-    /// Requested CoM displacement along x at touchdown, m [default: 0; flips: -0.2 back, +0.2 front].
-    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = FINITE_M)]
-    dx: Option<f64>,
-    /// Requested CoM displacement along y (left is +y), m [default: 0; flips: +0.2 left, -0.2 right].
-    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = FINITE_M)]
-    dy: Option<f64>,
-    /// Requested landing ground height, m [default: 0].
-    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = FINITE_M)]
-    dz: Option<f64>,
-    /// Requested rotation about the motion's axis, deg [default: 360 flips, 180 yaw-spin, 0 jumps].
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true, value_parser = FINITE_DEG)]
-    rotation: Option<f64>,
-    /// A box the jump must clear, repeatable: start=M,end=M,height=M[,margin=M] (margin default
-    /// 0.02 m); only entries planned over a box covering it qualify.
-    #[arg(
-        long = "ground-obstacle",
-        value_name = "SPEC",
-        allow_negative_numbers = true
-    )]
-    ground_obstacles: Vec<Obstacle>,
-    /// A bar the jump must pass under, repeatable: start=M,end=M,height=M[,margin=M].
-    #[arg(
-        long = "aerial-obstacle",
-        value_name = "SPEC",
-        allow_negative_numbers = true
-    )]
-    aerial_obstacles: Vec<Obstacle>,
+    /// The request: the motion, its targets, the obstacles.
+    #[command(flatten)]
+    target: TargetArgs,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
 }
 
-fn build(a: BuildArgs) -> anyhow::Result<i32> {
+fn build(a: BuildArgs) -> anyhow::Result<Exit> {
     let spec = LoadedSpec::load(&a.spec).with_context(|| format!("--spec {}", a.spec.display()))?;
     if a.dry_run {
         let tasks = build::shard_tasks(spec.expand()?, a.shard);
@@ -852,7 +833,7 @@ fn build(a: BuildArgs) -> anyhow::Result<i32> {
             }
             eprintln!("{}: {} tasks", a.spec.display(), tasks.len());
         }
-        return Ok(0);
+        return Ok(Exit::Success);
     }
     use std::io::IsTerminal;
     // The bar on a terminal; plain lines otherwise (a batch job's log), none with --quiet.
@@ -987,55 +968,54 @@ fn build(a: BuildArgs) -> anyhow::Result<i32> {
             );
         }
     }
-    Ok(0)
+    Ok(Exit::Success)
 }
 
-fn select(a: SelectArgs) -> anyhow::Result<i32> {
+fn select(a: SelectArgs) -> anyhow::Result<Exit> {
     let library = Library::load(&a.library)?;
     // A request is a task: the planner's validation checks it (ranges, direction, obstacles) and
     // names the flag, so that nothing is selected for a request no plan could have been made for.
     let robot = RobotDescription::resolve(&library.index.robot)
         .with_context(|| format!("{}: robot `{}`", a.library.display(), library.index.robot))?;
+    // --motion is required (clap refuses its absence).
+    let motion = a.target.motion.context("give --motion KIND")?;
     let kin = cheetah_jump::robot::LegKinematics::new(&robot);
-    let t = Task::with_targets(
-        a.motion,
-        [a.dx, a.dy, a.dz, a.rotation],
-        &a.ground_obstacles,
-        &a.aerial_obstacles,
-    )
-    .resolve(kin.l2_m + kin.l3_m)
-    .map_err(|e| anyhow::anyhow!("invalid request ({}): {e}", field_flag(&e.field)))?;
+    let t = a
+        .target
+        .task(motion)
+        .resolve(kin.l2_m + kin.l3_m)
+        .map_err(|e| anyhow::anyhow!("invalid request ({}): {e}", field_flag(&e.field)))?;
     let q = Query {
         dx_m: t.dx_m,
         dy_m: t.dy_m,
         dz_m: t.dz_m,
         rotation_deg: t.rotation_deg,
-        ground_obstacles: &a.ground_obstacles,
-        aerial_obstacles: &a.aerial_obstacles,
-        ..Query::new(a.motion)
+        ground_obstacles: &a.target.ground_obstacles,
+        aerial_obstacles: &a.target.aerial_obstacles,
+        ..Query::new(motion)
     };
     let Some((e, d)) = library.select_with_distance(&q) else {
         let same_motion = library
             .index
             .entries
             .iter()
-            .filter(|e| e.motion == a.motion)
+            .filter(|e| e.motion == motion)
             .count();
         if same_motion == 0 {
             eprintln!(
                 "{}: no entry for {} (the library has {} entries)",
                 a.library.display(),
-                a.motion,
+                motion,
                 library.index.entries.len()
             );
         } else {
             eprintln!(
                 "{}: none of the {same_motion} {} entries clears the requested obstacles",
                 a.library.display(),
-                a.motion
+                motion
             );
         }
-        return Ok(2);
+        return Ok(Exit::NoEntry);
     };
     let path = library.file_path(e);
     // The chosen file is read and checked against the index before it is handed out.
@@ -1066,64 +1046,13 @@ fn select(a: SelectArgs) -> anyhow::Result<i32> {
             e.rotation_deg
         );
     }
-    Ok(0)
+    Ok(Exit::Success)
 }
 
 #[derive(Args)]
 struct PlanArgs {
-    /// Motion: front-jump rear-jump left-jump right-jump yaw-spin front-flip back-flip left-flip
-    /// right-flip (required unless --task is given).
-    #[arg(long, value_name = "KIND")]
-    motion: Option<MotionKind>,
-    /// Target CoM displacement along x at touchdown, m [default: 0; flips: -0.2 back, +0.2 front].
-    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = FINITE_M)]
-    dx: Option<f64>,
-    /// Target CoM displacement along y (left is +y), m [default: 0; flips: +0.2 left, -0.2 right].
-    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = FINITE_M)]
-    dy: Option<f64>,
-    /// Landing ground height relative to the start ground (a desk: > 0), m [default: 0].
-    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = FINITE_M)]
-    dz: Option<f64>,
-    /// Rotation about the motion's axis at touchdown, deg, in the motion's own sense
-    /// [default: 360 for flips, 180 for yaw-spin, 0 for jumps].
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true, value_parser = FINITE_DEG)]
-    rotation: Option<f64>,
-    /// Where the landing platform (dz != 0) begins along the travel axis, m [default: half way].
-    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = FINITE_M)]
-    platform_edge: Option<f64>,
-    /// CoM height of the start crouch, m [default: chosen by the planner within 0.4 to 0.7 of the
-    /// leg length l2 + l3].
-    #[arg(long, value_name = "M", value_parser = FINITE_M)]
-    start_height: Option<f64>,
-    /// Which feet push until takeoff: last-pair (the paper's four-feet then two-feet phases) or
-    /// all-feet (one four-feet push, pitch or roll controlled to the takeoff) [default for the
-    /// jumps: last-pair, then all-feet if last-pair finds no feasible design; flips: last-pair;
-    /// yaw-spin: all-feet].
-    #[arg(long, value_name = "FEET")]
-    takeoff: Option<Takeoff>,
-    /// Coulomb friction coefficient of the ground the jump is for; the contact forces stay inside
-    /// 0.8 of it [default: the --world's ground friction, else 0.5].
-    #[arg(long, value_name = "MU", value_parser = FRICTION)]
-    friction: Option<f64>,
-    /// A box on the ground, repeatable: start=M,end=M,height=M[,margin=M] (along the travel axis
-    /// from the start CoM; margin default 0.02 m).
-    #[arg(
-        long = "ground-obstacle",
-        value_name = "SPEC",
-        allow_negative_numbers = true
-    )]
-    ground_obstacles: Vec<Obstacle>,
-    /// The top bar of a window, repeatable: start=M,end=M,height=M[,margin=M] (height = lower
-    /// edge of the bar above the floor).
-    #[arg(
-        long = "aerial-obstacle",
-        value_name = "SPEC",
-        allow_negative_numbers = true
-    )]
-    aerial_obstacles: Vec<Obstacle>,
-    /// The whole task as a YAML or JSON file (docs/task-format.md); excludes the task flags.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["motion", "dx", "dy", "dz", "rotation", "platform_edge", "start_height", "takeoff", "friction", "ground_obstacles", "aerial_obstacles"])]
-    task: Option<PathBuf>,
+    #[command(flatten)]
+    task: TaskArgs,
     /// Robot description: a built-in name (mini-cheetah, mini-cheetah-paper) or a YAML file.
     #[arg(long, default_value = "mini-cheetah-paper")]
     robot: String,
@@ -1175,55 +1104,8 @@ struct PlanArgs {
     json: bool,
 }
 
-fn field_flag(field: &str) -> &str {
-    match field {
-        "dx_m" => "--dx",
-        "dy_m" => "--dy",
-        "dz_m" => "--dz",
-        "rotation_deg" => "--rotation",
-        "platform_edge_m" => "--platform-edge",
-        "start_height_m" => "--start-height",
-        "takeoff" => "--takeoff",
-        "ground_friction" => "--friction",
-        f if f.starts_with("ground_obstacles") => "--ground-obstacle",
-        f if f.starts_with("aerial_obstacles") => "--aerial-obstacle",
-        _ => "--task",
-    }
-}
-
-fn load_task(path: &Path) -> anyhow::Result<Task> {
-    let is_json = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("json"));
-    if is_json {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("{}: cannot read", path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("{}: invalid task", path.display()))
-    } else {
-        Ok(cheetah_jump::yaml::load(path)?)
-    }
-}
-
-fn plan(a: PlanArgs) -> anyhow::Result<i32> {
-    let (task, from_file) = match &a.task {
-        Some(p) => (load_task(p)?, true),
-        None => {
-            let Some(motion) = a.motion else {
-                bail!("give --motion KIND or --task FILE");
-            };
-            let mut t = Task::with_targets(
-                motion,
-                [a.dx, a.dy, a.dz, a.rotation],
-                &a.ground_obstacles,
-                &a.aerial_obstacles,
-            );
-            t.platform_edge_m = a.platform_edge;
-            t.start_height_m = a.start_height;
-            t.takeoff = a.takeoff;
-            t.ground_friction = a.friction;
-            (t, false)
-        }
-    };
+fn plan(a: PlanArgs) -> anyhow::Result<Exit> {
+    let task = a.task.task()?;
     let robot =
         RobotDescription::resolve(&a.robot).with_context(|| format!("--robot {}", a.robot))?;
     let mut task = task;
@@ -1243,64 +1125,62 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
     };
     // Seeds a.seed, a.seed + 1, ...: the first plan that is feasible, confirmed by the checker and
     // (with --verify) lands in the closed loop is kept; if none is, the last one tried.
-    let mut tried = Vec::new();
-    let mut chosen = None;
-    for seed in (0..a.seeds as u64).map(|k| a.seed.wrapping_add(k)) {
-        let settings = DeSettings {
-            strategy: a.strategy,
-            seed,
-            fitness: a.fitness,
-            population: a.population,
-            max_generations: a.generations,
-            time_budget: a.time_budget.map(Duration::from_secs_f64),
-            ..planner_de_settings(seed)
-        };
-        let config = cheetah_jump::controller::ControllerConfig::default();
-        let proof = pipeline::Proof {
-            world: &world,
-            config: &config,
-            refine: !a.no_refine,
-        };
-        // Refinement needs the closed loop: a plan is proved unless neither is asked for.
-        let prove = a.verify || !a.no_refine;
-        let outcome =
-            match pipeline::plan_check_prove(&robot, &task, &settings, prove.then_some(&proof)) {
-                Ok(o) => o?,
-                Err(SetupError::Task(e)) => {
-                    let origin = if from_file {
-                        a.task
-                            .as_ref()
-                            .map(|p| p.display().to_string())
-                            .unwrap_or_default()
-                    } else {
-                        field_flag(&e.field).to_string()
-                    };
-                    bail!("invalid task ({origin}): {e}");
-                }
-                Err(e) => bail!("{e}"),
-            };
-        // Without --verify a plan that does not land is still written (refined as far as it went).
-        let good = if a.verify {
-            outcome.accepted()
+    let settings = DeSettings {
+        strategy: a.strategy,
+        fitness: a.fitness,
+        population: a.population,
+        max_generations: a.generations,
+        time_budget: a.time_budget.map(Duration::from_secs_f64),
+        ..planner_de_settings(a.seed)
+    };
+    let config = cheetah_jump::controller::ControllerConfig::default();
+    let proof = pipeline::Proof {
+        world: &world,
+        config: &config,
+        refine: !a.no_refine,
+    };
+    // Refinement needs the closed loop: a plan is proved unless neither is asked for.
+    let prove = a.verify || !a.no_refine;
+    // Without --verify a plan that does not land is still written (refined as far as it went).
+    let good = |r: &pipeline::SeedRun| {
+        Ok(if a.verify {
+            r.outcome.accepted()
         } else {
-            outcome.checked.as_ref().is_some_and(|(_, r)| r.passed())
-        };
-        let pipeline::Outcome {
-            planned,
-            checked,
-            proof,
-            refinement,
-        } = outcome;
-        tried.push(
-            serde_json::json!({"seed": seed, "feasible": planned.result.feasible(),
-            "landed": proof.as_ref().map(|r| r.landed)}),
-        );
-        chosen = Some((seed, planned, proof, checked, refinement));
-        if good {
-            break;
+            r.outcome.checker_passed()
+        })
+    };
+    let seeds = (0..a.seeds as u64).map(|k| a.seed.wrapping_add(k));
+    let mut runs = match pipeline::plan_task(
+        &robot,
+        &task,
+        &settings,
+        seeds,
+        prove.then_some(&proof),
+        good,
+    ) {
+        Ok(runs) => runs,
+        Err(PlanError::Setup(SetupError::Task(e))) => {
+            bail!("invalid task ({}): {e}", a.task.origin(&e.field))
         }
-    }
-    let (seed, planned, proof, checked, refinement) = chosen.context("no seed was tried")?;
+        Err(PlanError::Setup(e)) => bail!("{e}"),
+        Err(PlanError::Other(e)) => return Err(e),
+    };
+    let tried: Vec<_> = runs
+        .iter()
+        .map(|r| {
+            serde_json::json!({"seed": r.seed, "feasible": r.outcome.feasible(),
+            "landed": r.outcome.proof.as_ref().map(|v| v.landed)})
+        })
+        .collect();
+    let pipeline::SeedRun { seed, outcome, .. } = runs.pop().context("no seed was tried")?;
+    // The best candidate evaluated in full, for the report.
+    let (eval, worst) = outcome.detail();
+    let pipeline::Outcome {
+        planned,
+        checked,
+        proof,
+        refinement,
+    } = outcome;
     let (problem, result, attempts) = (planned.problem, planned.result, planned.attempts);
     let motion = problem.task.motion;
     let out = a
@@ -1321,13 +1201,9 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
     }
     cheetah_jump::yaml::write_atomic(&history, csv.as_bytes())
         .with_context(|| format!("--history {}", history.display()))?;
-    // Re-evaluate the best candidate in full for the report.
-    let mut scratch = JumpScratch::default();
-    let mut eval = Evaluation::default();
-    let mut worst = [0.0; N_LEVELS];
-    problem.evaluate_detailed(&result.best_x, &mut scratch, false, &mut eval, &mut worst);
     let feasible = eval.is_feasible();
-    let first_bad = (0..N_LEVELS).find(|&i| eval.violation[i] > 0.0 || i >= eval.evaluated_levels);
+    // The one first-violated level (`fitness::first_violated`: a NaN level is violated).
+    let first_bad = eval.first_violated();
     let mut check_json = serde_json::Value::Null;
     let mut check_passed = None;
     if let Some((traj, report)) = &checked {
@@ -1433,11 +1309,11 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
             "{motion}: no feasible trajectory after {} evaluations ({:.2} s): stopped at level {i} `{}`: worst excess {:.4} {} (violation measure {:.4})",
             result.evaluations, wall, LEVELS[i].0, worst[i], LEVELS[i].1, eval.violation[i]
         );
-        return Ok(3);
+        return Ok(Exit::Infeasible);
     }
     if check_passed != Some(true) {
         eprintln!("{motion}: the independent checker disagrees with the planner: {check_json}");
-        return Ok(4);
+        return Ok(Exit::CheckerDisagrees);
     }
     if let (Some(f), false) = (&refinement, a.json) {
         let last = f.steps.last();
@@ -1460,17 +1336,18 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
                 r.problems.join("; ")
             );
             if a.verify {
-                return Ok(5);
+                return Ok(Exit::NotLanded);
             }
         } else if !a.json {
             println!("{motion}: seed {seed} lands in the closed loop, touchdown error {err}");
         }
     }
-    Ok(0)
+    Ok(Exit::Success)
 }
 
 fn main() -> anyhow::Result<()> {
-    let cli = Cli::parse();
+    let matches = exit::with_exit_help(Cli::command()).get_matches();
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let code = match cli.command {
         Command::Plan(a) => plan(a)?,
         Command::Build(a) => build(a)?,
@@ -1484,8 +1361,8 @@ fn main() -> anyhow::Result<()> {
         Command::Plot(a) => plot_cmd(a)?,
         Command::DeBench(a) => de_bench::de_bench_cmd(a)?,
     };
-    if code != 0 {
-        std::process::exit(code);
+    if code != Exit::Success {
+        std::process::exit(code.code());
     }
     Ok(())
 }

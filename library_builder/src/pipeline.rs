@@ -1,7 +1,8 @@
-//! One task, one seed: plan with DE (`planner::plan`, the take-offs in order), decode the best
-//! design into a trajectory, re-check it with the independent checker and, when asked, prove it in
-//! the closed loop (`verify`) and refine it there. `jump-library plan`, `survey` and `build` all go
-//! through [`plan_check_prove`], so a plan is accepted by the same steps wherever it is made.
+//! One task: for each seed in turn, plan with DE (`planner::plan`, the take-offs in order), decode
+//! the best design into a trajectory, re-check it with the independent checker and, when asked,
+//! prove it in the closed loop (`verify`) and refine it there, until the caller accepts a seed's
+//! result. `jump-library plan`, `survey` and `build` all go through [`plan_task`], so a plan is
+//! made and accepted by the same steps wherever it is made.
 //!
 //! Refinement (after iterative learning against a robot): a plan that does not land is aimed where
 //! the closed loop's touchdown error says (`planner::model::Aim`: the aim moves by the error turned
@@ -84,22 +85,83 @@ impl Outcome {
         self.planned.result.feasible()
     }
 
+    /// Feasible and confirmed by the checker.
+    pub fn checker_passed(&self) -> bool {
+        self.checked.as_ref().is_some_and(|(_, r)| r.passed())
+    }
+
     /// Feasible, confirmed by the checker and, if a proof was asked for, landed.
     pub fn accepted(&self) -> bool {
-        let checked = self.checked.as_ref().is_some_and(|(_, r)| r.passed());
-        checked && self.proof.as_ref().is_none_or(|v| v.landed)
+        self.checker_passed() && self.proof.as_ref().is_none_or(|v| v.landed)
+    }
+
+    /// The best design evaluated in full (every level, no shortcut): the evaluation and the worst
+    /// excess per level, in the level's unit.
+    pub fn detail(&self) -> (Evaluation, [f64; N_LEVELS]) {
+        let p = &self.planned;
+        let mut eval = Evaluation::default();
+        let mut worst = [0.0; N_LEVELS];
+        p.problem.evaluate_detailed(
+            &p.result.best_x,
+            &mut JumpScratch::default(),
+            false,
+            &mut eval,
+            &mut worst,
+        );
+        (eval, worst)
     }
 }
 
-/// Plans `task` with `settings`, checks a feasible result and proves it in `proof`'s closed loop.
-pub fn plan_check_prove(
+/// Why [`plan_task`] made no run: the task is refused by the planner, or a step failed.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// The planner refused the task or the robot (`JumpProblem::new`).
+    #[error(transparent)]
+    Setup(#[from] SetupError),
+    /// A later step failed (decoding, the closed loop's setup).
+    #[error(transparent)]
+    Other(#[from] anyhow::Error),
+}
+
+/// One seed's run of [`plan_task`].
+pub struct SeedRun {
+    pub seed: u64,
+    pub outcome: Outcome,
+    /// Planning, checking, proof and refinement, s.
+    pub wall_time_s: f64,
+}
+
+/// Plans `task` on `robot` with `settings` (its seed replaced by each of `seeds` in turn), checks
+/// a feasible result and proves it in `proof`'s closed loop, seed after seed until `accept` takes
+/// a run (it may do more with it first: the library build writes the trajectory and reads it
+/// back). Returns every run made, in order: the last is the one `accept` took, if it took one.
+pub fn plan_task(
     robot: &RobotDescription,
     task: &Task,
     settings: &DeSettings,
+    seeds: impl IntoIterator<Item = u64>,
     proof: Option<&Proof>,
-) -> Result<anyhow::Result<Outcome>, SetupError> {
-    let planned = plan::plan(robot, task, settings)?;
-    Ok(prove(robot, planned, proof, settings.seed))
+    mut accept: impl FnMut(&SeedRun) -> anyhow::Result<bool>,
+) -> Result<Vec<SeedRun>, PlanError> {
+    let mut runs = Vec::new();
+    for seed in seeds {
+        let started = std::time::Instant::now();
+        let settings = DeSettings {
+            seed,
+            ..settings.clone()
+        };
+        let planned = plan::plan(robot, task, &settings)?;
+        let outcome = prove(robot, planned, proof, seed).with_context(|| format!("seed {seed}"))?;
+        runs.push(SeedRun {
+            seed,
+            outcome,
+            wall_time_s: started.elapsed().as_secs_f64(),
+        });
+        if accept(runs.last().expect("just pushed"))? {
+            break;
+        }
+    }
+    Ok(runs)
 }
 
 fn prove(

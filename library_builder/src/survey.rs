@@ -104,7 +104,7 @@ pub fn survey(
     config: &ControllerConfig,
     refine: bool,
     json: bool,
-) -> anyhow::Result<i32> {
+) -> anyhow::Result<crate::exit::Exit> {
     if seeds.is_empty() {
         bail!("--seeds: give at least one seed");
     }
@@ -150,53 +150,55 @@ pub fn survey(
                 config,
                 refine,
             };
+            // Every seed is a run of its own: none is accepted, so that all are tried; each is
+            // reported as it ends.
             let mut these = Vec::new();
-            for seed in seeds.clone() {
-                let started = std::time::Instant::now();
-                let o = pipeline::plan_check_prove(
-                    robot,
-                    &task,
-                    &planner_de_settings(seed),
-                    Some(&proof),
-                )
-                .map_err(|e| anyhow::anyhow!("{}: {motion}: {e}", robot.name))?
-                .with_context(|| format!("{}: {motion}, seed {seed}", robot.name))?;
-                let wall = started.elapsed().as_secs_f64();
-                let row = Row {
-                    robot: robot.name.clone(),
-                    task: name.clone(),
-                    motion,
-                    seed,
-                    feasible: o.feasible(),
-                    checker_passed: o.checked.as_ref().map(|(_, r)| r.passed()),
-                    landed: o.accepted() && o.proof.is_some(),
-                    takeoff: o.planned.problem.task.takeoff.name().to_string(),
-                    energy_j: o.feasible().then_some(o.planned.result.best_eval.energy_j),
-                    plan_wall_time_s: wall,
-                    verdict: o.proof,
-                    refinement: o.refinement,
-                };
-                if !json {
-                    eprintln!(
-                        "{} {name} seed {seed}: {}{}",
-                        robot.name,
-                        match (row.feasible, row.landed) {
-                            (false, _) => "no feasible plan".to_string(),
-                            (true, true) => "landed".to_string(),
-                            (true, false) => format!(
-                                "NOT LANDED: {}",
-                                row.verdict
-                                    .as_ref()
-                                    .map_or("refused by the checker".into(), |v| v
-                                        .problems
-                                        .join("; "))
-                            ),
-                        },
-                        format_args!(" ({wall:.2} s to plan)")
-                    );
-                }
-                these.push(row);
-            }
+            pipeline::plan_task(
+                robot,
+                &task,
+                &planner_de_settings(*seeds.start()),
+                seeds.clone(),
+                Some(&proof),
+                |run| {
+                    let (seed, o, wall) = (run.seed, &run.outcome, run.wall_time_s);
+                    let row = Row {
+                        robot: robot.name.clone(),
+                        task: name.clone(),
+                        motion,
+                        seed,
+                        feasible: o.feasible(),
+                        checker_passed: o.checked.as_ref().map(|(_, r)| r.passed()),
+                        landed: o.accepted() && o.proof.is_some(),
+                        takeoff: o.planned.problem.task.takeoff.name().to_string(),
+                        energy_j: o.feasible().then_some(o.planned.result.best_eval.energy_j),
+                        plan_wall_time_s: wall,
+                        verdict: o.proof.clone(),
+                        refinement: o.refinement.clone(),
+                    };
+                    if !json {
+                        eprintln!(
+                            "{} {name} seed {seed}: {}{}",
+                            robot.name,
+                            match (row.feasible, row.landed) {
+                                (false, _) => "no feasible plan".to_string(),
+                                (true, true) => "landed".to_string(),
+                                (true, false) => format!(
+                                    "NOT LANDED: {}",
+                                    row.verdict
+                                        .as_ref()
+                                        .map_or("refused by the checker".into(), |v| v
+                                            .problems
+                                            .join("; "))
+                                ),
+                            },
+                            format_args!(" ({wall:.2} s to plan)")
+                        );
+                    }
+                    these.push(row);
+                    Ok(false)
+                },
+            )
+            .with_context(|| format!("{}: {motion}", robot.name))?;
             let verdicts = || these.iter().filter_map(|r| r.verdict.as_ref());
             counts.push(Count {
                 robot: robot.name.clone(),
@@ -263,5 +265,5 @@ pub fn survey(
             cheetah_jump::judge::LIMITS.attitude_rad
         )?;
     }
-    Ok(0)
+    Ok(crate::exit::Exit::Success)
 }

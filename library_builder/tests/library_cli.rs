@@ -72,7 +72,7 @@ fn build_then_select() {
         .arg(&lib)
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(o.status.code(), Some(6));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no entry for back-flip"));
 
     // A request no plan could have been made for is refused, naming the flag, before selection.

@@ -158,3 +158,82 @@ fn plot_refuses_a_frame_rate_out_of_range_naming_the_flag() {
         );
     }
 }
+
+/// The `--help` of `jump-library SUBCOMMAND`.
+fn help(sub: &str) -> String {
+    let o = bin().args([sub, "--help"]).output().unwrap();
+    assert!(o.status.success(), "{sub} --help");
+    String::from_utf8(o.stdout).unwrap()
+}
+
+/// The help paragraph of `flag` in a `--help` text: its line and the indented lines after it.
+fn flag_help<'a>(help: &'a str, flag: &str) -> Vec<&'a str> {
+    let mut lines = help
+        .lines()
+        .skip_while(|l| !l.trim_start().starts_with(flag));
+    let first = lines
+        .next()
+        .unwrap_or_else(|| panic!("no {flag} in\n{help}"));
+    std::iter::once(first)
+        .chain(lines.take_while(|l| l.starts_with("          ")))
+        .collect()
+}
+
+#[test]
+fn every_subcommand_lists_its_exit_statuses() {
+    let subs = [
+        "plan",
+        "build",
+        "merge",
+        "report",
+        "export-dat",
+        "select",
+        "verify",
+        "survey",
+        "judge",
+        "plot",
+        "de-bench",
+    ];
+    for sub in subs {
+        let h = help(sub);
+        for line in [
+            "Exit status:",
+            "  0  success",
+            "  1  error",
+            "  2  usage error",
+        ] {
+            assert!(h.contains(line), "{sub} --help lacks `{line}`:\n{h}");
+        }
+    }
+    assert!(help("plan").contains("  3  no feasible trajectory"));
+    assert!(help("plan").contains("  4  the independent checker"));
+    assert!(help("verify").contains("  5  the plan does not land"));
+    assert!(help("select").contains("  6  no library entry"));
+    assert!(!help("select").contains("  3  "));
+}
+
+#[test]
+fn plan_and_select_share_the_task_flags_and_their_help() {
+    let (plan, select) = (help("plan"), help("select"));
+    for flag in [
+        "--motion",
+        "--dx",
+        "--dy",
+        "--dz",
+        "--rotation",
+        "--ground-obstacle",
+        "--aerial-obstacle",
+    ] {
+        assert_eq!(flag_help(&plan, flag), flag_help(&select, flag), "{flag}");
+    }
+    // A request names no takeoff, friction or task file.
+    for flag in ["--takeoff <FEET>", "--friction <MU>", "--task <FILE>"] {
+        assert!(plan.contains(flag) && !select.contains(flag), "{flag}");
+    }
+    // --motion is required by select (clap's usage error), not by plan (--task FILE will do).
+    let o = bin()
+        .args(["select", "--library", "none"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}

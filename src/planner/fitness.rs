@@ -302,6 +302,14 @@ mod tests {
     }
 
     #[test]
+    fn a_nan_level_is_violated() {
+        // `violation > 0.0` is false for NaN: the one first-violated level must not count it met.
+        let e = eval_with(&[0.0, f64::NAN, 0.0], 3, 5.0);
+        assert_eq!(first_violated(&e), Some(1));
+        assert!(!is_feasible(&e));
+    }
+
+    #[test]
     fn unevaluated_levels_never_pay() {
         // Lands and violates a lot at every level, against one that fails the first level a little
         // and leaves the rest unevaluated.

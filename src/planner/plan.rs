@@ -1,5 +1,7 @@
-//! Planning a task end to end, as every caller (the CLI, the library builder, the tests) does it:
-//! the takeoff the task names, or, for a jump that names none, the paper's last-pair takeoff first
+//! The planning core: DE over the take-offs of a task (for one seed). `jump-library`'s
+//! `pipeline::plan_task` (what `plan`, `survey` and `build` call) adds the seeds, the checker and
+//! the closed-loop proof around it; the tests call it alone. It tries the takeoff the task names,
+//! or, for a jump that names none, the paper's last-pair takeoff first
 //! and the all-feet one only when DE finds no feasible design with it (docs/formulation.md,
 //! sections 3 and 9). A plain jump keeps the paper's motion; a desk or a window, which the
 //! last-pair takeoff cannot reach, still gets a plan without the user knowing the difference.

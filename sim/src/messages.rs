@@ -1,6 +1,7 @@
 //! Conversions between the simulator and the Mini Cheetah LCM messages (the command in is the
-//! controller's `wire::leg_command_from_lcm`): `leg_control_data`, `state_estimator` and the ground truth `simulator_state` out, with
-//! optional Gaussian sensor noise on the measurements (never on the ground truth).
+//! controller's `wire::leg_command_from_lcm`): `leg_control_data`, `state_estimator` and the
+//! ground truth `simulator_state` out, with optional Gaussian sensor noise on the measurements
+//! (never on the ground truth).
 use crate::model::PointKind;
 use crate::sim::Simulator;
 use crate::world::SensorNoise;

@@ -1142,7 +1142,12 @@ fn plan(a: PlanArgs) -> anyhow::Result<Exit> {
     // Refinement needs the closed loop: a plan is proved unless neither is asked for.
     let prove = a.verify || !a.no_refine;
     // Without --verify a plan that does not land is still written (refined as far as it went).
+    let mut tried = Vec::new();
     let good = |r: &pipeline::SeedRun| {
+        tried.push(
+            serde_json::json!({"seed": r.seed, "feasible": r.outcome.feasible(),
+            "landed": r.outcome.proof.as_ref().map(|v| v.landed)}),
+        );
         Ok(if a.verify {
             r.outcome.accepted()
         } else {
@@ -1150,7 +1155,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<Exit> {
         })
     };
     let seeds = (0..a.seeds as u64).map(|k| a.seed.wrapping_add(k));
-    let mut runs = match pipeline::plan_task(
+    let last = match pipeline::plan_task(
         &robot,
         &task,
         &settings,
@@ -1158,21 +1163,14 @@ fn plan(a: PlanArgs) -> anyhow::Result<Exit> {
         prove.then_some(&proof),
         good,
     ) {
-        Ok(runs) => runs,
+        Ok(last) => last,
         Err(PlanError::Setup(SetupError::Task(e))) => {
             bail!("invalid task ({}): {e}", a.task.origin(&e.field))
         }
         Err(PlanError::Setup(e)) => bail!("{e}"),
         Err(PlanError::Other(e)) => return Err(e),
     };
-    let tried: Vec<_> = runs
-        .iter()
-        .map(|r| {
-            serde_json::json!({"seed": r.seed, "feasible": r.outcome.feasible(),
-            "landed": r.outcome.proof.as_ref().map(|v| v.landed)})
-        })
-        .collect();
-    let pipeline::SeedRun { seed, outcome, .. } = runs.pop().context("no seed was tried")?;
+    let pipeline::SeedRun { seed, outcome, .. } = last.context("no seed was tried")?;
     // The best candidate evaluated in full, for the report.
     let (eval, worst) = outcome.detail();
     let pipeline::Outcome {

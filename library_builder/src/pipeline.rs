@@ -134,7 +134,9 @@ pub struct SeedRun {
 /// Plans `task` on `robot` with `settings` (its seed replaced by each of `seeds` in turn), checks
 /// a feasible result and proves it in `proof`'s closed loop, seed after seed until `accept` takes
 /// a run (it may do more with it first: the library build writes the trajectory and reads it
-/// back). Returns every run made, in order: the last is the one `accept` took, if it took one.
+/// back). Returns the last run made: the one `accept` took, else the last seed's (None without
+/// seeds). The runs before it are dropped as the next begins, so many seeds take no more memory
+/// than one.
 pub fn plan_task(
     robot: &RobotDescription,
     task: &Task,
@@ -142,8 +144,8 @@ pub fn plan_task(
     seeds: impl IntoIterator<Item = u64>,
     proof: Option<&Proof>,
     mut accept: impl FnMut(&SeedRun) -> anyhow::Result<bool>,
-) -> Result<Vec<SeedRun>, PlanError> {
-    let mut runs = Vec::new();
+) -> Result<Option<SeedRun>, PlanError> {
+    let mut last = None;
     for seed in seeds {
         let started = std::time::Instant::now();
         let settings = DeSettings {
@@ -152,16 +154,16 @@ pub fn plan_task(
         };
         let planned = plan::plan(robot, task, &settings)?;
         let outcome = prove(robot, planned, proof, seed).with_context(|| format!("seed {seed}"))?;
-        runs.push(SeedRun {
+        let run = last.insert(SeedRun {
             seed,
             outcome,
             wall_time_s: started.elapsed().as_secs_f64(),
         });
-        if accept(runs.last().expect("just pushed"))? {
+        if accept(run)? {
             break;
         }
     }
-    Ok(runs)
+    Ok(last)
 }
 
 fn prove(

@@ -151,7 +151,7 @@ pub fn survey(
                 refine,
             };
             // Every seed is a run of its own: none is accepted, so that all are tried; each is
-            // reported as it ends.
+            // counted and reported as it ends.
             let mut these = Vec::new();
             pipeline::plan_task(
                 robot,

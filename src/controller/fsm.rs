@@ -813,8 +813,17 @@ impl Controller {
             (StateId::Passive, _) => State::Passive(Passive::enter()),
             (StateId::StandUp, _) => State::StandUp(StandUp::enter(&ctx, inp)),
             (StateId::Stand, prev) => {
+                // After a landing the ramp starts from the measured angles: the balance
+                // controller held the feet that were down by force with soft joint gains, so its
+                // joint targets (reached for the ground, below it) are not where the legs are,
+                // and the stand gains on them would kick the body off its feet.
                 let after_jump = matches!(prev, State::Landing(_));
-                State::Stand(Stand::enter(&ctx, inp, &cmd.q_des_rad, after_jump))
+                let from = if after_jump {
+                    &inp.leg.q_rad
+                } else {
+                    &cmd.q_des_rad
+                };
+                State::Stand(Stand::enter(&ctx, inp, from, after_jump))
             }
             (StateId::Crouch, _) => State::Crouch(Crouch::enter(
                 &ctx,

@@ -5,7 +5,8 @@
 //! the foot forces that correct the trunk towards the plan's CoM and attitude: the feedback wrench
 //! plus the planned one, distributed over the stance feet by the force QP, minus the planned forces
 //! the feed-forward already holds. Leaves to landing at the trajectory's end, or earlier on
-//! touchdown: after at least `min_flight_s` of planned flight, at least `contact_min_feet` feet
+//! touchdown: after at least `min_flight_s` of planned flight (in all, so a late touchdown during
+//! the plan's landing phase counts), at least `contact_min_feet` feet
 //! down (`contact::feet_down`: near the landing ground and loaded). The safety checks stay on: the
 //! body attitude is compared with the planned one, turned to the heading measured at entry.
 use super::body_control::{
@@ -97,9 +98,10 @@ impl Jump {
 
         let dt = (input.t_s - self.t_prev_s).max(0.0);
         self.t_prev_s = input.t_s;
-        if self.sample.contact.iter().any(|&c| c) {
-            self.flight_s = 0.0;
-        } else {
+        // Planned flight adds up and is never reset: a robot that comes down later than planned
+        // is still in the air when the plan's landing phase (feet planned down) begins, and its
+        // touchdown must still be detected then, not only at the trajectory's end.
+        if !self.sample.contact.iter().any(|&c| c) {
             self.flight_s += dt;
         }
         self.feet_down = contact::feet_down(ctx, input, self.landing_ground_z_m(ctx));

@@ -83,6 +83,8 @@ pub struct Landing {
     /// The balance controller may run (plans that carry their body motion; upstream's `.dat`
     /// plans land as upstream lands them, by the filter alone).
     balance: bool,
+    /// The landing posture's feet, body frame, m: where the plan puts them relative to the trunk.
+    landing_foot_body_m: [Vector3<f64>; NUM_LEGS],
 }
 
 impl Landing {
@@ -95,7 +97,17 @@ impl Landing {
         feet_down: [bool; NUM_LEGS],
         ground_z_m: f64,
     ) -> Self {
-        let target_rad = ctx.playable.map_or(ctx.stand_q_rad, |p| p.landing_q_rad());
+        let target_rad = ctx
+            .bounds
+            .clamp_q(&ctx.playable.map_or(ctx.stand_q_rad, |p| p.landing_q_rad()));
+        let landing_foot_body_m = std::array::from_fn(|leg| {
+            let q = Vector3::new(
+                target_rad[leg * 3],
+                target_rad[leg * 3 + 1],
+                target_rad[leg * 3 + 2],
+            );
+            Vector3::from(ctx.pivots_body_m[leg]) + ctx.kin.foot_pos_hip(leg, &q)
+        });
         let x = ctx.rot * Vector3::x();
         Self {
             filter: LowPass::new(
@@ -103,7 +115,7 @@ impl Landing {
                 ctx.cfg.landing_filter_tau_s,
                 input.t_s,
             ),
-            target_rad: ctx.bounds.clamp_q(&target_rad),
+            target_rad,
             t0_s: input.t_s,
             t_now_s: input.t_s,
             plan_t0_s,
@@ -113,6 +125,7 @@ impl Landing {
             ground_z_m,
             yaw_rad: x.y.atan2(x.x),
             balance: true,
+            landing_foot_body_m,
         }
     }
 
@@ -131,11 +144,15 @@ impl Landing {
     ) -> Step {
         *cmd = LegCommand::zero_torque();
         self.t_now_s = input.t_s;
+        let balance = self.balance && ctx.cfg.landing_control.enabled && ctx.inputs_fresh;
+        if balance {
+            self.reach_for_the_ground(ctx, input);
+        }
         self.filter.update(&self.target_rad, input.t_s);
         cmd.q_des_rad = self.filter.y;
         self.filter.rate(&self.target_rad, &mut cmd.qd_des_rad_s);
         ctx.cfg.landing_gains.apply(cmd);
-        if self.balance && ctx.cfg.landing_control.enabled && ctx.inputs_fresh {
+        if balance {
             self.balance(ctx, input, cmd, qp);
         }
         if input.t_s - self.t0_s >= ctx.cfg.landing_s {
@@ -145,6 +162,40 @@ impl Landing {
             by_contact: self.by_contact,
             feet_down: contact::count(&self.feet_down),
         })
+    }
+
+    /// The legs whose feet are not down yet reach for the ground: each one's joint target puts its
+    /// foot where the plan's landing posture puts it about the trunk (horizontally, turned by the
+    /// plan's attitude now, as the plan expected the body to arrive), at the ground's height
+    /// `contact_height_m` deep (so that it loads and counts as down), from the measured trunk
+    /// height and attitude. Without this a body that lands turned from its plan (a lateral jump
+    /// that rolls less than planned) comes down on the feet of one side, with the others in the
+    /// air at the plan's posture, and falls over them. A target out of reach keeps the last one.
+    fn reach_for_the_ground(&mut self, ctx: &Ctx, input: &TickInput) {
+        let rot_plan = match ctx.playable {
+            Some(p) => self.heading * p.planned_attitude(input.t_s - self.plan_t0_s),
+            None => return,
+        };
+        let trunk_z_m = input.est.pos_world_m[2];
+        if !trunk_z_m.is_finite() {
+            return;
+        }
+        let foot_z_rel_m =
+            self.ground_z_m + ctx.foot_radius_m - ctx.cfg.contact_height_m - trunk_z_m;
+        for leg in (0..NUM_LEGS).filter(|&l| !self.feet_down[l]) {
+            let planned_rel = rot_plan * self.landing_foot_body_m[leg];
+            let want_rel_world = Vector3::new(planned_rel.x, planned_rel.y, foot_z_rel_m);
+            let want_hip =
+                ctx.rot.inverse() * want_rel_world - Vector3::from(ctx.pivots_body_m[leg]);
+            let o = leg * 3;
+            let q_ref = Vector3::new(self.filter.y[o], self.filter.y[o + 1], self.filter.y[o + 2]);
+            if let Ok(q) = ctx.kin.inverse_kinematics_near(leg, &want_hip, &q_ref) {
+                if q.iter().all(|v| v.is_finite()) {
+                    self.target_rad[o..o + 3].copy_from_slice(q.as_slice());
+                }
+            }
+        }
+        self.target_rad = ctx.bounds.clamp_q(&self.target_rad);
     }
 
     /// The balance controller: the feet that are down push with the QP's forces for a body at

@@ -51,6 +51,9 @@ pub struct Rig {
     pub track: bool,
     /// Lift the body 0.3 m while the plan is in flight (no touchdown before the plan ends).
     pub float_in_flight: bool,
+    /// Lift the body 0.3 m until this long after the jump's start, whatever the plan's phase (a
+    /// robot that comes down later than planned); None: `float_in_flight` decides.
+    pub airborne_until_s: Option<f64>,
     pub history: Vec<(f64, StateId, WireState)>,
 }
 
@@ -86,6 +89,7 @@ impl Rig {
             body_z_m: None,
             track: true,
             float_in_flight: true,
+            airborne_until_s: None,
             history: Vec::new(),
         }
     }
@@ -143,7 +147,10 @@ impl Rig {
             *z = (rot * pb).z;
             lowest = lowest.min(*z);
         }
-        let airborne = self.float_in_flight && self.out.status.wire_state == WireState::Flight;
+        let airborne = match (self.airborne_until_s, self.jump_start_s) {
+            (Some(until), Some(t0)) => self.state() == StateId::Jump && t - t0 < until,
+            _ => self.float_in_flight && self.out.status.wire_state == WireState::Flight,
+        };
         // The drives report the torque that holds the weight on the feet that stand (within 5 mm
         // of the lowest), an equal share each; nothing in the air.
         // (No allocation here: tests count the allocations of a whole tick of the rig.)

@@ -1,0 +1,162 @@
+//! The landing of a plan that carries its body motion, on the synthetic robot of
+//! `controller_common::Rig`: a touchdown later than planned (during the plan's landing phase) is
+//! detected when it happens, not at the trajectory's end; a body that comes down rolled from its
+//! plan gets the feet of its raised side onto the ground (they reach for it) instead of standing
+//! on one side; and the stand after the landing ramps from the measured joint angles.
+mod controller_common;
+use cheetah_jump::controller::playable::PlannedBody;
+use cheetah_jump::controller::{
+    ControllerConfig, Detail, JointTargets, Playable, PlaybackSample, RequestMotion, StateId,
+};
+use controller_common::*;
+use nalgebra::{Rotation3, Vector3};
+
+const STAND_Q: [f64; 3] = [0.0, -0.8, 1.6];
+/// The plan's phases: all feet push until `TAKEOFF_S`, fly until `TOUCHDOWN_S`, land until the end.
+const TAKEOFF_S: f64 = 0.2;
+const TOUCHDOWN_S: f64 = 0.35;
+const DURATION_S: f64 = 0.8;
+
+/// A hop in place at the stand posture, with its body motion (so that the controller tracks it and
+/// lands it with the balance controller, as it does the planner's trajectories).
+#[derive(Clone)]
+struct Hop {
+    /// The trunk height at the stand posture, m (the rig's trunk stands on its lowest foot).
+    stand_height_m: f64,
+    weight_n: f64,
+}
+
+impl Hop {
+    fn new() -> Self {
+        let robot = robot();
+        let kin = cheetah_jump::robot::LegKinematics::new(&robot);
+        let foot = kin.foot_pos_hip(0, &Vector3::from(STAND_Q));
+        Self {
+            stand_height_m: -(robot.abad_pivot_body_m(0)[2] + foot.z),
+            weight_n: robot.srb.mass_kg * 9.81,
+        }
+    }
+}
+
+impl Playable for Hop {
+    fn duration_s(&self) -> f64 {
+        DURATION_S
+    }
+    fn sample(&self, t_s: f64, out: &mut PlaybackSample) {
+        let down = !(TAKEOFF_S..TOUCHDOWN_S).contains(&t_s);
+        out.joints = JointTargets {
+            q_rad: std::array::from_fn(|i| STAND_Q[i % 3]),
+            qd_rad_s: [0.0; 12],
+            tau_n_m: [0.0; 12],
+        };
+        out.rot_world_body = Rotation3::identity();
+        out.contact = [down; 4];
+        let share = if down { self.weight_n / 4.0 } else { 0.0 };
+        out.body = Some(PlannedBody {
+            com_pos_world_m: Vector3::new(0.0, 0.0, self.stand_height_m),
+            com_vel_world_m_s: Vector3::zeros(),
+            omega_body_rad_s: Vector3::zeros(),
+            grf_world_n: [Vector3::new(0.0, 0.0, share); 4],
+        });
+    }
+    fn motion(&self) -> Option<RequestMotion> {
+        None
+    }
+    fn landing_q_rad(&self) -> [f64; 12] {
+        std::array::from_fn(|i| STAND_Q[i % 3])
+    }
+}
+
+/// A rig at the jump's first tick, the body in the air until `airborne_s` after the jump's start.
+fn jumping(airborne_s: f64) -> Rig {
+    let mut rig = Rig::new(ControllerConfig::default(), Some(Hop::new()));
+    rig.run_until(StateId::Stand, 3.0);
+    rig.request(1, RequestMotion::Loaded);
+    rig.run_until(StateId::Jump, 3.0);
+    rig.airborne_until_s = Some(airborne_s);
+    rig
+}
+
+/// Ticks the jump until it leaves; returns the time since the jump's start.
+fn play_jump(rig: &mut Rig, roll_from_s: Option<(f64, f64)>) -> f64 {
+    // The jump began at the last tick (the rig notes its start on the next one).
+    let t0 = rig.jump_start_s.unwrap_or(rig.input.t_s);
+    while rig.state() == StateId::Jump {
+        if let Some((from_s, roll_rad)) = roll_from_s {
+            if rig.input.t_s - t0 >= from_s {
+                rig.attitude = Some(Rotation3::from_axis_angle(&Vector3::x_axis(), roll_rad));
+            }
+        }
+        rig.tick();
+        assert!(
+            rig.input.t_s - t0 <= DURATION_S + 0.01,
+            "{}",
+            rig.out.status.detail
+        );
+    }
+    rig.input.t_s - t0
+}
+
+#[test]
+fn a_touchdown_later_than_planned_is_detected_when_it_happens() {
+    // Planned touchdown at 0.35 s; the body comes down at 0.5 s, in the plan's landing phase.
+    let mut rig = jumping(0.5);
+    let t = play_jump(&mut rig, None);
+    assert_eq!(rig.state(), StateId::Landing);
+    assert!(
+        matches!(
+            rig.out.status.detail,
+            Detail::Landing {
+                by_contact: true,
+                ..
+            }
+        ),
+        "{}",
+        rig.out.status.detail
+    );
+    // Within a few ticks of the touchdown, long before the trajectory's end (0.8 s).
+    assert!(t > 0.5 && t < 0.5 + 0.02, "landing at {t} s");
+}
+
+#[test]
+fn a_body_that_lands_rolled_gets_the_feet_of_its_raised_side_down() {
+    // Rolled 0.2 rad from its plan before it comes down: only the feet of the low side touch.
+    let mut rig = jumping(0.5);
+    play_jump(&mut rig, Some((0.45, 0.2)));
+    assert_eq!(rig.state(), StateId::Landing);
+    let Detail::Landing { feet_down, .. } = rig.out.status.detail else {
+        panic!("{}", rig.out.status.detail)
+    };
+    assert_eq!(feet_down, 2, "the low side alone touches down");
+    // The raised side's legs reach for the ground (the filter's 0.05 s, then contact).
+    rig.run_for(0.3);
+    assert_eq!(rig.state(), StateId::Landing);
+    let Detail::Landing { feet_down, .. } = rig.out.status.detail else {
+        panic!("{}", rig.out.status.detail)
+    };
+    assert_eq!(feet_down, 4, "the raised side's feet did not come down");
+}
+
+#[test]
+fn the_stand_after_a_landing_ramps_from_the_measured_angles() {
+    let mut rig = jumping(0.4);
+    play_jump(&mut rig, None);
+    // The legs are not where the landing commands them: the knees 0.1 rad more bent.
+    rig.track = false;
+    while rig.state() == StateId::Landing {
+        let c = rig.out.command.q_des_rad;
+        rig.input.leg.q_rad = std::array::from_fn(|i| c[i] + if i % 3 == 2 { 0.1 } else { 0.0 });
+        rig.tick();
+    }
+    assert_eq!(rig.state(), StateId::Stand);
+    let measured = rig.input.leg.q_rad;
+    let first = rig.out.command.q_des_rad;
+    for i in 0..12 {
+        assert!(
+            (first[i] - measured[i]).abs() < 1e-3,
+            "joint {i}: the stand starts at {} rad, the leg is at {} rad",
+            first[i],
+            measured[i]
+        );
+    }
+}

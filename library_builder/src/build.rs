@@ -1,9 +1,10 @@
 //! `jump-library build`: the pre-motion library of a spec, every entry proved. Each task (or, with
 //! `--shard K/N`, each task of a deterministic slice) goes through the one planning path
 //! (`pipeline::plan_task`: DE, the independent checker, the closed loop with the judge of
-//! `verify`, refinement against the simulator), seed after seed until a plan lands. A landed plan's
-//! trajectory is written, read back and, unless the file holds exactly the proved plan, proved
-//! again as read; a task whose plans never land is listed in `not_landed` with the reason, one
+//! `verify`, refinement against the simulator), seed after seed until a plan lands inside the
+//! judge's wire margin (`judge::WIRE_MARGIN`: then it lands over the network too); if none does,
+//! the landed plan with the smallest errors is the entry. A landed plan's trajectory is written,
+//! read back and, unless the file holds exactly the proved plan, proved again as read; a task whose plans never land is listed in `not_landed` with the reason, one
 //! without a feasible plan in `failed` with the level that stopped it.
 //!
 //! Resumable and killable: every finished task leaves a record `<out>/tasks/<name>.json`, written
@@ -227,8 +228,12 @@ pub fn build_task(
     };
     // The proved plan that came closest to landing: (miss, its record).
     let mut best_miss: Option<((bool, f64), NotLanded)> = None;
-    let mut landed = None;
-    // A run is accepted when its plan lands as written (and read back); every other run is noted.
+    // The landed entry so far, and how far inside the limits it landed (`worst_fraction`).
+    let mut landed: Option<(Entry, f64)> = None;
+    // A run is accepted when its plan lands as written (and read back) inside the judge's wire
+    // margin, so that it lands over the network too; a plan that lands outside the margin is kept
+    // while the next seeds are tried for a better one, and becomes the entry if none is. Every
+    // other run is noted.
     let mut accept = |run: &pipeline::SeedRun| -> anyhow::Result<bool> {
         let (seed, outcome) = (run.seed, &run.outcome);
         if !outcome.feasible() {
@@ -278,18 +283,31 @@ pub fn build_task(
             not_landed(verdict, reason(verdict));
             return Ok(false);
         }
+        let fraction = |v: &cheetah_jump::judge::Verdict| {
+            v.limits
+                .worst_fraction(v.touchdown_error_m, v.rotation_error_rad)
+        };
+        if landed
+            .as_ref()
+            .is_some_and(|(_, f)| *f <= fraction(verdict))
+        {
+            return Ok(false);
+        }
+        // Written beside the entry's file first, so that a landed entry from an earlier seed
+        // stays until this one is proved as read.
         let path = out_dir.join(trajectory_file(&task.name));
-        traj.save(&path)?;
+        let candidate = path.with_extension("candidate.json");
+        traj.save(&candidate)?;
         // The entry is the file as read back: the proof must hold for what `verify --library` and
         // the node will play. The same plan needs no second run; any other is proved as read.
-        let read = Trajectory::load(&path)?;
+        let read = Trajectory::load(&candidate)?;
         let verdict = if &read == traj {
             verdict.clone()
         } else {
             verify::verify(&read, robot, &world, config.clone(), true, None)?.verdict
         };
         if !verdict.landed {
-            std::fs::remove_file(&path).with_context(|| format!("{}", path.display()))?;
+            std::fs::remove_file(&candidate).with_context(|| format!("{}", candidate.display()))?;
             not_landed(
                 &verdict,
                 format!(
@@ -299,17 +317,23 @@ pub fn build_task(
             );
             return Ok(false);
         }
+        std::fs::rename(&candidate, &path)
+            .with_context(|| format!("{} to {}", candidate.display(), path.display()))?;
         let evaluations: u64 = outcome.planned.attempts.iter().map(|a| a.evaluations).sum();
-        landed = Some(entry_from_trajectory(
-            &task.name,
-            &read,
-            file_checksum(&path)?,
-            seed,
-            evaluations,
-            run.wall_time_s,
-            &verdict,
+        let inside = fraction(&verdict);
+        landed = Some((
+            entry_from_trajectory(
+                &task.name,
+                &read,
+                file_checksum(&path)?,
+                seed,
+                evaluations,
+                run.wall_time_s,
+                &verdict,
+            ),
+            inside,
         ));
-        Ok(true)
+        Ok(inside <= cheetah_jump::judge::WIRE_MARGIN)
     };
     let mut settings = planner_de_settings(spec.spec.base_seed);
     if let Some(g) = spec.spec.max_generations {
@@ -326,7 +350,7 @@ pub fn build_task(
         )
     })
     .with_context(|| format!("task `{}`", task.name))?;
-    if let Some(entry) = landed {
+    if let Some((entry, _)) = landed {
         return Ok(Outcome::Landed(entry));
     }
     if let Some((_, n)) = best_miss {

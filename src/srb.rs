@@ -7,11 +7,10 @@
 //! - m p'' = sum_i f_i + m g
 //! - I_B w_B' + w_B x (I_B w_B) = R^T sum_i (p_i - p) x f_i
 //! - `R' = R [w_B]x`, integrated as the unit quaternion `q' = q (0, w_B) / 2`.
-use crate::robot::{rot_world_body_from_rpy, rpy_from_rot_world_body, RobotDescription};
+use crate::robot::{
+    rot_world_body_from_rpy, rpy_from_rot_world_body, RobotDescription, GRAVITY_M_S2,
+};
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
-
-/// Standard gravity used by upstream's simulator and controllers, m/s^2.
-pub const GRAVITY_M_S2: f64 = 9.81;
 
 /// The lumped model: mass, body-frame inertia about the CoM (and its inverse), gravity.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -5,10 +5,10 @@
 use cheetah_jump::planner::checker;
 use cheetah_jump::planner::constraints::planner_de_settings;
 use cheetah_jump::planner::de::optimize;
-use cheetah_jump::planner::model::{JumpProblem, Plan, GRAVITY_M_S2};
+use cheetah_jump::planner::model::{JumpProblem, Plan};
 use cheetah_jump::planner::plan;
 use cheetah_jump::planner::task::{MotionKind, Obstacle, Takeoff, Task};
-use cheetah_jump::robot::RobotDescription;
+use cheetah_jump::robot::{RobotDescription, GRAVITY_M_S2};
 use cheetah_jump::srb::{Contact, SrbModel, SrbState};
 use cheetah_jump::trajectory::Trajectory;
 use nalgebra::{Rotation3, Unit, Vector3};

@@ -23,7 +23,7 @@ use cheetah_jump::library::spec::fnv1a64;
 use cheetah_jump::library::{Entry, Failure, Index, LibraryTask, LoadedSpec, NotLanded, Shard};
 use cheetah_jump::planner::constraints::{planner_de_settings, JumpScratch};
 use cheetah_jump::planner::de::Evaluation;
-use cheetah_jump::planner::model::{LEVELS, N_LEVELS};
+use cheetah_jump::planner::model::{Level, N_LEVELS};
 use cheetah_jump::planner::plan::takeoffs_to_try;
 use cheetah_jump::planner::task::Task;
 use cheetah_jump::trajectory::Trajectory;
@@ -334,7 +334,8 @@ pub fn plan_task(
     let (level, violation, worst_excess, checks) =
         best_failure.unwrap_or((0, f64::INFINITY, f64::INFINITY, String::new()));
     let (level_name, unit) = if level < N_LEVELS {
-        (LEVELS[level].0.to_string(), LEVELS[level].1.to_string())
+        let l = Level::ALL[level];
+        (l.name().to_string(), l.unit().to_string())
     } else {
         (format!("checker: {checks}"), "checks".to_string())
     };

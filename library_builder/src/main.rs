@@ -24,7 +24,7 @@ use cheetah_jump::library::{Library, LoadedSpec, Query};
 use cheetah_jump::planner::constraints::{planner_de_settings, JumpScratch};
 use cheetah_jump::planner::de::{DeSettings, Evaluation, Strategy};
 use cheetah_jump::planner::fitness::FitnessKind;
-use cheetah_jump::planner::model::{SetupError, LEVELS, N_LEVELS};
+use cheetah_jump::planner::model::{Level, SetupError, N_LEVELS};
 use cheetah_jump::planner::task::{MotionKind, Obstacle, Takeoff, Task};
 use cheetah_jump::robot::RobotDescription;
 use clap::{Args, Parser, Subcommand};
@@ -1337,11 +1337,11 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
         check_json = serde_json::to_value(report)?;
     }
     let wall = result.wall_time.as_secs_f64();
-    let level_name = |i: usize| LEVELS[i].0;
+    let level_name = |i: usize| Level::ALL[i].name();
     if a.json {
         let levels: Vec<_> = (0..N_LEVELS)
             .map(|i| {
-                serde_json::json!({"level": i, "name": LEVELS[i].0, "unit": LEVELS[i].1,
+                serde_json::json!({"level": i, "name": Level::ALL[i].name(), "unit": Level::ALL[i].unit(),
                     "violation": eval.violation[i], "worst": worst[i]})
             })
             .collect();
@@ -1398,7 +1398,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
                 t.takeoff,
                 t.evaluations,
                 t.wall_time.as_secs_f64(),
-                LEVELS[i.min(N_LEVELS - 1)].0
+                Level::ALL[i.min(N_LEVELS - 1)].name()
             );
         }
     }
@@ -1431,7 +1431,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
         let i = first_bad.unwrap_or(0);
         eprintln!(
             "{motion}: no feasible trajectory after {} evaluations ({:.2} s): stopped at level {i} `{}`: worst excess {:.4} {} (violation measure {:.4})",
-            result.evaluations, wall, LEVELS[i].0, worst[i], LEVELS[i].1, eval.violation[i]
+            result.evaluations, wall, Level::ALL[i].name(), worst[i], Level::ALL[i].unit(), eval.violation[i]
         );
         return Ok(3);
     }

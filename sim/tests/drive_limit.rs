@@ -1,9 +1,8 @@
-//! The planner's drive limit (`planner::model::DriveLimit`, a closed-form torque-speed line) against
+//! The planner's drive limit (`robot::DriveLimit`, a closed-form torque-speed line) against
 //! the simulator's actuator law (`motor::actuator_torque`, upstream's voltage/back-EMF model): a
 //! torque the planner accepts at a rate is delivered exactly by the simulated drive, and one it
 //! refuses is not, on both built-in robots.
-use cheetah_jump::planner::model::DriveLimit;
-use cheetah_jump::robot::RobotDescription;
+use cheetah_jump::robot::{DriveLimit, RobotDescription};
 use cheetah_sim::motor::actuator_torque;
 
 #[test]

@@ -106,7 +106,7 @@ pub fn compensate_leg_weight(traj: &mut Trajectory, robot: &RobotDescription) ->
     if n < 2 || !(dt.is_finite() && dt > 0.0) {
         return 0.0;
     }
-    let g = crate::planner::model::GRAVITY_M_S2;
+    let g = crate::robot::GRAVITY_M_S2;
     let mut added = vec![[0.0; 12]; n];
     for (k, added_k) in added.iter_mut().enumerate() {
         let f = &traj.frames[k];

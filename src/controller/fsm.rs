@@ -561,7 +561,7 @@ impl Controller {
                     robot.srb_inertia_body_diag_kg_m2(),
                 )),
                 stand_height_m,
-                weight_per_foot_n: robot.srb.mass_kg * 9.81 / NUM_LEGS as f64,
+                weight_per_foot_n: robot.srb.mass_kg * crate::robot::GRAVITY_M_S2 / NUM_LEGS as f64,
                 pivots_body_m: std::array::from_fn(|leg| robot.abad_pivot_body_m(leg)),
                 foot_radius_m: robot.legs.foot_radius_m,
                 bounds,

@@ -16,7 +16,7 @@ use super::force_qp::ForceQp;
 use super::fsm::{Ctx, Step};
 use super::safety::AttitudeRef;
 use super::{Detail, LegCommand, StateId, TickInput, NUM_JOINTS};
-use crate::planner::model::GRAVITY_M_S2;
+use crate::robot::GRAVITY_M_S2;
 use crate::robot::NUM_LEGS;
 use nalgebra::{Rotation3, Vector3, Vector6};
 

@@ -6,11 +6,11 @@
 //! lie in. Nothing here allocates: the node calls [`RequestSlot::offer`] from its LCM handler and
 //! [`RequestSlot::take`] once per tick.
 use super::{Detail, JumpRequest, RequestMotion};
-use crate::planner::model::{JumpProblem, GRAVITY_M_S2};
+use crate::planner::model::JumpProblem;
 use crate::planner::task::{
     MotionKind, Task, MAX_DZ_M, MAX_GROUND_OBSTACLE_M, MAX_ROTATION_DEG, MAX_TRAVEL_M,
 };
-use crate::robot::RobotDescription;
+use crate::robot::{RobotDescription, GRAVITY_M_S2};
 
 /// How far past the last number acted on a new request number may jump. A number beyond it is
 /// refused (BAD_REQUEST) and not recorded, so that no single request, `i64::MAX` included, can

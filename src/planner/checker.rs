@@ -9,7 +9,8 @@ use crate::trajectory::Trajectory;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
-const G: f64 = 9.81;
+// The physical constant is shared; the checker's independence is in its formulas.
+const G: f64 = crate::robot::GRAVITY_M_S2;
 const FZ_MIN: f64 = 1.0;
 const Z_MIN: f64 = 0.05;
 

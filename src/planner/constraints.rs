@@ -82,21 +82,21 @@ impl JumpProblem {
         let plan = &mut scratch.plan;
         if x.len() != self.lower.len() || x.iter().any(|v| !v.is_finite()) || !self.decode(x, plan)
         {
-            out.violation[L_LAND_HEIGHT] = 1.0e3;
-            worst[L_LAND_HEIGHT] = 1.0e3;
+            out.violation[Level::LandingHeight.index()] = 1.0e3;
+            worst[Level::LandingHeight.index()] = 1.0e3;
             out.evaluated_levels = 1;
             return false;
         }
-        out.violation[L_LAND_HEIGHT] = plan.landing_height_short_m;
-        worst[L_LAND_HEIGHT] = plan.landing_height_short_m;
+        out.violation[Level::LandingHeight.index()] = plan.landing_height_short_m;
+        worst[Level::LandingHeight.index()] = plan.landing_height_short_m;
         out.evaluated_levels = 1;
         if plan.landing_height_short_m > 0.0 {
             // Without a touchdown there is no flight time and no trajectory to check.
             return false;
         }
         let att = (plan.landing_angle_err_rad - LANDING_ANGLE_TOL_RAD).max(0.0);
-        out.violation[L_LAND_ATTITUDE] = att;
-        worst[L_LAND_ATTITUDE] = att;
+        out.violation[Level::LandingAttitude.index()] = att;
+        worst[Level::LandingAttitude.index()] = att;
         out.evaluated_levels = 2;
         if shortcut && att > 0.0 {
             return false;
@@ -136,9 +136,9 @@ impl JumpProblem {
             if let Some(reject) = reject {
                 if k % REJECT_CHECK_SAMPLES == REJECT_CHECK_SAMPLES - 1 {
                     let mut partial = *out;
-                    partial.violation[L_CONTACT] = contact.value(n);
-                    partial.violation[L_FRICTION] = friction.value(n);
-                    partial.violation[L_REACH] = reach.value(n);
+                    partial.violation[Level::ContactForce.index()] = contact.value(n);
+                    partial.violation[Level::FrictionCone.index()] = friction.value(n);
+                    partial.violation[Level::LegReach.index()] = reach.value(n);
                     partial.evaluated_levels = N_LEVELS;
                     if reject(&partial) {
                         return true;
@@ -147,14 +147,14 @@ impl JumpProblem {
             }
         }
         let levels_a = [
-            (L_CONTACT, contact),
-            (L_FRICTION, friction),
-            (L_REACH, reach),
+            (Level::ContactForce, contact),
+            (Level::FrictionCone, friction),
+            (Level::LegReach, reach),
         ];
         for (lvl, acc) in levels_a {
-            out.violation[lvl] = acc.value(n);
-            worst[lvl] = acc.max;
-            out.evaluated_levels = lvl + 1;
+            out.violation[lvl.index()] = acc.value(n);
+            worst[lvl.index()] = acc.max;
+            out.evaluated_levels = lvl.index() + 1;
             if shortcut && acc.max > 0.0 {
                 return false;
             }
@@ -198,13 +198,13 @@ impl JumpProblem {
                 if k % REJECT_CHECK_SAMPLES == REJECT_CHECK_SAMPLES - 1 {
                     let mut partial = *out;
                     for (lvl, acc) in [
-                        (L_ANGLE, angle),
-                        (L_VELOCITY, vel),
-                        (L_TORQUE, torque),
-                        (L_CLEARANCE, clear),
-                        (L_OBSTACLE, obst),
+                        (Level::JointAngle, angle),
+                        (Level::JointVelocity, vel),
+                        (Level::JointTorque, torque),
+                        (Level::JointClearance, clear),
+                        (Level::Obstacle, obst),
                     ] {
-                        partial.violation[lvl] = acc.value(n);
+                        partial.violation[lvl.index()] = acc.value(n);
                     }
                     partial.energy_j = energy;
                     partial.evaluated_levels = N_LEVELS;
@@ -248,15 +248,15 @@ impl JumpProblem {
         }
         out.energy_j = energy;
         let levels_b = [
-            (L_ANGLE, angle),
-            (L_VELOCITY, vel),
-            (L_TORQUE, torque),
-            (L_CLEARANCE, clear),
-            (L_OBSTACLE, obst),
+            (Level::JointAngle, angle),
+            (Level::JointVelocity, vel),
+            (Level::JointTorque, torque),
+            (Level::JointClearance, clear),
+            (Level::Obstacle, obst),
         ];
         for (lvl, acc) in levels_b {
-            out.violation[lvl] = acc.value(n);
-            worst[lvl] = acc.max;
+            out.violation[lvl.index()] = acc.value(n);
+            worst[lvl.index()] = acc.max;
         }
         out.evaluated_levels = N_LEVELS;
         false
@@ -293,12 +293,8 @@ impl Objective for JumpProblem {
         &self.upper
     }
     fn new_scratch(&self) -> JumpScratch {
-        // The longest stance: both phase durations at their upper bounds, at the sample rate.
-        let stance_s = if self.plane == super::task::MotionPlane::Yaw {
-            self.upper[0]
-        } else {
-            self.upper[0] + self.upper[1]
-        };
+        // The longest stance at the sample rate.
+        let stance_s = self.max_stance_duration_s();
         JumpScratch {
             bodies: Vec::with_capacity((stance_s / self.dt_s) as usize + 2),
             ..JumpScratch::default()

@@ -2,7 +2,7 @@
 //! code the fitness uses ([`JumpProblem::sample`]), then appends the landing hold.
 use super::model::*;
 use super::task::ResolvedTask;
-use crate::robot::{JOINTS_PER_LEG, NUM_LEGS};
+use crate::robot::{GRAVITY_M_S2, JOINTS_PER_LEG, NUM_LEGS};
 use crate::trajectory::{Frame, PhaseTimes, Trajectory, TRAJECTORY_FORMAT, TRAJECTORY_VERSION};
 use nalgebra::{UnitQuaternion, Vector3};
 

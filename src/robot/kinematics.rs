@@ -66,6 +66,36 @@ pub enum IkError {
     },
 }
 
+/// Sines and cosines of a leg's ab/ad angle, hip angle and hip + knee angle: the trigonometry of
+/// the forward kinematics and the Jacobian, computed once when a caller needs several of them at
+/// one posture (the planner's fitness: the Jacobian and the joint positions of every sample).
+#[derive(Clone, Copy, Debug)]
+pub struct LegTrig {
+    pub s0: f64,
+    pub c0: f64,
+    pub s1: f64,
+    pub c1: f64,
+    pub s12: f64,
+    pub c12: f64,
+}
+
+impl LegTrig {
+    #[inline]
+    pub fn new(q: &Vector3<f64>) -> Self {
+        let (s0, c0) = q[0].sin_cos();
+        let (s1, c1) = q[1].sin_cos();
+        let (s12, c12) = (q[1] + q[2]).sin_cos();
+        LegTrig {
+            s0,
+            c0,
+            s1,
+            c1,
+            s12,
+            c12,
+        }
+    }
+}
+
 /// The four link lengths of a leg (identical for all legs; the side sign is applied per leg).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LegKinematics {
@@ -130,14 +160,30 @@ impl LegKinematics {
     /// forward map here it never fails: a leg index above 3 is taken by its parity (its side).
     #[inline]
     pub fn foot_pos_hip(&self, leg: usize, q: &Vector3<f64>) -> Vector3<f64> {
-        let (s1, c1) = q[0].sin_cos();
-        let (s2, c2) = q[1].sin_cos();
-        let (s23, c23) = (q[1] + q[2]).sin_cos();
+        self.foot_pos_hip_trig(leg, &LegTrig::new(q))
+    }
+
+    /// [`Self::foot_pos_hip`] from the sines of the angles.
+    #[inline]
+    pub fn foot_pos_hip_trig(&self, leg: usize, tr: &LegTrig) -> Vector3<f64> {
+        let (a, b) = self.leg_plane_foot(tr);
+        self.turned_by_abad(leg, tr.s0, tr.c0, a, b)
+    }
+
+    /// The foot in the leg plane: a below the hip pivot, b forward of it, m.
+    #[inline]
+    fn leg_plane_foot(&self, tr: &LegTrig) -> (f64, f64) {
+        let a = self.l3_m * tr.c12 + self.l2_m * tr.c1;
+        let b = self.l3_m * tr.s12 + self.l2_m * tr.s1;
+        (a, b)
+    }
+
+    /// The leg-plane point (b forward, the lateral offset outward, a below) turned by the ab/ad
+    /// angle (its sine and cosine) into the hip frame.
+    #[inline]
+    fn turned_by_abad(&self, leg: usize, s0: f64, c0: f64, a: f64, b: f64) -> Vector3<f64> {
         let l = self.lateral_m(leg);
-        // a: foot below the hip pivot in the leg plane, b: foot forward of it.
-        let a = self.l3_m * c23 + self.l2_m * c2;
-        let b = self.l3_m * s23 + self.l2_m * s2;
-        Vector3::new(b, l * c1 + s1 * a, l * s1 - c1 * a)
+        Vector3::new(b, l * c0 + s0 * a, l * s0 - c0 * a)
     }
 
     /// Foot Jacobian d(foot_pos_hip)/dq, m/rad (columns: ab/ad, hip, knee).
@@ -146,49 +192,75 @@ impl LegKinematics {
         self.foot_pos_and_jacobian_hip(leg, q).1
     }
 
-    /// Foot position and Jacobian together (shares the trigonometry).
+    /// Foot position and Jacobian together (shares the trigonometry, like every `*_trig` map:
+    /// a caller that needs several of them at one posture computes the sines once, [`LegTrig`]).
     #[inline]
     pub fn foot_pos_and_jacobian_hip(
         &self,
         leg: usize,
         q: &Vector3<f64>,
     ) -> (Vector3<f64>, Matrix3<f64>) {
-        let (s1, c1) = q[0].sin_cos();
-        let (s2, c2) = q[1].sin_cos();
-        let (s23, c23) = (q[1] + q[2]).sin_cos();
+        let tr = LegTrig::new(q);
+        (
+            self.foot_pos_hip_trig(leg, &tr),
+            self.foot_jacobian_hip_trig(leg, &tr),
+        )
+    }
+
+    /// [`Self::foot_jacobian_hip`] from the sines of the angles.
+    #[inline]
+    pub fn foot_jacobian_hip_trig(&self, leg: usize, tr: &LegTrig) -> Matrix3<f64> {
+        // Upstream's names (joints numbered from 1), so that the matrix reads as upstream's.
+        let LegTrig {
+            s0: s1,
+            c0: c1,
+            s12: s23,
+            c12: c23,
+            ..
+        } = *tr;
         let l = self.lateral_m(leg);
-        let a = self.l3_m * c23 + self.l2_m * c2;
-        let b = self.l3_m * s23 + self.l2_m * s2;
+        let (a, b) = self.leg_plane_foot(tr);
         let l3s23 = self.l3_m * s23;
         let l3c23 = self.l3_m * c23;
-        let p = Vector3::new(b, l * c1 + s1 * a, l * s1 - c1 * a);
         #[rustfmt::skip]
         let j = Matrix3::new(
             0.0,               a,       l3c23,
             c1 * a - l * s1,  -s1 * b, -s1 * l3s23,
             s1 * a + l * c1,   c1 * b,  c1 * l3s23,
         );
-        (p, j)
+        j
+    }
+
+    /// The hip (thigh) pivot, the knee and the foot in the hip frame from the sines of the angles
+    /// ([`Self::hip_pos_hip`], [`Self::knee_pos_hip`], [`Self::foot_pos_hip`]), m.
+    #[inline]
+    pub fn joint_positions_hip(&self, leg: usize, tr: &LegTrig) -> [Vector3<f64>; 3] {
+        let hip = self.hip_turned_by_abad(leg, tr.s0, tr.c0);
+        let knee = self.turned_by_abad(leg, tr.s0, tr.c0, self.l2_m * tr.c1, self.l2_m * tr.s1);
+        [hip, knee, self.foot_pos_hip_trig(leg, tr)]
     }
 
     /// The hip (thigh) pivot in the hip frame: l1 outward of the ab/ad pivot, turned by q0, m.
     #[inline]
     pub fn hip_pos_hip(&self, leg: usize, q: &Vector3<f64>) -> Vector3<f64> {
-        let (s1, c1) = q[0].sin_cos();
+        let (s0, c0) = q[0].sin_cos();
+        self.hip_turned_by_abad(leg, s0, c0)
+    }
+
+    /// The hip pivot turned by the ab/ad angle (its sine and cosine).
+    #[inline]
+    fn hip_turned_by_abad(&self, leg: usize, s0: f64, c0: f64) -> Vector3<f64> {
         let l1 = side_sign(leg) * self.l1_m;
-        Vector3::new(0.0, l1 * c1, l1 * s1)
+        Vector3::new(0.0, l1 * c0, l1 * s0)
     }
 
     /// The knee pivot in the hip frame, m: the hip pivot plus the thigh (l2 along the thigh, l4
     /// outward), turned by q0. The foot is this point plus the shank, so `foot - knee` has length l3.
     #[inline]
     pub fn knee_pos_hip(&self, leg: usize, q: &Vector3<f64>) -> Vector3<f64> {
-        let (s1, c1) = q[0].sin_cos();
-        let (s2, c2) = q[1].sin_cos();
-        let l = self.lateral_m(leg);
-        let a = self.l2_m * c2;
-        let b = self.l2_m * s2;
-        Vector3::new(b, l * c1 + s1 * a, l * s1 - c1 * a)
+        let (s0, c0) = q[0].sin_cos();
+        let (s1, c1) = q[1].sin_cos();
+        self.turned_by_abad(leg, s0, c0, self.l2_m * c1, self.l2_m * s1)
     }
 
     /// Distance range of the foot from the ab/ad pivot, m: (min, max).

@@ -69,6 +69,9 @@ impl Level {
 /// Number of levels: the length of the per-level arrays.
 pub const N_LEVELS: usize = Level::ALL.len();
 
+// The levels fit the optimizer's per-level arrays (`Evaluation::violation`).
+const _: () = assert!(N_LEVELS <= crate::planner::de::MAX_LEVELS);
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -78,6 +81,5 @@ mod tests {
         for (i, level) in Level::ALL.iter().enumerate() {
             assert_eq!(level.index(), i, "{level:?}");
         }
-        assert!(N_LEVELS <= crate::planner::de::MAX_LEVELS);
     }
 }

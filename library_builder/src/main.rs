@@ -1341,7 +1341,8 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
     if a.json {
         let levels: Vec<_> = (0..N_LEVELS)
             .map(|i| {
-                serde_json::json!({"level": i, "name": Level::ALL[i].name(), "unit": Level::ALL[i].unit(),
+                let l = Level::ALL[i];
+                serde_json::json!({"level": i, "name": l.name(), "unit": l.unit(),
                     "violation": eval.violation[i], "worst": worst[i]})
             })
             .collect();
@@ -1429,9 +1430,10 @@ fn plan(a: PlanArgs) -> anyhow::Result<i32> {
     }
     if !feasible {
         let i = first_bad.unwrap_or(0);
+        let l = Level::ALL[i];
         eprintln!(
             "{motion}: no feasible trajectory after {} evaluations ({:.2} s): stopped at level {i} `{}`: worst excess {:.4} {} (violation measure {:.4})",
-            result.evaluations, wall, Level::ALL[i].name(), worst[i], Level::ALL[i].unit(), eval.violation[i]
+            result.evaluations, wall, l.name(), worst[i], l.unit(), eval.violation[i]
         );
         return Ok(3);
     }

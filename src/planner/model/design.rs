@@ -1,5 +1,5 @@
 //! The design vectors DE searches: each is one table of named components (unit in the name), from
-//! which [`design_vector!`] makes the struct the model decodes into, the names the trajectory file
+//! which `design_vector!` makes the struct the model decodes into, the names the trajectory file
 //! carries and the bounds, so that a new design variable is one new line and one new bound, both
 //! checked by the compiler. The bounds themselves, from the robot and the motion, are here too.
 use super::{JumpProblem, F_Z_MIN_N};

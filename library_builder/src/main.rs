@@ -26,7 +26,7 @@ use cheetah_jump::library::{Library, LoadedSpec, Query};
 use cheetah_jump::planner::constraints::planner_de_settings;
 use cheetah_jump::planner::de::{DeSettings, Strategy};
 use cheetah_jump::planner::fitness::FitnessKind;
-use cheetah_jump::planner::model::{SetupError, LEVELS, N_LEVELS};
+use cheetah_jump::planner::model::{Level, SetupError, N_LEVELS};
 use cheetah_jump::planner::task::MotionKind;
 use cheetah_jump::robot::RobotDescription;
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
@@ -1211,11 +1211,12 @@ fn plan(a: PlanArgs) -> anyhow::Result<Exit> {
         check_json = serde_json::to_value(report)?;
     }
     let wall = result.wall_time.as_secs_f64();
-    let level_name = |i: usize| LEVELS[i].0;
+    let level_name = |i: usize| Level::ALL[i].name();
     if a.json {
         let levels: Vec<_> = (0..N_LEVELS)
             .map(|i| {
-                serde_json::json!({"level": i, "name": LEVELS[i].0, "unit": LEVELS[i].1,
+                let l = Level::ALL[i];
+                serde_json::json!({"level": i, "name": l.name(), "unit": l.unit(),
                     "violation": eval.violation[i], "worst": worst[i]})
             })
             .collect();
@@ -1272,7 +1273,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<Exit> {
                 t.takeoff,
                 t.evaluations,
                 t.wall_time.as_secs_f64(),
-                LEVELS[i.min(N_LEVELS - 1)].0
+                Level::ALL[i.min(N_LEVELS - 1)].name()
             );
         }
     }
@@ -1303,9 +1304,10 @@ fn plan(a: PlanArgs) -> anyhow::Result<Exit> {
     }
     if !feasible {
         let i = first_bad.unwrap_or(0);
+        let l = Level::ALL[i];
         eprintln!(
             "{motion}: no feasible trajectory after {} evaluations ({:.2} s): stopped at level {i} `{}`: worst excess {:.4} {} (violation measure {:.4})",
-            result.evaluations, wall, LEVELS[i].0, worst[i], LEVELS[i].1, eval.violation[i]
+            result.evaluations, wall, l.name(), worst[i], l.unit(), eval.violation[i]
         );
         return Ok(Exit::Infeasible);
     }

@@ -3,7 +3,8 @@
 //! gains and no feed-forward; with the balance controller on (`landing_control`, for plans that
 //! carry their body motion), every leg whose foot has come down (`contact::feet_down`) is
 //! force-controlled instead: the force QP's ground forces for a body brought to rest, level, at the
-//! stand height over the feet that are down, with a soft joint PD besides. The filter is the exact discretisation of tau y' + y = x,
+//! stand height over the feet that are down, with a soft joint PD besides; the legs not down yet
+//! reach for the ground (`reach_for_the_ground`). The filter is the exact discretisation of tau y' + y = x,
 //! `y_k = x + (y_{k-1} - x) exp(-dt / tau)` with the measured dt, so its step response is
 //! `x + (y_0 - x) exp(-t / tau)` at every tick whatever the rate; qd_des is its derivative
 //! `(x - y) / tau`. Leaves to stand after `landing_s`. The attitude must stay near the plan's

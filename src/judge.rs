@@ -146,6 +146,20 @@ pub struct Verdict {
     pub problems: Vec<String>,
 }
 
+impl Verdict {
+    /// The larger of the touchdown errors over their limits ([`LandingLimits::worst_fraction`]).
+    pub fn worst_fraction(&self) -> f64 {
+        self.limits
+            .worst_fraction(self.touchdown_error_m, self.rotation_error_rad)
+    }
+
+    /// Landed with both touchdown errors inside [`WIRE_MARGIN`] of the limits: a proof in process
+    /// that also holds over the network.
+    pub fn settled(&self) -> bool {
+        self.landed && self.worst_fraction() <= WIRE_MARGIN
+    }
+}
+
 /// The task's target change of attitude from the start to touchdown, in the start's body frame:
 /// `landing_rotation_rad` about the motion's axis (the plan starts level, heading +x).
 pub fn target_turn(traj: &Trajectory) -> Rotation3<f64> {

@@ -283,13 +283,9 @@ pub fn build_task(
             not_landed(verdict, reason(verdict));
             return Ok(false);
         }
-        let fraction = |v: &cheetah_jump::judge::Verdict| {
-            v.limits
-                .worst_fraction(v.touchdown_error_m, v.rotation_error_rad)
-        };
         if landed
             .as_ref()
-            .is_some_and(|(_, f)| *f <= fraction(verdict))
+            .is_some_and(|(_, f)| *f <= verdict.worst_fraction())
         {
             return Ok(false);
         }
@@ -320,7 +316,7 @@ pub fn build_task(
         std::fs::rename(&candidate, &path)
             .with_context(|| format!("{} to {}", candidate.display(), path.display()))?;
         let evaluations: u64 = outcome.planned.attempts.iter().map(|a| a.evaluations).sum();
-        let inside = fraction(&verdict);
+        let inside = verdict.worst_fraction();
         landed = Some((
             entry_from_trajectory(
                 &task.name,
@@ -333,7 +329,7 @@ pub fn build_task(
             ),
             inside,
         ));
-        Ok(inside <= cheetah_jump::judge::WIRE_MARGIN)
+        Ok(verdict.settled())
     };
     let mut settings = planner_de_settings(spec.spec.base_seed);
     if let Some(g) = spec.spec.max_generations {

@@ -190,7 +190,9 @@ fn prove(
         });
     };
     let verdict = verify::verify(&traj, robot, p.world, p.config.clone(), true, None)?.verdict;
-    if settled(&verdict) || !p.refine {
+    // Refinement goes on until the plan lands inside the wire margin (`Verdict::settled`), so
+    // that a plan proved in process also lands over the network.
+    if verdict.settled() || !p.refine {
         return Ok(Outcome {
             planned,
             checked: Some((traj, report)),
@@ -215,25 +217,13 @@ fn prove(
     })
 }
 
-/// Landed with the errors inside the judge's wire margin (`judge::WIRE_MARGIN`): refinement goes
-/// on until then, so that a plan proved in process also lands over the network.
-fn settled(v: &Verdict) -> bool {
-    v.landed
-        && v.limits
-            .within_wire_margin(v.touchdown_error_m, v.rotation_error_rad)
-}
-
 /// A proved plan: its trajectory, the checker's report, the closed loop's verdict.
 type Proved = (Trajectory, CheckReport, Verdict);
 
 /// How far a verdict is from landing, for keeping the best plan: landed first, then the larger of
 /// the position error over its limit and the rotation error over its limit.
 pub fn miss(v: &Verdict) -> (bool, f64) {
-    (
-        !v.landed,
-        v.limits
-            .worst_fraction(v.touchdown_error_m, v.rotation_error_rad),
-    )
+    (!v.landed, v.worst_fraction())
 }
 
 /// The touchdown's signed errors: along the travel axis (m) and about the rotation axis (rad).
@@ -358,7 +348,7 @@ fn refine(
             verify::verify(&traj, robot, proof.world, proof.config.clone(), true, None)?.verdict;
         steps.push(step(aim, true, Some(&v)));
         last = (traj, report, v);
-        if settled(&last.2) {
+        if last.2.settled() {
             stopped = "landed within half the limits";
             break;
         }

@@ -69,7 +69,9 @@ pub struct Landing {
     pub filter: LowPass,
     target_rad: [f64; NUM_JOINTS],
     t0_s: f64,
-    t_now_s: f64,
+    /// The plan's attitude now (continued past the playback), in this run's frame: the reaching
+    /// legs and the attitude check both use it; None for no trajectory (upright).
+    rot_plan: Option<Rotation3<f64>>,
     /// The plan's attitude continues past the playback (see `Playable::planned_attitude`): the
     /// jump's start time and heading turn it into this run's frame.
     plan_t0_s: f64,
@@ -118,7 +120,7 @@ impl Landing {
             ),
             target_rad,
             t0_s: input.t_s,
-            t_now_s: input.t_s,
+            rot_plan: planned_now(ctx, heading, input.t_s - plan_t0_s),
             plan_t0_s,
             heading,
             by_contact,
@@ -144,7 +146,7 @@ impl Landing {
         qp: &mut ForceQp,
     ) -> Step {
         *cmd = LegCommand::zero_torque();
-        self.t_now_s = input.t_s;
+        self.rot_plan = planned_now(ctx, self.heading, input.t_s - self.plan_t0_s);
         let balance = self.balance && ctx.cfg.landing_control.enabled && ctx.inputs_fresh;
         if balance {
             self.reach_for_the_ground(ctx, input);
@@ -173,9 +175,8 @@ impl Landing {
     /// that rolls less than planned) comes down on the feet of one side, with the others in the
     /// air at the plan's posture, and falls over them. A target out of reach keeps the last one.
     fn reach_for_the_ground(&mut self, ctx: &Ctx, input: &TickInput) {
-        let rot_plan = match ctx.playable {
-            Some(p) => self.heading * p.planned_attitude(input.t_s - self.plan_t0_s),
-            None => return,
+        let Some(rot_plan) = self.rot_plan else {
+            return;
         };
         let trunk_z_m = input.est.pos_world_m[2];
         if !trunk_z_m.is_finite() {
@@ -183,11 +184,11 @@ impl Landing {
         }
         let foot_z_rel_m =
             self.ground_z_m + ctx.foot_radius_m - ctx.cfg.contact_height_m - trunk_z_m;
+        let rot_body_world = ctx.rot.inverse();
         for leg in (0..NUM_LEGS).filter(|&l| !self.feet_down[l]) {
             let planned_rel = rot_plan * self.landing_foot_body_m[leg];
             let want_rel_world = Vector3::new(planned_rel.x, planned_rel.y, foot_z_rel_m);
-            let want_hip =
-                ctx.rot.inverse() * want_rel_world - Vector3::from(ctx.pivots_body_m[leg]);
+            let want_hip = rot_body_world * want_rel_world - Vector3::from(ctx.pivots_body_m[leg]);
             let o = leg * 3;
             let q_ref = Vector3::new(self.filter.y[o], self.filter.y[o + 1], self.filter.y[o + 2]);
             if let Ok(q) = ctx.kin.inverse_kinematics_near(leg, &want_hip, &q_ref) {
@@ -261,12 +262,17 @@ impl Landing {
     }
 
     pub(crate) fn attitude_reference(&self, ctx: &Ctx) -> AttitudeRef {
-        let rot = ctx.playable.map_or_else(Rotation3::identity, |p| {
-            self.heading * p.planned_attitude(self.t_now_s - self.plan_t0_s)
-        });
+        let rot = self.rot_plan.unwrap_or_else(Rotation3::identity);
         AttitudeRef::PlannedOrUpright {
             rot,
             limit_rad: ctx.cfg.landing_tilt_limit_rad,
         }
     }
+}
+
+/// The plan's attitude `t_since_jump_s` after the jump's start, turned to the run's heading (None
+/// without a trajectory).
+fn planned_now(ctx: &Ctx, heading: Rotation3<f64>, t_since_jump_s: f64) -> Option<Rotation3<f64>> {
+    ctx.playable
+        .map(|p| heading * p.planned_attitude(t_since_jump_s))
 }

@@ -283,17 +283,30 @@ fn jump_through_a_window_over_a_30_cm_bar() {
     );
 }
 
-/// A plain jump keeps the paper's phases by default; a takeoff the task names is the one planned.
+/// A jump along x takes off from all four feet by default and a sideways jump keeps the paper's
+/// phases (what lands in the closed loop, `planner::plan::takeoffs_to_try`); a takeoff the task
+/// names is the one planned.
 #[test]
-fn the_takeoff_rule_keeps_the_paper_phases_where_they_work() {
+fn the_takeoff_rule_takes_the_takeoff_that_lands() {
     let fj = || travel(MotionKind::FrontJump, 0.3, 0.0);
     assert_eq!(
         plan_and_check("mini-cheetah-paper", fj(), 1),
+        Takeoff::AllFeet
+    );
+    assert_eq!(
+        plan_and_check(
+            "mini-cheetah-paper",
+            travel(MotionKind::LeftJump, 0.0, 0.2),
+            1
+        ),
         Takeoff::LastPair
     );
     let mut t = fj();
-    t.takeoff = Some(Takeoff::AllFeet);
-    assert_eq!(plan_and_check("mini-cheetah-paper", t, 1), Takeoff::AllFeet);
+    t.takeoff = Some(Takeoff::LastPair);
+    assert_eq!(
+        plan_and_check("mini-cheetah-paper", t, 1),
+        Takeoff::LastPair
+    );
 }
 
 fn obstacle(start_m: f64, end_m: f64, height_m: f64) -> Obstacle {

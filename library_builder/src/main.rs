@@ -366,19 +366,14 @@ fn planned_ang_momentum_world(
     robot: &RobotDescription,
     f: &cheetah_jump::trajectory::Frame,
 ) -> nalgebra::Vector3<f64> {
-    use cheetah_jump::robot::com::{leg_mass_sums, MassSums};
-    use nalgebra::Vector3;
-    let mut sums = MassSums::trunk(robot);
-    for leg in 0..4 {
-        let at = |v: &[f64; 12]| Vector3::new(v[leg * 3], v[leg * 3 + 1], v[leg * 3 + 2]);
-        sums.add(&leg_mass_sums(robot, leg, &at(&f.q_rad), &at(&f.qd_rad_s)));
-    }
-    let c = sums.about_com();
     let q = f.quat_wxyz;
     let rot = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
         q[0], q[1], q[2], q[3],
     ));
-    rot * (c.inertia_com_kg_m2 * Vector3::from(f.omega_body_rad_s) + c.ang_momentum_n_m_s)
+    cheetah_jump::robot::com::centroidal_body(robot, &f.q_rad, &f.qd_rad_s).ang_momentum_world(
+        &rot.to_rotation_matrix().into_inner(),
+        &nalgebra::Vector3::from(f.omega_body_rad_s),
+    )
 }
 
 /// `verify --trace FILE`: the plan against the simulated trunk, tick by tick.

@@ -7,6 +7,7 @@
 //! the plan's own forces while feet push; the landing state holds the body at rest over its feet.
 use super::force_qp::{ForceQp, QpWeights};
 use super::{LegCommand, LegData};
+use crate::robot::com::Centroidal;
 use crate::robot::{LegKinematics, NUM_LEGS};
 use nalgebra::{Matrix3, Rotation3, Vector3, Vector6};
 
@@ -99,13 +100,36 @@ impl BodyState {
     }
 }
 
+impl BodyState {
+    /// The same state about the whole robot's CoM instead of the trunk origin: its position and
+    /// velocity, and the feet relative to it, from the robot's centroidal state relative to its
+    /// trunk (`robot::com::centroidal_body` of the measured joints) and the trunk's rate (trunk
+    /// frame). The ground's forces turn the whole robot about that point, not about the trunk's.
+    pub fn about_whole_body_com(&self, c: &Centroidal, omega_body_rad_s: &Vector3<f64>) -> Self {
+        let r = self.rot_world_body;
+        let com_rel_world_m = r * c.com_body_m;
+        Self {
+            pos_world_m: self.pos_world_m + com_rel_world_m,
+            vel_world_m_s: self.vel_world_m_s
+                + r * (omega_body_rad_s.cross(&c.com_body_m) + c.com_vel_body_m_s),
+            foot_rel_world_m: self.foot_rel_world_m.map(|f| f - com_rel_world_m),
+            ..*self
+        }
+    }
+}
+
 /// The PD wrench (force, moment about the trunk origin; world) that pulls `state` to `target`.
+/// With `ang_momentum_error_world` (target minus measured whole-body angular momentum about the
+/// CoM, N m s) the moment's rate term acts on it, `Kd e_L`, instead of on the trunk's rate,
+/// `I Kd e_w`: with its feet on the ground the robot's legs do not turn with the trunk, so a trunk
+/// that follows the planned rate carries less momentum than the rigid body it was planned as.
 pub fn feedback_wrench(
     gains: &BodyControl,
     mass_kg: f64,
     inertia_body_kg_m2: &Matrix3<f64>,
     target: &BodyTarget,
     state: &BodyState,
+    ang_momentum_error_world: Option<&Vector3<f64>>,
 ) -> Vector6<f64> {
     let e_p = target.pos_world_m - state.pos_world_m;
     let e_v = target.vel_world_m_s - state.vel_world_m_s;
@@ -115,7 +139,12 @@ pub fn feedback_wrench(
     let force = mass_kg * (gain(&gains.kp_pos_1_s2, &e_p) + gain(&gains.kd_vel_1_s, &e_v));
     let r = state.rot_world_body.matrix();
     let inertia_world = r * inertia_body_kg_m2 * r.transpose();
-    let moment = inertia_world * (gain(&gains.kp_rot_1_s2, &e_r) + gain(&gains.kd_omega_1_s, &e_w));
+    let moment = match ang_momentum_error_world {
+        Some(e_l) => {
+            inertia_world * gain(&gains.kp_rot_1_s2, &e_r) + gain(&gains.kd_omega_1_s, e_l)
+        }
+        None => inertia_world * (gain(&gains.kp_rot_1_s2, &e_r) + gain(&gains.kd_omega_1_s, &e_w)),
+    };
     Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z)
 }
 
@@ -204,4 +233,130 @@ pub fn estimated_vertical_grf_n(
             None => f64::NAN,
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::com::{centroidal_body, com_body_m, composite_inertia_body};
+    use crate::robot::RobotDescription;
+
+    fn robot() -> RobotDescription {
+        RobotDescription::builtin("mini-cheetah").unwrap()
+    }
+
+    /// An asymmetric posture (a lateral push) and joint rates, index leg * 3 + joint.
+    fn posture() -> ([f64; 12], [f64; 12]) {
+        let q = [
+            0.02, -0.78, 1.61, 0.23, -0.69, 1.42, 0.05, -0.9, 1.7, 0.3, -0.6, 1.3,
+        ];
+        let qd = [
+            0.4, -1.0, 2.0, -0.7, 0.5, -1.5, 0.2, 1.1, -0.3, 0.9, -0.4, 0.8,
+        ];
+        (q, qd)
+    }
+
+    fn state_at(robot: &RobotDescription, rot: &Rotation3<f64>, q: &[f64; 12]) -> BodyState {
+        let kin = LegKinematics::new(robot);
+        let mut leg = LegData {
+            q_rad: *q,
+            ..LegData::default()
+        };
+        for l in 0..NUM_LEGS {
+            let p = kin.foot_pos_hip(l, &Vector3::new(q[l * 3], q[l * 3 + 1], q[l * 3 + 2]));
+            leg.foot_pos_hip_m[l * 3..l * 3 + 3].copy_from_slice(p.as_slice());
+        }
+        let pivots = std::array::from_fn(|l| robot.abad_pivot_body_m(l));
+        BodyState::measure(
+            &[0.1, -0.2, 0.3],
+            &[0.5, 0.2, -0.1],
+            rot,
+            &[0.3, -0.8, 1.2],
+            &leg,
+            &pivots,
+        )
+    }
+
+    /// Moving the reference point to the whole-body CoM leaves the feet where they are in the
+    /// world, and the CoM's velocity is the derivative of its position: the trunk's motion
+    /// (translation, and rotation at the trunk's rate) plus the legs' (central differences of
+    /// `com_body_m` along the joint rates).
+    #[test]
+    fn the_whole_body_com_state_is_the_com_and_its_derivative() {
+        let r = robot();
+        let (q, qd) = posture();
+        let rot = Rotation3::from_euler_angles(0.2, -0.3, 0.7);
+        let omega_body = Vector3::new(0.3, -0.8, 1.2);
+        let trunk = state_at(&r, &rot, &q);
+        let com = trunk.about_whole_body_com(&centroidal_body(&r, &q, &qd), &omega_body);
+        let c = com_body_m(&r, &q);
+        assert!((com.pos_world_m - (trunk.pos_world_m + rot * c)).norm() < 1e-12);
+        for l in 0..NUM_LEGS {
+            let foot = |s: &BodyState| s.pos_world_m + s.foot_rel_world_m[l];
+            assert!((foot(&com) - foot(&trunk)).norm() < 1e-12, "leg {l}");
+        }
+        // d/dt (p + R c(q)) with R' = R [w]x.
+        let h = 1e-6;
+        let at = |s: f64| std::array::from_fn(|i| q[i] + s * qd[i]);
+        let c_rate = (com_body_m(&r, &at(h)) - com_body_m(&r, &at(-h))) / (2.0 * h);
+        let want = trunk.vel_world_m_s + rot * (omega_body.cross(&c) + c_rate);
+        assert!(
+            (com.vel_world_m_s - want).norm() < 1e-7,
+            "{:?} vs {want:?}",
+            com.vel_world_m_s
+        );
+    }
+
+    /// With the momentum error the moment's rate term is `Kd e_L`; for a robot whose joints are
+    /// still and whose planned inertia is its composite inertia at the posture, the measured
+    /// momentum is `I w`, so that form gives the moment of the rate form, `I Kd e_w`.
+    #[test]
+    fn the_momentum_form_is_the_rate_form_for_a_robot_with_still_joints() {
+        let r = robot();
+        let (q, _) = posture();
+        let (_, _, inertia) = composite_inertia_body(&r, &q);
+        let rot = Rotation3::from_euler_angles(0.1, 0.2, -0.4);
+        let state = state_at(&r, &rot, &q);
+        let target = BodyTarget {
+            pos_world_m: state.pos_world_m + Vector3::new(0.01, -0.02, 0.03),
+            vel_world_m_s: Vector3::new(0.2, 0.1, 0.4),
+            rot_world_body: Rotation3::from_euler_angles(0.15, 0.1, -0.35),
+            omega_world_rad_s: Vector3::new(-0.5, 2.0, 0.7),
+        };
+        let gains = BodyControl {
+            enabled: true,
+            kp_pos_1_s2: [120.0, 120.0, 120.0],
+            kd_vel_1_s: [20.0, 20.0, 20.0],
+            kp_rot_1_s2: [80.0, 60.0, 40.0],
+            kd_omega_1_s: [12.0, 9.0, 6.0],
+            fz_max_n: 300.0,
+            weights: QpWeights::default(),
+        };
+        let r_m = state.rot_world_body.matrix();
+        let inertia_world = r_m * inertia * r_m.transpose();
+        let measured_l = centroidal_body(&r, &q, &[0.0; 12]).ang_momentum_world(
+            r_m,
+            &(state.rot_world_body.inverse() * state.omega_world_rad_s),
+        );
+        assert!((measured_l - inertia_world * state.omega_world_rad_s).norm() < 1e-12);
+        let e_l = inertia_world * target.omega_world_rad_s - measured_l;
+        // The rate form with the same world inertia is the momentum form here.
+        let rate = feedback_wrench(&gains, 8.9, &inertia, &target, &state, None);
+        let momentum = feedback_wrench(&gains, 8.9, &inertia, &target, &state, Some(&e_l));
+        for i in 0..3 {
+            assert_eq!(rate[i], momentum[i], "force {i}");
+        }
+        // The rate form applies the gains per world axis after the inertia, the momentum form
+        // before it; with equal gains per axis they agree.
+        let uniform = BodyControl {
+            kd_omega_1_s: [12.0; 3],
+            ..gains
+        };
+        let rate = feedback_wrench(&uniform, 8.9, &inertia, &target, &state, None);
+        let momentum = feedback_wrench(&uniform, 8.9, &inertia, &target, &state, Some(&e_l));
+        assert!(
+            (rate.fixed_rows::<3>(3) - momentum.fixed_rows::<3>(3)).norm() < 1e-9,
+            "{rate:?} vs {momentum:?}"
+        );
+    }
 }

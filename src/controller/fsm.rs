@@ -102,6 +102,13 @@ pub struct ControllerConfig {
     /// and attitude with a feedback wrench added to the planned forces, distributed over the
     /// stance feet by the force QP (plans with a body only; `.dat` files play open loop).
     pub stance_control: BodyControl,
+    /// The stance feedback's rate term acts on the whole robot's angular momentum about its CoM
+    /// (from the trunk's rate and the joints' motion) against the plan's rigid body's, instead of
+    /// on the trunk's rate against the plan's.
+    pub stance_tracks_momentum: bool,
+    /// The stance feedback measures the whole robot's CoM (trunk and legs) against the plan's
+    /// CoM, and the feet's lever arms about it, instead of the trunk origin's.
+    pub stance_about_com: bool,
     /// The landing's balance controller: the feet that are down hold the body with forces from the
     /// QP towards rest over them (level, stand height); the others swing to the landing posture.
     /// Off: the low-pass filter on the joint targets alone, for every leg.
@@ -162,6 +169,8 @@ impl Default for ControllerConfig {
                 fz_max_n: 300.0,
                 weights: QpWeights::default(),
             },
+            stance_tracks_momentum: true,
+            stance_about_com: true,
             landing_control: BodyControl {
                 enabled: true,
                 kp_pos_1_s2: [30.0, 30.0, 80.0],
@@ -313,6 +322,8 @@ pub(crate) struct Ctx<'a> {
     pub weight_per_foot_n: f64,
     pub pivots_body_m: [[f64; 3]; NUM_LEGS],
     pub foot_radius_m: f64,
+    /// The robot's multibody (the whole-body momentum of the stance feedback).
+    pub robot: &'a RobotDescription,
     /// The lumped body the body controllers act on: mass, kg, and inertia, body frame, kg m^2.
     pub mass_kg: f64,
     pub inertia_body_kg_m2: Matrix3<f64>,
@@ -363,6 +374,7 @@ struct Fixed {
     weight_per_foot_n: f64,
     pivots_body_m: [[f64; 3]; NUM_LEGS],
     foot_radius_m: f64,
+    robot: RobotDescription,
     mass_kg: f64,
     inertia_body_kg_m2: Matrix3<f64>,
     stand_height_m: f64,
@@ -433,6 +445,7 @@ impl Fixed {
             weight_per_foot_n: self.weight_per_foot_n,
             pivots_body_m: self.pivots_body_m,
             foot_radius_m: self.foot_radius_m,
+            robot: &self.robot,
             mass_kg: self.mass_kg,
             inertia_body_kg_m2: self.inertia_body_kg_m2,
             stand_height_m: self.stand_height_m,
@@ -567,6 +580,7 @@ impl Controller {
                 weight_per_foot_n: robot.srb.mass_kg * crate::robot::GRAVITY_M_S2 / NUM_LEGS as f64,
                 pivots_body_m: std::array::from_fn(|leg| robot.abad_pivot_body_m(leg)),
                 foot_radius_m: robot.legs.foot_radius_m,
+                robot: robot.clone(),
                 bounds,
                 stand_q_rad,
                 playable,

@@ -18,6 +18,7 @@ use super::fsm::{Ctx, Step};
 use super::playable::PlaybackSample;
 use super::safety::AttitudeRef;
 use super::{Detail, LegCommand, StateId, TickInput};
+use crate::robot::com::centroidal_body;
 use crate::robot::NUM_LEGS;
 use nalgebra::{Rotation3, Vector3};
 
@@ -29,6 +30,9 @@ pub struct Jump {
     /// The plan's start frame's origin in the world: the measured trunk at entry minus the plan's
     /// first CoM position (turned to the heading); None for a plan without its body motion.
     pub anchor_world_m: Option<Vector3<f64>>,
+    /// The whole robot's CoM from the trunk origin at entry, world, m (zero when the stance
+    /// feedback tracks the trunk origin).
+    com_at_entry_world_m: Vector3<f64>,
     flight_s: f64,
     t_prev_s: f64,
     pub sample: PlaybackSample,
@@ -55,10 +59,17 @@ impl Jump {
         let anchor_world_m = sample
             .body
             .map(|b| Vector3::from(input.est.pos_world_m) - heading * b.com_pos_world_m);
+        // The stance feedback tracks the whole robot's CoM: the plan's path starts where it is.
+        let com_at_entry_world_m = if ctx.cfg.stance_about_com {
+            ctx.rot * crate::robot::com::com_body_m(ctx.robot, &input.leg.q_rad)
+        } else {
+            Vector3::zeros()
+        };
         Self {
             t0_s: input.t_s,
             heading,
             anchor_world_m,
+            com_at_entry_world_m,
             flight_s: 0.0,
             t_prev_s: input.t_s,
             sample,
@@ -136,10 +147,17 @@ impl Jump {
         if !gains.enabled || !ctx.inputs_fresh || !contact.iter().any(|&c| c) {
             return;
         }
-        let state = BodyState::of_tick(ctx, input);
+        let mut state = BodyState::of_tick(ctx, input);
+        // The whole robot about its CoM, once per tick for both readings of the feedback.
+        let omega_body = Vector3::from(input.est.omega_body_rad_s);
+        let whole = (ctx.cfg.stance_about_com || ctx.cfg.stance_tracks_momentum)
+            .then(|| centroidal_body(ctx.robot, &input.leg.q_rad, &input.leg.qd_rad_s));
+        if let (true, Some(c)) = (ctx.cfg.stance_about_com, &whole) {
+            state = state.about_whole_body_com(c, &omega_body);
+        }
         let rot = self.heading * self.sample.rot_world_body;
         let target = BodyTarget {
-            pos_world_m: anchor + self.heading * body.com_pos_world_m,
+            pos_world_m: anchor + self.com_at_entry_world_m + self.heading * body.com_pos_world_m,
             vel_world_m_s: self.heading * body.com_vel_world_m_s,
             rot_world_body: rot,
             omega_world_rad_s: rot * body.omega_body_rad_s,
@@ -151,8 +169,21 @@ impl Jump {
                 Vector3::zeros()
             }
         });
+        // The momentum the plan's rigid body carries (its inertia turned with the planned
+        // attitude) against the whole robot's, legs included.
+        let momentum_error = whole.filter(|_| ctx.cfg.stance_tracks_momentum).map(|c| {
+            rot.matrix() * ctx.inertia_body_kg_m2 * body.omega_body_rad_s
+                - c.ang_momentum_world(ctx.rot.matrix(), &omega_body)
+        });
         let wrench = wrench_of(&state, &planned)
-            + feedback_wrench(gains, ctx.mass_kg, &ctx.inertia_body_kg_m2, &target, &state);
+            + feedback_wrench(
+                gains,
+                ctx.mass_kg,
+                &ctx.inertia_body_kg_m2,
+                &target,
+                &state,
+                momentum_error.as_ref(),
+            );
         let mut forces = [Vector3::zeros(); NUM_LEGS];
         // A QP that does not solve keeps the plan's forces (the feed-forward as it is).
         if !distribute(qp, gains, &state, contact, &wrench, &planned, &mut forces) {

@@ -235,7 +235,14 @@ impl Landing {
             }
         });
         let wrench = Vector6::new(0.0, 0.0, weight, 0.0, 0.0, 0.0)
-            + feedback_wrench(gains, ctx.mass_kg, &ctx.inertia_body_kg_m2, &target, &state);
+            + feedback_wrench(
+                gains,
+                ctx.mass_kg,
+                &ctx.inertia_body_kg_m2,
+                &target,
+                &state,
+                None,
+            );
         let mut forces = [Vector3::zeros(); NUM_LEGS];
         if !distribute(
             qp,

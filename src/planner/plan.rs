@@ -1,24 +1,30 @@
 //! The planning core: DE over the take-offs of a task (for one seed). `jump-library`'s
 //! `pipeline::plan_task` (what `plan`, `survey` and `build` call) adds the seeds, the checker and
 //! the closed-loop proof around it; the tests call it alone. It tries the takeoff the task names,
-//! or, for a jump that names none, the paper's last-pair takeoff first
-//! and the all-feet one only when DE finds no feasible design with it (docs/formulation.md,
-//! sections 3 and 9). A plain jump keeps the paper's motion; a desk or a window, which the
-//! last-pair takeoff cannot reach, still gets a plan without the user knowing the difference.
+//! or, for a jump that names none, one takeoff and the other only when DE finds no feasible design
+//! with the first (docs/formulation.md, sections 3 and 9): a jump along x (front, rear, the desk,
+//! the window) the all-feet takeoff first, a sideways jump the paper's last-pair takeoff first.
+//! That order is what lands in the closed loop (docs/controller.md, "Which plans land": with
+//! all-feet first 20 of 20 front and 20 of 20 rear jumps land, with last-pair first 19 and 12;
+//! sideways the all-feet plans touch down on target and then tip over their leading feet).
 use super::de::{optimize, DeResult, DeSettings};
 use super::model::{JumpProblem, SetupError};
-use super::task::{MotionKind, Takeoff, Task};
+use super::task::{MotionKind, MotionPlane, Takeoff, Task};
 use crate::robot::RobotDescription;
 use std::time::Duration;
 
-/// The takeoffs to try for `task`, in order: the one it names, or for a jump that names none the
-/// paper's last-pair takeoff and then all-feet. Flips and the spin have one takeoff each.
+/// The takeoffs to try for `task`, in order: the one it names, or for a jump that names none
+/// all-feet then last-pair along x and last-pair then all-feet sideways (see the module's text).
+/// Flips and the spin have one takeoff each.
 pub fn takeoffs_to_try(task: &Task) -> &'static [Takeoff] {
     match task.takeoff {
         Some(Takeoff::LastPair) => &[Takeoff::LastPair],
         Some(Takeoff::AllFeet) => &[Takeoff::AllFeet],
         None if task.motion.is_flip() => &[Takeoff::LastPair],
         None if task.motion == MotionKind::YawSpin => &[Takeoff::AllFeet],
+        None if task.motion.plane() == MotionPlane::Sagittal => {
+            &[Takeoff::AllFeet, Takeoff::LastPair]
+        }
         None => &[Takeoff::LastPair, Takeoff::AllFeet],
     }
 }

@@ -292,6 +292,30 @@ impl MassSums {
     }
 }
 
+/// The robot's centroidal state relative to its trunk ([`Centroidal`]) at joint angles `q` moving
+/// at `qd` (index leg * 3 + joint): the trunk's sums and every leg's.
+pub fn centroidal_body(robot: &RobotDescription, q: &[f64; 12], qd: &[f64; 12]) -> Centroidal {
+    let mut sums = MassSums::trunk(robot);
+    for leg in 0..NUM_LEGS {
+        let at = |v: &[f64; 12]| Vector3::new(v[leg * 3], v[leg * 3 + 1], v[leg * 3 + 2]);
+        sums.add(&leg_mass_sums(robot, leg, &at(q), &at(qd)));
+    }
+    sums.about_com()
+}
+
+impl Centroidal {
+    /// The whole robot's angular momentum about its CoM, world, N m s, with the trunk at attitude
+    /// `rot_world_body` turning at `omega_body_rad_s` (trunk frame): what the ground's forces
+    /// change in stance and what is conserved in flight.
+    pub fn ang_momentum_world(
+        &self,
+        rot_world_body: &Matrix3<f64>,
+        omega_body_rad_s: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        rot_world_body * (self.inertia_com_kg_m2 * omega_body_rad_s + self.ang_momentum_n_m_s)
+    }
+}
+
 /// Which of a leg's bodies ([`leg_bodies_body`]'s order: ab/ad, thigh, shank links, then the
 /// ab/ad, hip and knee rotors) each joint (ab/ad, hip, knee) carries.
 const CARRIED: [[bool; 6]; 3] = [
@@ -387,6 +411,31 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The whole robot's momentum about its CoM turns with the trunk (it is `R` times the trunk
+    /// frame's), and with the joints still it is the composite inertia times the trunk's rate.
+    #[test]
+    fn the_centroidal_momentum_turns_with_the_trunk_and_is_i_w_for_still_joints() {
+        let r = robot();
+        let q: [f64; 12] = std::array::from_fn(|i| [0.1, -0.9, 1.7][i % 3] + 0.01 * i as f64);
+        let qd: [f64; 12] = std::array::from_fn(|i| (i as f64 - 5.5) * 0.3);
+        let w = Vector3::new(0.4, -1.1, 2.3);
+        let rot = nalgebra::Rotation3::from_euler_angles(0.3, -0.5, 1.1);
+        let moving = centroidal_body(&r, &q, &qd);
+        let body = moving.ang_momentum_world(&Matrix3::identity(), &w);
+        let world = moving.ang_momentum_world(rot.matrix(), &w);
+        assert!((world - rot * body).norm() < 1e-12, "{world:?} vs {body:?}");
+        let (_, com, inertia) = composite_inertia_body(&r, &q);
+        let still = centroidal_body(&r, &q, &[0.0; 12]);
+        assert!((still.com_body_m - com).norm() < 1e-12);
+        let l_still = still.ang_momentum_world(rot.matrix(), &w);
+        assert!(
+            (l_still - rot * (inertia * w)).norm() < 1e-12,
+            "{l_still:?}"
+        );
+        // The joints' motion matters: the legs' own momentum is not zero at these rates.
+        assert!((world - l_still).norm() > 1e-3);
     }
 
     #[test]

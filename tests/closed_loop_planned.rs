@@ -1,11 +1,14 @@
 //! The planner's own trajectories in the closed loop: a 0.3 m front jump and a half-turn yaw spin
-//! for `mini-cheetah` are planned by `jump-library plan` (seed 1, its defaults, refinement
-//! included; no seed is picked to pass), and each is played by `cheetah-jump --trajectory FILE --auto-jump` against
-//! `cheetah-sim --lockstep`, as separate processes over udpm. The simulator's ground truth is read
-//! from its `--log` and handed with the node's own account (states, faults) to the one judge of
-//! "landed" (`cheetah_jump::judge`), the one `jump-library verify` and the survey use. Needs a
-//! multicast route (run inside the namespace of scripts/test or scripts/lcm-sandbox);
-//! without one it fails when CHEETAH_REQUIRE_LCM=1 and is skipped (with the reason) otherwise.
+//! for `mini-cheetah`, and the paper robot's jump onto the 27 cm desk in the world the task makes
+//! (`jump-library world`), are planned by `jump-library plan` (seed 1, its defaults, refinement
+//! included; no seed is picked to pass), and each is played by `cheetah-jump --trajectory FILE
+//! --auto-jump` against `cheetah-sim --lockstep`, as separate processes over udpm. The
+//! simulator's ground truth is read from its `--log` and handed with the node's own account
+//! (states, faults) to the one judge of "landed" (`cheetah_jump::judge`), the one `jump-library
+//! verify` and the survey use. No flip is among them: none lands on seed 1 (docs/controller.md,
+//! "Which plans land"). Needs a multicast route (run inside the namespace of scripts/test or
+//! scripts/lcm-sandbox); without one it fails when CHEETAH_REQUIRE_LCM=1 and is skipped (with the
+//! reason) otherwise.
 mod controller_common;
 use cheetah_jump::judge::{judge, RunFacts, TruthSample};
 use cheetah_jump::trajectory::Trajectory;
@@ -13,6 +16,7 @@ use cheetah_lcm::log::LogReader;
 use cheetah_lcm::{JumpStatusLcmt, Lcm, LegControlCommandLcmt, SimulatorLcmt};
 use controller_common::{jump_library_binary, sim_binary, unavailable};
 use std::cell::Cell;
+use std::ffi::OsStr;
 use std::process::{Command, Stdio};
 use std::rc::Rc;
 use std::time::{Duration, Instant};
@@ -25,7 +29,6 @@ fn url(test: u32) -> String {
     )
 }
 
-const ROBOT: &str = "mini-cheetah";
 /// The DE seed of the plan this test plays: the first, as every closed-loop test.
 const SEED: &str = "1";
 
@@ -34,7 +37,7 @@ fn planned_front_jump_lands_on_its_target_in_the_simulator() {
     if unavailable().is_some() {
         return;
     }
-    play("front-jump", &["--dx", "0.3"], 0);
+    play("mini-cheetah", "front-jump", &["--dx", "0.3"], 0);
 }
 
 #[test]
@@ -42,32 +45,63 @@ fn planned_yaw_spin_lands_on_its_target_in_the_simulator() {
     if unavailable().is_some() {
         return;
     }
-    play("yaw-spin", &[], 1);
+    play("mini-cheetah", "yaw-spin", &[], 1);
 }
 
-/// Plans `motion` with `jump-library plan` (its defaults: the closed-loop refinement included),
-/// plays the written plan over udpm and asserts that the judge says it landed.
-fn play(motion: &str, task_args: &[&str], test: u32) {
+/// The desk of the paper's figure (27 cm high, its edge 0.3 m ahead, the CoM landing 0.5 m ahead),
+/// for the paper's robot (the mini-cheetah's landing feet would overlap the edge), played in the
+/// world its task makes.
+#[test]
+fn planned_jump_onto_the_27_cm_desk_lands_on_it_in_the_simulator() {
+    if unavailable().is_some() {
+        return;
+    }
+    play(
+        "mini-cheetah-paper",
+        "front-jump",
+        &["--dx", "0.5", "--dz", "0.27", "--platform-edge", "0.3"],
+        2,
+    );
+}
+
+/// Runs `jump-library` with `args` and asserts that it succeeded.
+fn jump_library(args: &[&OsStr]) {
+    let planner = jump_library_binary().expect("jump-library is built next to cheetah-jump");
+    let o = Command::new(planner).args(args).output().unwrap();
+    assert!(
+        o.status.success(),
+        "jump-library {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// Plans `motion` for `robot` with `jump-library plan` (its defaults: the closed-loop refinement
+/// included), plays the written plan over udpm in the world of its task (`jump-library world`) and
+/// asserts that the judge says it landed.
+fn play(robot: &str, motion: &str, task_args: &[&str], test: u32) {
     let dir = std::env::temp_dir().join(format!(
-        "closed-loop-planned-{}-{motion}",
+        "closed-loop-planned-{}-{test}-{motion}",
         std::process::id()
     ));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join(format!("{motion}.traj.json"));
-    let planner = jump_library_binary().expect("jump-library is built next to cheetah-jump");
-    let o = Command::new(planner)
-        .args(["plan", "--robot", ROBOT, "--motion", motion, "--seed", SEED])
-        .args(task_args)
-        .arg("--out")
-        .arg(&path)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "jump-library plan {motion}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let flags = ["plan", "--robot", robot, "--motion", motion, "--seed", SEED];
+    let plan: Vec<&OsStr> = flags
+        .iter()
+        .chain(task_args)
+        .map(OsStr::new)
+        .chain([OsStr::new("--out"), path.as_os_str()])
+        .collect();
+    jump_library(&plan);
     let traj = Trajectory::load(&path).unwrap();
+    let world = dir.join("world.yaml");
+    jump_library(&[
+        OsStr::new("world"),
+        OsStr::new("--trajectory"),
+        path.as_os_str(),
+        OsStr::new("--out"),
+        world.as_os_str(),
+    ]);
 
     let url = url(test);
     let lcm = Lcm::new(Some(&url)).unwrap();
@@ -94,7 +128,9 @@ fn play(motion: &str, task_args: &[&str], test: u32) {
     // trajectory, landing 1 s, 1.5 s standing.
     let node_s = 4.5 + traj.phase_times.end_s + 2.5;
     let mut sim = Command::new(sim_binary().unwrap())
-        .args(["--lockstep", "--robot", ROBOT, "--lcm-url", &url])
+        .args(["--lockstep", "--robot", robot, "--lcm-url", &url])
+        .arg("--world")
+        .arg(&world)
         .args(["--duration", &(node_s + 0.5).to_string()])
         .arg("--log")
         .arg(&sim_log)
@@ -103,7 +139,7 @@ fn play(motion: &str, task_args: &[&str], test: u32) {
         .spawn()
         .unwrap();
     let mut node = Command::new(env!("CARGO_BIN_EXE_cheetah-jump"))
-        .args(["--json", "--robot", ROBOT, "--lcm-url", &url, "--auto-jump"])
+        .args(["--json", "--robot", robot, "--lcm-url", &url, "--auto-jump"])
         .args(["--trajectory", path.to_str().unwrap()])
         .args(["--duration", &node_s.to_string()])
         .stdout(Stdio::piped())

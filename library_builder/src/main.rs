@@ -80,6 +80,10 @@ enum Command {
     ExportDat(ExportDatArgs),
     /// Pick the library entry nearest to a request.
     Select(SelectArgs),
+    /// Write the simulator world a jump is for (YAML, as `cheetah-sim --world` reads it): the
+    /// task's landing platform and obstacles as boxes and its ground friction, the world `plan`,
+    /// `verify` and `survey` prove the plan in.
+    World(WorldArgs),
     /// Prove a trajectory in the closed loop, in process: the jump controller and the simulator in
     /// lock-step, exchanging the LCM messages as structs; reports the touchdown against the plan.
     Verify(VerifyArgs),
@@ -1045,6 +1049,52 @@ fn select(a: SelectArgs) -> anyhow::Result<Exit> {
 }
 
 #[derive(Args)]
+struct WorldArgs {
+    #[command(flatten)]
+    task: TaskArgs,
+    /// A trajectory file (from `plan --out` or a library's trajectories/): the world of the task
+    /// it was planned for, instead of the task flags.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["motion", "task"])]
+    trajectory: Option<PathBuf>,
+    /// Robot description of the task flags (its leg length fills the task's defaults): a
+    /// built-in name (mini-cheetah, mini-cheetah-paper) or a YAML file.
+    #[arg(long, default_value = "mini-cheetah-paper")]
+    robot: String,
+    /// File to write (YAML, atomically) [default: standard output].
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+}
+
+/// `world`: the world of a trajectory's task, or of the task the flags name.
+fn world_cmd(a: WorldArgs) -> anyhow::Result<Exit> {
+    let resolved = match &a.trajectory {
+        Some(p) => {
+            cheetah_jump::trajectory::Trajectory::load(p)
+                .with_context(|| format!("--trajectory {}", p.display()))?
+                .task
+        }
+        None => {
+            let robot = RobotDescription::resolve(&a.robot)
+                .with_context(|| format!("--robot {}", a.robot))?;
+            let kin = cheetah_jump::robot::LegKinematics::new(&robot);
+            let task = a.task.task()?;
+            task.resolve(kin.l2_m + kin.l3_m)
+                .map_err(|e| anyhow::anyhow!("{}: {}", a.task.origin(&e.field), e.reason))?
+        }
+    };
+    let world = cheetah_sim::World::for_task(&resolved)
+        .map_err(|e| anyhow::anyhow!("the task's world: {e}"))?;
+    let origin = a.out.as_deref().unwrap_or(Path::new("<stdout>"));
+    let text = cheetah_jump::yaml::to_string(&world, origin)?;
+    match &a.out {
+        Some(p) => cheetah_jump::yaml::write_atomic(p, text.as_bytes())
+            .with_context(|| format!("--out {}", p.display()))?,
+        None => print!("{text}"),
+    }
+    Ok(Exit::Success)
+}
+
+#[derive(Args)]
 struct PlanArgs {
     #[command(flatten)]
     task: TaskArgs,
@@ -1350,6 +1400,7 @@ fn main() -> anyhow::Result<()> {
         Command::Report(a) => report_cmd(a)?,
         Command::ExportDat(a) => export_dat_cmd(a)?,
         Command::Select(a) => select(a)?,
+        Command::World(a) => world_cmd(a)?,
         Command::Verify(a) => verify_cmd(a)?,
         Command::Survey(a) => survey_cmd(a)?,
         Command::Judge(a) => judge_cmd(a)?,

@@ -284,7 +284,7 @@ fn jump_through_a_window_over_a_30_cm_bar() {
 }
 
 /// A jump along x takes off from all four feet by default and a sideways jump keeps the paper's
-/// phases (what lands in the closed loop, `planner::plan::takeoffs_to_try`); a takeoff the task
+/// phases (what lands in the closed loop, `planner::task::Task::takeoffs`); a takeoff the task
 /// names is the one planned.
 #[test]
 fn the_takeoff_rule_takes_the_takeoff_that_lands() {

@@ -25,7 +25,7 @@ fn entry(name: &str, motion: MotionKind, dx: f64, dy: f64, rot: f64, energy: f64
         rotation_deg: rot,
         platform_edge_m: 0.5 * (dx + dy),
         start_height_m: 0.2,
-        takeoff: Default::default(),
+        takeoff: cheetah_jump::planner::task::Takeoff::LastPair,
         ground_obstacles: vec![],
         aerial_obstacles: vec![],
         energy_j: energy,

@@ -24,7 +24,6 @@ use cheetah_jump::library::spec::fnv1a64;
 use cheetah_jump::library::{Entry, Failure, Index, LibraryTask, LoadedSpec, NotLanded, Shard};
 use cheetah_jump::planner::constraints::planner_de_settings;
 use cheetah_jump::planner::model::{Level, N_LEVELS};
-use cheetah_jump::planner::plan::takeoffs_to_try;
 use cheetah_jump::planner::task::Task;
 use cheetah_jump::trajectory::Trajectory;
 use serde::{Deserialize, Serialize};
@@ -364,7 +363,7 @@ pub fn build_task(
         name: task.name.clone(),
         task: task.task.clone(),
         seeds,
-        takeoffs: takeoffs_to_try(&task.task).to_vec(),
+        takeoffs: task.task.takeoffs().to_vec(),
         level,
         level_name,
         unit,

@@ -104,8 +104,9 @@ pub struct Entry {
     pub platform_edge_m: f64,
     /// The start crouch height the plan chose, m.
     pub start_height_m: f64,
-    /// Which feet pushed until takeoff (indexes written before the field read as last-pair).
-    #[serde(default)]
+    /// Which feet pushed until takeoff (indexes written before the field read as last-pair, the
+    /// only takeoff of the jumps then).
+    #[serde(default = "crate::planner::task::takeoff_of_older_files")]
     pub takeoff: crate::planner::task::Takeoff,
     #[serde(default)]
     pub ground_obstacles: Vec<Obstacle>,
@@ -143,7 +144,7 @@ pub struct Failure {
     pub task: crate::planner::task::Task,
     /// Seeds tried.
     pub seeds: Vec<u64>,
-    /// Takeoffs tried, each with every seed (`planner::plan::takeoffs_to_try`); empty in indexes
+    /// Takeoffs tried, each with every seed (`planner::task::Task::takeoffs`); empty in indexes
     /// written before the all-feet takeoff, whose failures are planned again.
     #[serde(default)]
     pub takeoffs: Vec<crate::planner::task::Takeoff>,
@@ -513,7 +514,7 @@ impl Library {
                     rotation_deg: 0.0,
                     platform_edge_m: 0.005 * k,
                     start_height_m: 0.2,
-                    takeoff: Default::default(),
+                    takeoff: crate::planner::task::Takeoff::LastPair,
                     ground_obstacles: if i % 3 == 0 {
                         vec![Obstacle {
                             start_m: 0.28,

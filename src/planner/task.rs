@@ -170,12 +170,17 @@ impl FromStr for MotionKind {
     }
 }
 
+/// The takeoff of a trajectory file or library index written before it recorded one: the jumps
+/// took off from the last pair then.
+pub(crate) fn takeoff_of_older_files() -> Takeoff {
+    Takeoff::LastPair
+}
+
 /// How the stance ends: which feet push until takeoff.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Takeoff {
     /// The paper's phases: four feet, then the last pair alone, then flight.
-    #[default]
     LastPair,
     /// Four feet push until takeoff (no two-feet phase): the two contact lines control the pitch
     /// (or roll) up to the takeoff, which one pair alone cannot. The yaw spin always takes off so.
@@ -302,8 +307,8 @@ pub struct Task {
     /// design variable within 0.4 to 0.7 of the leg length l2 + l3).
     #[serde(default)]
     pub start_height_m: Option<f64>,
-    /// Which feet push until takeoff; default: the last pair (the paper's phases), all four for
-    /// the yaw spin. Flips take off from the last pair only.
+    /// Which feet push until takeoff; default: the first of [`Task::takeoffs`] (the planner tries
+    /// the second only when the first finds no feasible design).
     #[serde(default)]
     pub takeoff: Option<Takeoff>,
     /// Coulomb friction coefficient of the ground the jump is for; default
@@ -370,8 +375,8 @@ pub struct ResolvedTask {
     pub platform_edge_m: f64,
     /// Fixed start crouch height, m; None: a design variable.
     pub start_height_m: Option<f64>,
-    /// Which feet push until takeoff (files written before this field read as the default).
-    #[serde(default)]
+    /// Which feet push until takeoff (files written before this field read as last-pair).
+    #[serde(default = "takeoff_of_older_files")]
     pub takeoff: Takeoff,
     /// Friction coefficient of the ground (files written before this field read as the default,
     /// and are then checked against its cone).
@@ -399,6 +404,26 @@ impl ResolvedTask {
 }
 
 impl Task {
+    /// The takeoffs the planner tries for this task, in order: the one it names, or for a jump
+    /// that names none all-feet then last-pair along x (front and rear jumps, the desk, the
+    /// window) and last-pair then all-feet sideways; flips and the spin have one takeoff each.
+    /// The order is what lands in the closed loop (docs/controller.md, "Which plans land": along x
+    /// the all-feet plans land 20 of 20 of each jump, with the paper's last-pair first the rear
+    /// jump 12 of 20; sideways the all-feet plans touch down on target and then tip over their
+    /// leading feet, 0 of 40).
+    pub fn takeoffs(&self) -> &'static [Takeoff] {
+        match self.takeoff {
+            Some(Takeoff::LastPair) => &[Takeoff::LastPair],
+            Some(Takeoff::AllFeet) => &[Takeoff::AllFeet],
+            None if self.motion.is_flip() => &[Takeoff::LastPair],
+            None if self.motion == MotionKind::YawSpin => &[Takeoff::AllFeet],
+            None if self.motion.plane() == MotionPlane::Sagittal => {
+                &[Takeoff::AllFeet, Takeoff::LastPair]
+            }
+            None => &[Takeoff::LastPair, Takeoff::AllFeet],
+        }
+    }
+
     /// A task of `motion` with every other field at its default.
     pub fn new(motion: MotionKind) -> Self {
         Task {
@@ -699,7 +724,7 @@ impl Task {
                 ),
                 ))
             }
-            (_, t) => t.unwrap_or_default(),
+            (_, t) => t.unwrap_or(self.takeoffs()[0]),
         };
         Ok(ResolvedTask {
             motion: m,
@@ -788,6 +813,8 @@ mod tests {
         assert_eq!(r.start_height_m, None);
         let t: Task = serde_json::from_str(r#"{"motion":"front-jump","dx_m":0.3}"#).unwrap();
         assert_eq!(t.resolve(0.4).unwrap().dx_m, 0.3);
+        assert_eq!(t.resolve(0.4).unwrap().takeoff, Takeoff::AllFeet);
+        let t: Task = serde_json::from_str(r#"{"motion":"left-jump","dy_m":0.2}"#).unwrap();
         assert_eq!(t.resolve(0.4).unwrap().takeoff, Takeoff::LastPair);
         assert_eq!(
             r.takeoff,

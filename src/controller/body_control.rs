@@ -98,9 +98,7 @@ impl BodyState {
             foot_rel_world_m,
         }
     }
-}
 
-impl BodyState {
     /// The same state about the whole robot's CoM instead of the trunk origin: its position and
     /// velocity, and the feet relative to it, from the robot's centroidal state relative to its
     /// trunk (`robot::com::centroidal_body` of the measured joints) and the trunk's rate (trunk

@@ -2,9 +2,10 @@
 //! interpolation between frames, so any control rate works) and sends joint PD plus the
 //! trajectory's feed-forward torque. While the plan has feet on the ground and carries its body
 //! motion (the planner's trajectories), the stance feedback (`stance_control`) adds the torques of
-//! the foot forces that correct the trunk towards the plan's CoM and attitude: the feedback wrench
-//! plus the planned one, distributed over the stance feet by the force QP, minus the planned forces
-//! the feed-forward already holds. Leaves to landing at the trajectory's end, or earlier on
+//! the foot forces that correct the robot towards the plan's CoM and attitude: the feedback wrench
+//! (about the whole robot's CoM and on its angular momentum, `stance_about_com`,
+//! `stance_tracks_momentum`) plus the planned one, distributed over the stance feet by the force
+//! QP, minus the planned forces the feed-forward already holds. Leaves to landing at the trajectory's end, or earlier on
 //! touchdown: after at least `min_flight_s` of planned flight (in all, so a late touchdown during
 //! the plan's landing phase counts), at least `contact_min_feet` feet
 //! down (`contact::feet_down`: near the landing ground and loaded). The safety checks stay on: the

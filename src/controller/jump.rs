@@ -5,11 +5,11 @@
 //! the foot forces that correct the robot towards the plan's CoM and attitude: the feedback wrench
 //! (about the whole robot's CoM and on its angular momentum, `stance_about_com`,
 //! `stance_tracks_momentum`) plus the planned one, distributed over the stance feet by the force
-//! QP, minus the planned forces the feed-forward already holds. Leaves to landing at the trajectory's end, or earlier on
-//! touchdown: after at least `min_flight_s` of planned flight (in all, so a late touchdown during
-//! the plan's landing phase counts), at least `contact_min_feet` feet
-//! down (`contact::feet_down`: near the landing ground and loaded). The safety checks stay on: the
-//! body attitude is compared with the planned one, turned to the heading measured at entry.
+//! QP, minus the planned forces the feed-forward already holds. Leaves to landing at the
+//! trajectory's end, or earlier on touchdown: after at least `min_flight_s` of planned flight (in
+//! all, so a late touchdown during the plan's landing phase counts), at least `contact_min_feet`
+//! feet down (`contact::feet_down`: near the landing ground and loaded). The safety checks stay on:
+//! the body attitude is compared with the planned one, turned to the heading measured at entry.
 use super::body_control::{
     add_foot_force_torques, distribute, feedback_wrench, wrench_of, BodyState, BodyTarget,
 };

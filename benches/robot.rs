@@ -1,6 +1,7 @@
 //! Speed of the robot model's hot paths, the ones the planner calls millions of times: forward
 //! kinematics with the foot Jacobian for four legs, inverse kinematics for four legs, and one
-//! single-rigid-body RK4 step with four feet in contact. Results go to docs/benchmarks.md.
+//! single-rigid-body RK4 step with four feet in contact; and the whole robot's centroidal sums the
+//! stance feedback takes once per control tick. Results go to docs/benchmarks.md.
 use cheetah_jump::robot::{KneeDirection, LegKinematics, RobotDescription, NUM_LEGS};
 use cheetah_jump::srb::{Contact, SrbModel, SrbState};
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -59,6 +60,14 @@ fn robot_benches(c: &mut Criterion) {
             let mut s = black_box(state);
             model.step_rk4(&mut s, black_box(&contacts), black_box(1e-3));
             s
+        })
+    });
+
+    let q12: [f64; 12] = std::array::from_fn(|i| q[i / 3][i % 3]);
+    let qd12: [f64; 12] = std::array::from_fn(|i| 0.1 * i as f64 - 0.5);
+    c.bench_function("centroidal_body_4_legs", |b| {
+        b.iter(|| {
+            cheetah_jump::robot::com::centroidal_body(&robot, black_box(&q12), black_box(&qd12))
         })
     });
 }

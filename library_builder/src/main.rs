@@ -369,14 +369,12 @@ struct VerifyArgs {
 fn planned_ang_momentum_world(
     robot: &RobotDescription,
     f: &cheetah_jump::trajectory::Frame,
-) -> nalgebra::Vector3<f64> {
-    let q = f.quat_wxyz;
-    let rot = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-        q[0], q[1], q[2], q[3],
-    ));
-    cheetah_jump::robot::com::centroidal_body(robot, &f.q_rad, &f.qd_rad_s).ang_momentum_world(
-        &rot.to_rotation_matrix().into_inner(),
-        &nalgebra::Vector3::from(f.omega_body_rad_s),
+) -> anyhow::Result<nalgebra::Vector3<f64>> {
+    let rot = cheetah_jump::robot::rot_world_body_from_quat_wxyz(&f.quat_wxyz)
+        .with_context(|| format!("the trajectory's frame at {} s", f.t_s))?;
+    Ok(
+        cheetah_jump::robot::com::centroidal_body(robot, &f.q_rad, &f.qd_rad_s)
+            .ang_momentum_world(rot.matrix(), &nalgebra::Vector3::from(f.omega_body_rad_s)),
     )
 }
 
@@ -413,7 +411,7 @@ fn write_trace(
                 + nalgebra::Vector3::from(traj.frames[0].com_pos_world_m);
             // Angular momenta about the motion's axis and the whole-body CoM: the plan's (its
             // trunk twist and joint motion) and the simulated robot's.
-            let l_plan = axis.dot(&planned_ang_momentum_world(robot, f));
+            let l_plan = axis.dot(&planned_ang_momentum_world(robot, f)?);
             let l_sim = axis.dot(&run.centroidal_ang_momentum_world[j0 + k]);
             writeln!(
                 csv,

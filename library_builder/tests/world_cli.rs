@@ -38,17 +38,20 @@ fn the_written_world_is_the_tasks_world() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let written = cheetah_sim::World::load(&out).unwrap();
-    let mut task = Task::new(MotionKind::FrontJump);
-    task.dx_m = Some(0.5);
-    task.dz_m = Some(0.27);
-    task.platform_edge_m = Some(0.3);
-    task.ground_friction = Some(0.6);
-    task.ground_obstacles.push(Obstacle {
+    let box_before = Obstacle {
         start_m: 0.1,
         end_m: 0.15,
         height_m: 0.05,
         margin_m: 0.02,
-    });
+    };
+    let mut task = Task::with_targets(
+        MotionKind::FrontJump,
+        [Some(0.5), None, Some(0.27), None],
+        &[box_before],
+        &[],
+    );
+    task.platform_edge_m = Some(0.3);
+    task.ground_friction = Some(0.6);
     let robot = RobotDescription::builtin("mini-cheetah-paper").unwrap();
     let kin = LegKinematics::new(&robot);
     let expected =

@@ -321,14 +321,11 @@ mod tests {
             rot_world_body: Rotation3::from_euler_angles(0.15, 0.1, -0.35),
             omega_world_rad_s: Vector3::new(-0.5, 2.0, 0.7),
         };
+        // The stance gains, different per axis on the attitude.
         let gains = BodyControl {
-            enabled: true,
-            kp_pos_1_s2: [120.0, 120.0, 120.0],
-            kd_vel_1_s: [20.0, 20.0, 20.0],
             kp_rot_1_s2: [80.0, 60.0, 40.0],
             kd_omega_1_s: [12.0, 9.0, 6.0],
-            fz_max_n: 300.0,
-            weights: QpWeights::default(),
+            ..crate::controller::ControllerConfig::default().stance_control
         };
         let r_m = state.rot_world_body.matrix();
         let inertia_world = r_m * inertia * r_m.transpose();

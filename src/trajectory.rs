@@ -12,7 +12,8 @@ pub const TRAJECTORY_FORMAT: &str = "cheetah-jump-trajectory";
 /// Current version of the format; readers refuse other versions.
 pub const TRAJECTORY_VERSION: u32 = 1;
 /// Largest step of a joint angle or of the rotation between two frames beyond what the frames'
-/// own rates explain, rad (the planner's files stay under 1.1e-3, docs/task-format.md).
+/// own rates explain, rad; the checker applies the same rule, and the planner's stance IK in a
+/// flip (docs/task-format.md).
 pub const MAX_FRAME_STEP_RAD: f64 = 0.1;
 /// Tolerance on the norm of a frame's quaternion and of the rotation axis.
 pub const UNIT_TOL: f64 = 1e-6;

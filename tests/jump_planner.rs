@@ -354,6 +354,14 @@ fn checker_catches_corrupted_trajectories() {
     let mut t = good.clone();
     t.landing_rotation_rad += 0.1;
     assert!(failing(&t).contains(&"landing attitude error"));
+    // An ab/ad angle that steps by 0.2 rad from one frame on (a switch of IK branch), which the
+    // trajectory file refuses to load: the checker refuses it too.
+    let mut t = good.clone();
+    for f in &mut t.frames[30..] {
+        f.q_rad[0] += 0.2;
+    }
+    assert!(t.validate("stepped").is_err());
+    assert!(failing(&t).contains(&"joint angle steps between frames beyond their rates"));
     // A knee motoring at 95 % of its no-load speed with 10 N m: inside the torque clamp and the
     // rate limit, beyond what the battery voltage leaves (about 4.8 N m there).
     let mut t = good.clone();
@@ -367,4 +375,60 @@ fn checker_catches_corrupted_trajectories() {
             && !f.contains(&"joint velocity limits"),
         "{f:?}"
     );
+}
+
+/// Every flip design the planner can decode gives joint angles that load: the stance IK follows
+/// one ab/ad branch from sample to sample (near the ab/ad axis the closed form's two ab/ad
+/// branches meet, and a switch between them was a 0.2 rad step at a flip's lift-off that the file
+/// refuses). Random designs inside the bounds of every flip on both robots, feasible or not.
+#[test]
+fn decoded_designs_make_loadable_trajectories() {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let mut decoded = 0;
+    for name in ["mini-cheetah", "mini-cheetah-paper"] {
+        let robot = RobotDescription::builtin(name).unwrap();
+        for motion in [
+            MotionKind::FrontFlip,
+            MotionKind::BackFlip,
+            MotionKind::LeftFlip,
+            MotionKind::RightFlip,
+        ] {
+            let mut task = Task::new(motion);
+            task.ground_friction = Some(0.5);
+            let problem = JumpProblem::new(&robot, &task).unwrap();
+            for _ in 0..400 {
+                let x: Vec<f64> = problem
+                    .lower
+                    .iter()
+                    .zip(&problem.upper)
+                    .map(|(lo, hi)| rng.random_range(*lo..=*hi))
+                    .collect();
+                let Some(traj) = problem.trajectory(&x, 0.0) else {
+                    continue;
+                };
+                // Random designs miss their targets (the landing hold's rotation then steps,
+                // which a feasible plan's does not) and many have no stance IK (the planner
+                // holds the last angles then and calls the design infeasible), so only the
+                // designs whose stance kinematics hold are asked the joint angles' rule.
+                let report = checker::check(&traj, &robot);
+                let check = |name: &str| report.checks.iter().find(|c| c.name == name).unwrap();
+                if !(check("stance feet fixed on the ground").passed()
+                    && check("joint angle limits").passed())
+                {
+                    continue;
+                }
+                decoded += 1;
+                let steps = check("joint angle steps between frames beyond their rates");
+                assert!(
+                    steps.passed(),
+                    "{name} {motion:?}: design {x:?}: a joint steps by {:.3} rad at {:.3} s",
+                    steps.worst,
+                    steps.at_s
+                );
+            }
+        }
+    }
+    // Enough designs qualify that the loop tested something.
+    assert!(decoded > 60, "only {decoded} designs qualified");
 }

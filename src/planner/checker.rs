@@ -184,6 +184,21 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
     let mut landing_pos = Tracker::new("landing position error", "m", 0.01);
     let mut landing_ang = Tracker::new("landing attitude error", "rad", 1.0f64.to_radians() + 1e-6);
     let mut energy_ck = Tracker::new("energy integral |tau qd| dt matches the header", "J", 1e-6);
+    // The trajectory file's own rule (`Trajectory::validate`), so that a plan the checker passes
+    // also loads: a joint moves between two frames by no more than its rates explain, plus a
+    // small step.
+    let mut continuity = Tracker::new(
+        "joint angle steps between frames beyond their rates",
+        "rad",
+        crate::trajectory::MAX_FRAME_STEP_RAD,
+    );
+    for w in traj.frames.windows(2) {
+        for i in 0..w[0].q_rad.len() {
+            let rate = w[0].qd_rad_s[i].abs().max(w[1].qd_rad_s[i].abs());
+            let step = (w[1].q_rad[i] - w[0].q_rad[i]).abs();
+            continuity.see(step - rate * dt, w[1].t_s);
+        }
+    }
 
     let mut anchor: [Option<Vector3<f64>>; 4] = [None; 4];
     let mut energy = 0.0;
@@ -373,6 +388,7 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
             dyn_lin.check,
             dyn_ang.check,
             energy_ck.check,
+            continuity.check,
         ],
         landing_position_error_m: pos_err,
         landing_angle_error_rad: ang_err,

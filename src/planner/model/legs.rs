@@ -245,12 +245,22 @@ impl JumpProblem {
     ) -> Option<StanceLeg> {
         let (p, v) = self.stance_foot_hip(plan, body, leg);
         // The closed-form branch with the foot below the hip is the usual one; only when the
-        // body has turned far (a flip) is the branch nearest the previous sample searched.
+        // body has turned far (a flip) is the branch nearest the previous sample searched. A
+        // flip's stance leg comes near the ab/ad axis (at lift-off, the leg along the trunk),
+        // where the closed form's two ab/ad branches meet and its ab/ad angle can switch by
+        // 0.2-0.5 rad between samples, a step the trajectory file refuses: in a flip an ab/ad
+        // step beyond the file's rule is such a switch, and the nearest branch is searched then
+        // too. (The jumps keep the test they had: their plans do not come near the axis, and the
+        // checker applies the file's rule to every plan.)
+        let abad_switch = |q: &Vector3<f64>| {
+            self.task.motion.is_flip()
+                && (q[0] - q_ref[0]).abs() > crate::trajectory::MAX_FRAME_STEP_RAD
+        };
         let q = match self
             .kin
             .inverse_kinematics(leg, &p, KneeDirection::Backward)
         {
-            Ok(q) if (q - q_ref).amax() < 0.5 => q,
+            Ok(q) if (q - q_ref).amax() < 0.5 && !abad_switch(&q) => q,
             _ => self.kin.inverse_kinematics_near(leg, &p, q_ref).ok()?,
         };
         // One Jacobian for both the rates and the torques, and one set of sines for it and the

@@ -15,6 +15,13 @@ pub const TRAJECTORY_VERSION: u32 = 1;
 /// own rates explain, rad; the checker applies the same rule, and the planner's stance IK in a
 /// flip (docs/task-format.md).
 pub const MAX_FRAME_STEP_RAD: f64 = 0.1;
+/// How far joint `i` moves from frame `a` to the next frame `b` beyond what their rates explain
+/// (`|dq| - max |qd| dt`), rad: the file may hold at most [`MAX_FRAME_STEP_RAD`]
+/// (`Trajectory::validate`, and the planner's checker).
+pub fn unexplained_joint_step_rad(a: &Frame, b: &Frame, i: usize, dt_s: f64) -> f64 {
+    let rate = a.qd_rad_s[i].abs().max(b.qd_rad_s[i].abs());
+    (b.q_rad[i] - a.q_rad[i]).abs() - rate * dt_s
+}
 /// Tolerance on the norm of a frame's quaternion and of the rotation axis.
 pub const UNIT_TOL: f64 = 1e-6;
 
@@ -215,9 +222,9 @@ impl Trajectory {
         for (k, w) in self.frames.windows(2).enumerate() {
             let (a, b) = (&w[0], &w[1]);
             for i in 0..a.q_rad.len() {
-                let step = (b.q_rad[i] - a.q_rad[i]).abs();
-                let rate = a.qd_rad_s[i].abs().max(b.qd_rad_s[i].abs());
-                if step > rate * self.dt_s + MAX_FRAME_STEP_RAD {
+                if unexplained_joint_step_rad(a, b, i, self.dt_s) > MAX_FRAME_STEP_RAD {
+                    let step = (b.q_rad[i] - a.q_rad[i]).abs();
+                    let rate = a.qd_rad_s[i].abs().max(b.qd_rad_s[i].abs());
                     return Err(bad(
                         &format!("frames[{}].q_rad[{i}]", k + 1),
                         format!(

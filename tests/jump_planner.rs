@@ -385,7 +385,7 @@ fn checker_catches_corrupted_trajectories() {
 fn decoded_designs_make_loadable_trajectories() {
     use rand::{RngExt, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-    let mut decoded = 0;
+    let mut qualified = 0;
     for name in ["mini-cheetah", "mini-cheetah-paper"] {
         let robot = RobotDescription::builtin(name).unwrap();
         for motion in [
@@ -418,7 +418,7 @@ fn decoded_designs_make_loadable_trajectories() {
                 {
                     continue;
                 }
-                decoded += 1;
+                qualified += 1;
                 let steps = check("joint angle steps between frames beyond their rates");
                 assert!(
                     steps.passed(),
@@ -430,5 +430,5 @@ fn decoded_designs_make_loadable_trajectories() {
         }
     }
     // Enough designs qualify that the loop tested something.
-    assert!(decoded > 60, "only {decoded} designs qualified");
+    assert!(qualified > 60, "only {qualified} designs qualified");
 }

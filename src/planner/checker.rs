@@ -186,7 +186,7 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
     let mut energy_ck = Tracker::new("energy integral |tau qd| dt matches the header", "J", 1e-6);
     // The trajectory file's own rule (`Trajectory::validate`), so that a plan the checker passes
     // also loads: a joint moves between two frames by no more than its rates explain, plus a
-    // small step.
+    // small step. Not re-derived: it is the format's rule, not physics.
     let mut continuity = Tracker::new(
         "joint angle steps between frames beyond their rates",
         "rad",
@@ -194,9 +194,8 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
     );
     for w in traj.frames.windows(2) {
         for i in 0..w[0].q_rad.len() {
-            let rate = w[0].qd_rad_s[i].abs().max(w[1].qd_rad_s[i].abs());
-            let step = (w[1].q_rad[i] - w[0].q_rad[i]).abs();
-            continuity.see(step - rate * dt, w[1].t_s);
+            let step = crate::trajectory::unexplained_joint_step_rad(&w[0], &w[1], i, dt);
+            continuity.see(step, w[1].t_s);
         }
     }
 

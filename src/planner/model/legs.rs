@@ -250,8 +250,8 @@ impl JumpProblem {
         // where the closed form's two ab/ad branches meet and its ab/ad angle can switch by
         // 0.2-0.5 rad between samples, a step the trajectory file refuses: in a flip an ab/ad
         // step beyond the file's rule is such a switch, and the nearest branch is searched then
-        // too. (The jumps keep the test they had: their plans do not come near the axis, and the
-        // checker applies the file's rule to every plan.)
+        // too. (The jumps keep the test they had: applied to them, it changed which designs DE
+        // finds, not a file that failed to load; the checker applies the file's rule to all.)
         let abad_switch = |q: &Vector3<f64>| {
             self.task.motion.is_flip()
                 && (q[0] - q_ref[0]).abs() > crate::trajectory::MAX_FRAME_STEP_RAD

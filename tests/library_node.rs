@@ -35,9 +35,10 @@ use std::process::{Command, Stdio};
 use std::rc::Rc;
 use std::time::{Duration, Instant};
 
-/// The test's library: the entries the sequence plays. The back flip lands 0.3 m behind, where
-/// the planner finds one for `mini-cheetah` (at the flips' default 0.2 m it finds none on seeds
-/// 1-2: docs/controller.md, "Which plans land").
+/// The test's library: the entries the sequence plays, and a back flip 0.3 m behind, which is an
+/// entry when the build proves one and is otherwise listed apart with its reason (no flip lands
+/// today, and on seeds 1-2 of `mini-cheetah` the planner finds none: docs/controller.md, "Which
+/// plans land").
 const SPEC: &str = "robot: mini-cheetah
 base_seed: 1
 seeds_per_task: 2
@@ -250,16 +251,25 @@ fn run_sequence() -> Option<SequenceRun> {
         );
     }
     // The build keeps only plans that land: the back flip is an entry or listed apart with the
-    // reason it did not land (no flip lands today: issue 10).
+    // reason, as not landed (a plan that did not land: issue 10) or as failed (no feasible plan).
     if !names.contains(&BACK_FLIP) {
-        let apart = library
+        let not_landed = library
             .index
             .not_landed
             .iter()
-            .find(|e| e.name == BACK_FLIP)
-            .unwrap_or_else(|| panic!("{BACK_FLIP} is neither an entry nor listed as not landed"));
-        assert!(!apart.reason.is_empty(), "{BACK_FLIP}: no reason given");
-        println!("{BACK_FLIP} not landed: {}", apart.reason);
+            .find(|e| e.name == BACK_FLIP);
+        let failed = library.index.failed.iter().find(|e| e.name == BACK_FLIP);
+        match (not_landed, failed) {
+            (Some(n), None) => {
+                assert!(!n.reason.is_empty(), "{BACK_FLIP}: no reason given");
+                println!("{BACK_FLIP} not landed: {}", n.reason);
+            }
+            (None, Some(f)) => {
+                assert!(!f.level_name.is_empty(), "{BACK_FLIP}: no level named");
+                println!("{BACK_FLIP} failed: level {} ({})", f.level, f.level_name);
+            }
+            other => panic!("{BACK_FLIP} is not an entry and not listed once apart: {other:?}"),
+        }
     }
     // The in-process proof of every entry, by the same judge.
     let out = Command::new(&planner)

@@ -309,6 +309,63 @@ fn the_takeoff_rule_takes_the_takeoff_that_lands() {
     );
 }
 
+/// When no takeoff gives a feasible design, `planner::plan` tries them all again with
+/// `RESTART_POPULATION_FACTOR` times the population, and reports the deepest run; a time budget
+/// spent by the first run leaves no restart.
+#[test]
+fn an_infeasible_first_run_is_restarted_with_a_larger_population() {
+    let robot = RobotDescription::builtin("mini-cheetah-paper").unwrap();
+    // The initial population alone (no generation) of 4 individuals: no flip design is feasible
+    // there (the first feasible flips of section 9 of docs/formulation.md take thousands of
+    // evaluations).
+    let settings = cheetah_jump::planner::de::DeSettings {
+        population: 4,
+        max_generations: 0,
+        ..planner_de_settings(1)
+    };
+    let task = Task::new(MotionKind::BackFlip);
+    let planned = plan::plan(&robot, &task, &settings).unwrap();
+    let pops: Vec<usize> = planned.attempts.iter().map(|a| a.population).collect();
+    assert_eq!(pops, vec![4, 4 * plan::RESTART_POPULATION_FACTOR]);
+    assert!(planned.attempts.iter().all(|a| !a.feasible));
+    assert_eq!(
+        planned.attempts.iter().map(|a| a.evaluations).sum::<u64>(),
+        4 + 4 * plan::RESTART_POPULATION_FACTOR as u64
+    );
+    // The result is the run that got furthest down the levels.
+    let deepest = planned
+        .attempts
+        .iter()
+        .map(|a| a.first_violated.unwrap())
+        .max()
+        .unwrap();
+    assert_eq!(planned.result.best_eval.first_violated(), Some(deepest));
+    // A jump tries its two takeoffs at each population, in order.
+    let planned = plan::plan(&robot, &travel(MotionKind::FrontJump, 0.3, 0.0), &settings).unwrap();
+    let runs: Vec<(Takeoff, usize)> = planned
+        .attempts
+        .iter()
+        .map(|a| (a.takeoff, a.population))
+        .collect();
+    let big = 4 * plan::RESTART_POPULATION_FACTOR;
+    assert_eq!(
+        runs,
+        vec![
+            (Takeoff::AllFeet, 4),
+            (Takeoff::LastPair, 4),
+            (Takeoff::AllFeet, big),
+            (Takeoff::LastPair, big)
+        ]
+    );
+    // A budget the first run spends leaves no restart.
+    let budget = cheetah_jump::planner::de::DeSettings {
+        time_budget: Some(std::time::Duration::ZERO),
+        ..settings
+    };
+    let planned = plan::plan(&robot, &task, &budget).unwrap();
+    assert_eq!(planned.attempts.len(), 1);
+}
+
 fn obstacle(start_m: f64, end_m: f64, height_m: f64) -> Obstacle {
     Obstacle {
         start_m,

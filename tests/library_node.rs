@@ -12,8 +12,9 @@
 //! accepted one names its entry (or plan) and distance and is played to the end (takeoff, then
 //! landing). The simulator's ground truth is judged per jump by the one judge
 //! (`cheetah_jump::judge`) in the jump's start frame: a jump whose entry `verify` proves, with the
-//! index's errors inside the wire margin (`judge::WIRE_MARGIN`), must land over udpm too; the others are printed, and `every_jump_of_the_sequence_lands` (ignored, issue
-//! 10) asserts them all. Needs a multicast route (scripts/test or scripts/lcm-sandbox);
+//! index's errors inside the wire margin (`judge::WIRE_MARGIN`), must land over udpm too, and so
+//! must the 0.37 m plan when the two entries it lies between do; the others are printed, and
+//! `every_jump_of_the_sequence_lands` (ignored, issue 10) asserts them all. Needs a multicast route (scripts/test or scripts/lcm-sandbox);
 //! without one it fails when CHEETAH_REQUIRE_LCM=1 and is skipped (with the reason) otherwise.
 mod controller_common;
 use cheetah_jump::controller::{JumpRequest, RequestMotion};
@@ -677,22 +678,37 @@ fn a_library_node_answers_plays_and_refuses_a_sequence_over_udpm() {
     // index's recorded errors, `judge::WIRE_MARGIN`) must land over udpm too; an entry proved at
     // the edge of a limit is printed.
     let verdicts = verdicts(&run);
+    let proved_inside_margin = |name: &str| {
+        run.proved.get(name) == Some(&true)
+            && run
+                .library
+                .index
+                .entries
+                .iter()
+                .find(|e| e.name == name)
+                .is_some_and(|e| {
+                    cheetah_jump::judge::LIMITS
+                        .within_wire_margin(e.touchdown_error_m, e.rotation_error_rad)
+                })
+    };
     for (n, v) in &verdicts {
         let name = played_name(&run, *n).to_string();
-        let inside_margin = run
-            .library
-            .index
-            .entries
-            .iter()
-            .find(|e| e.name == name)
-            .is_some_and(|e| {
-                cheetah_jump::judge::LIMITS
-                    .within_wire_margin(e.touchdown_error_m, e.rotation_error_rad)
-            });
-        if run.proved.get(&name) == Some(&true) && inside_margin {
+        if proved_inside_margin(&name) {
             assert!(
                 v.landed,
                 "request {n}: entry {name} lands in `jump-library verify` but not over udpm: {:?}",
+                v.problems
+            );
+        } else if name.starts_with("planned:")
+            && ["front-jump_dx0.300", "front-jump_dx0.400"]
+                .iter()
+                .all(|e| proved_inside_margin(e))
+        {
+            // Planned on the node between two entries that land, aimed as they are
+            // (`runtime::warm_start_centre`): it must land as they do.
+            assert!(
+                v.landed,
+                "request {n}: {name}, planned between two entries that land, does not land over udpm: {:?}",
                 v.problems
             );
         } else {

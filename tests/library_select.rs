@@ -37,6 +37,7 @@ fn entry(name: &str, motion: MotionKind, dx: f64, dy: f64, rot: f64, energy: f64
         checksum: None,
         touchdown_error_m: Some(0.01),
         rotation_error_rad: Some(0.02),
+        aim: None,
     }
 }
 

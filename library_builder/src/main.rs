@@ -1266,7 +1266,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<Exit> {
         let attempts_json: Vec<_> = attempts
             .iter()
             .map(|t| {
-                serde_json::json!({"takeoff": t.takeoff.name(), "feasible": t.feasible,
+                serde_json::json!({"takeoff": t.takeoff.name(), "population": t.population, "feasible": t.feasible,
                     "first_violated_level": t.first_violated,
                     "evaluations": t.evaluations, "wall_time_s": t.wall_time.as_secs_f64()})
             })
@@ -1308,12 +1308,13 @@ fn plan(a: PlanArgs) -> anyhow::Result<Exit> {
     } else {
         for t in attempts
             .iter()
-            .filter(|t| !t.feasible && t.takeoff != problem.task.takeoff)
+            .filter(|t| !t.feasible && attempts.len() > 1)
         {
             let i = t.first_violated.unwrap_or(0);
             println!(
-                "{motion}: {} takeoff: no feasible design after {} evaluations ({:.2} s), stopped at level {i} `{}`",
+                "{motion}: {} takeoff, population {}: no feasible design after {} evaluations ({:.2} s), stopped at level {i} `{}`",
                 t.takeoff,
+                t.population,
                 t.evaluations,
                 t.wall_time.as_secs_f64(),
                 Level::ALL[i.min(N_LEVELS - 1)].name()

@@ -193,6 +193,24 @@ fn checked_on_use(lib: &std::path::Path) {
         .for_each(|e| e.dx_m = 0.27);
     cheetah_jump::yaml::save(&relabelled, &index_path).unwrap();
     assert!(refused("relabelled entry").contains("dx_m"));
+    // The right file, with an aim in the index that the file does not hold (planning between
+    // entries aims by the index's aims).
+    let mut misaimed = no_sums.clone();
+    misaimed
+        .entries
+        .iter_mut()
+        .filter(|e| e.name == near.name)
+        .for_each(|e| {
+            let mut aim = e.aim.unwrap_or_default();
+            aim.rotation_rad += 0.1;
+            e.aim = Some(aim);
+        });
+    cheetah_jump::yaml::save(&misaimed, &index_path).unwrap();
+    let err = refused("another aim");
+    assert!(
+        err.contains("aim") && err.contains("front-jump_dx0.300"),
+        "{err}"
+    );
     cheetah_jump::yaml::save(&original, &index_path).unwrap();
     assert!(select().status.success());
 }

@@ -7,6 +7,7 @@
 //! then carry no proof: `Entry::proved` is false).
 use super::spec::LibrarySpec;
 use super::LibraryError;
+use crate::planner::model::Aim;
 use crate::planner::task::{MotionKind, Obstacle};
 use crate::trajectory::Trajectory;
 use serde::{Deserialize, Serialize};
@@ -134,6 +135,12 @@ pub struct Entry {
     pub touchdown_error_m: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rotation_error_rad: Option<f64>,
+    /// How far from the task's target the entry's plan aims: the trajectory file's `aim`, which
+    /// its refinement against the closed loop found (absent when it needed none, and in indexes
+    /// written before it was recorded). Planning between entries aims by the entries' aims
+    /// (`runtime::replan`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aim: Option<Aim>,
 }
 
 /// A task the build could not plan.
@@ -196,6 +203,7 @@ impl Entry {
             checksum: None,
             touchdown_error_m: None,
             rotation_error_rad: None,
+            aim: traj.aim.filter(|a| !a.is_zero()),
         }
     }
 
@@ -234,6 +242,16 @@ impl Entry {
                 "energy_j",
                 format!("must be >= 0, got {}", self.energy_j),
             ));
+        }
+        if let Some(a) = self.aim {
+            for (f, v) in [
+                ("aim.travel_m", a.travel_m),
+                ("aim.rotation_rad", a.rotation_rad),
+            ] {
+                if !v.is_finite() {
+                    return Err(bad(f, format!("must be finite, got {v}")));
+                }
+            }
         }
         for (f, v) in [
             ("plan_time_s", self.plan_time_s),
@@ -466,6 +484,17 @@ impl Library {
                 format!("{} does not hold the entry's", path.display()),
             ));
         }
+        // An index written before aims were recorded has none; one that records an aim must hold
+        // the file's.
+        if let Some(want) = entry.aim {
+            let got = traj.aim.unwrap_or_default();
+            if !(close(got.travel_m, want.travel_m) && close(got.rotation_rad, want.rotation_rad)) {
+                return Err(bad(
+                    "aim",
+                    format!("the index says {want:?}, {} holds {got:?}", path.display()),
+                ));
+            }
+        }
         Ok(traj)
     }
 }
@@ -535,6 +564,7 @@ impl Library {
                     design_names: Vec::new(),
                     touchdown_error_m: None,
                     rotation_error_rad: None,
+                    aim: None,
                 }
             })
             .collect();

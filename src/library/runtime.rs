@@ -15,7 +15,7 @@ use crate::controller::safety::JointBounds;
 use crate::controller::{Detail, FaultCode, JumpRequest, RequestMotion, MAX_REQUEST_OBSTACLES};
 use crate::planner::constraints::planner_de_settings;
 use crate::planner::de::{optimize, DeSettings, WarmStart};
-use crate::planner::model::JumpProblem;
+use crate::planner::model::{Aim, JumpProblem};
 use crate::planner::task::{
     MotionKind, MotionPlane, Obstacle, Task, DEFAULT_FLIP_TRAVEL_M, DEFAULT_OBSTACLE_MARGIN_M,
 };
@@ -408,11 +408,13 @@ impl ReplanError {
     }
 }
 
-/// The warm start of a replan: the nearest entry's design, or, when the request lies between it
-/// and another entry of the same motion, takeoff and design layout (the projection of the request
-/// on the segment between the two falls inside it), the design interpolated between the two at
-/// that point. The entries are the nearest ones by [`distance`].
-pub fn warm_start_centre(library: &Library, q: &RequestQuery, nearest: usize) -> Vec<f64> {
+/// The warm start of a replan: the nearest entry's design and aim, or, when the request lies
+/// between it and another entry of the same motion, takeoff and design layout (the projection of
+/// the request on the segment between the two falls inside it), the design and the aim
+/// interpolated between the two at that point. The entries are the nearest ones by [`distance`].
+/// The aim is what the entries' refinement against the closed loop learnt (`Entry::aim`): a
+/// request between two entries that had to aim past their targets to land aims as they do.
+pub fn warm_start_centre(library: &Library, q: &RequestQuery, nearest: usize) -> (Vec<f64>, Aim) {
     let entries = &library.index.entries;
     let a = &entries[nearest];
     let query = q.query();
@@ -456,14 +458,23 @@ pub fn warm_start_centre(library: &Library, q: &RequestQuery, nearest: usize) ->
             best = Some((d, t, b));
         }
     }
+    let aim_a = a.aim.unwrap_or_default();
     match best {
-        Some((_, t, b)) => a
-            .design
-            .iter()
-            .zip(&b.design)
-            .map(|(x, y)| x + t * (y - x))
-            .collect(),
-        None => a.design.clone(),
+        Some((_, t, b)) => {
+            let aim_b = b.aim.unwrap_or_default();
+            let design = a
+                .design
+                .iter()
+                .zip(&b.design)
+                .map(|(x, y)| x + t * (y - x))
+                .collect();
+            let aim = Aim {
+                travel_m: aim_a.travel_m + t * (aim_b.travel_m - aim_a.travel_m),
+                rotation_rad: aim_a.rotation_rad + t * (aim_b.rotation_rad - aim_a.rotation_rad),
+            };
+            (design, aim)
+        }
+        None => (a.design.clone(), aim_a),
     }
 }
 
@@ -498,9 +509,10 @@ pub fn replan(
 ) -> Result<PlannedTrajectory, ReplanError> {
     let start = Instant::now();
     let entry = &library.index.entries[nearest];
-    let problem =
-        JumpProblem::new(robot, &q.task(entry.takeoff)).map_err(|_| ReplanError::Setup)?;
-    let centre = warm_start_centre(library, q, nearest);
+    let (centre, aim) = warm_start_centre(library, q, nearest);
+    let problem = JumpProblem::new(robot, &q.task(entry.takeoff))
+        .map_err(|_| ReplanError::Setup)?
+        .with_aim(aim);
     let de = settings.de_settings(centre);
     let result = pool.install(|| optimize(&problem, &de));
     if !result.best_eval.is_feasible() {
@@ -913,12 +925,38 @@ mod tests {
         let (nearest, _) = lib.select_with_distance(&q.query()).unwrap();
         let i = entry_index(&lib, nearest);
         assert_eq!(lib.index.entries[i].dx_m, 0.01);
-        let c = warm_start_centre(&lib, &q, i);
+        let (c, aim) = warm_start_centre(&lib, &q, i);
         assert!((c[0] - 13.0).abs() < 1e-9, "{c:?}");
+        // No entry was aimed: neither is the replan.
+        assert!(aim.is_zero(), "{aim:?}");
         // Beyond the last entry: the nearest's design.
         let q = RequestQuery::of(&front(0.03)).unwrap();
         let (nearest, _) = lib.select_with_distance(&q.query()).unwrap();
         let i = entry_index(&lib, nearest);
-        assert_eq!(warm_start_centre(&lib, &q, i), vec![20.0]);
+        assert_eq!(warm_start_centre(&lib, &q, i).0, vec![20.0]);
+    }
+
+    #[test]
+    fn the_warm_start_aims_as_the_entries_around_the_request() {
+        let mut lib = Library::synthetic(27);
+        // Front jumps at 0, 0.01 and 0.02 m aimed 0, 10 and 20 mm long and 0, -0.1, -0.2 rad.
+        for e in lib.index.entries.iter_mut() {
+            e.design = vec![0.0];
+            e.design_names = vec!["x".into()];
+            e.aim = Some(Aim {
+                travel_m: e.dx_m,
+                rotation_rad: -10.0 * e.dx_m,
+            });
+        }
+        let q = RequestQuery::of(&front(0.013)).unwrap();
+        let (nearest, _) = lib.select_with_distance(&q.query()).unwrap();
+        let (_, aim) = warm_start_centre(&lib, &q, entry_index(&lib, nearest));
+        assert!((aim.travel_m - 0.013).abs() < 1e-12, "{aim:?}");
+        assert!((aim.rotation_rad + 0.13).abs() < 1e-12, "{aim:?}");
+        // Beyond the last entry: the nearest's aim.
+        let q = RequestQuery::of(&front(0.03)).unwrap();
+        let (nearest, _) = lib.select_with_distance(&q.query()).unwrap();
+        let (_, aim) = warm_start_centre(&lib, &q, entry_index(&lib, nearest));
+        assert!((aim.travel_m - 0.02).abs() < 1e-12, "{aim:?}");
     }
 }

@@ -2,12 +2,21 @@
 //! `pipeline::plan_task` (what `plan`, `survey` and `build` call) adds the seeds, the checker and
 //! the closed-loop proof around it; the tests call it alone. It tries the task's takeoffs in order
 //! (`Task::takeoffs`: the one it names, or for a jump that names none one and then the other only
-//! when DE finds no feasible design with the first; docs/formulation.md, sections 3 and 9).
+//! when DE finds no feasible design with the first; docs/formulation.md, sections 3 and 9), and
+//! when none gives a feasible design, tries them again with a larger population.
 use super::de::{optimize, DeResult, DeSettings};
 use super::model::{JumpProblem, SetupError};
 use super::task::{Takeoff, Task};
 use crate::robot::RobotDescription;
-use std::time::Duration;
+use std::time::{Duration, Instant};
+
+/// When no takeoff gives a feasible design, the takeoffs are tried again, once, with a population
+/// this many times the given one (a restart with a larger population, as IPOP restarts do). The
+/// first run's population (112) stalls above the joint-clearance and obstacle levels of many
+/// flips; with 4 times as many individuals, the same seed and generation limit, `jump-library
+/// survey` (seeds 1-10, both robots) finds 70 of the 80 flips feasible instead of 50, the 27 cm
+/// desk 10 of 10 instead of 5 (docs/formulation.md, section 9).
+pub const RESTART_POPULATION_FACTOR: usize = 4;
 
 /// `task` with its takeoff fixed to `takeoff`.
 pub fn with_takeoff(task: &Task, takeoff: Takeoff) -> Task {
@@ -21,6 +30,7 @@ pub fn with_takeoff(task: &Task, takeoff: Takeoff) -> Task {
 #[derive(Clone, Copy, Debug)]
 pub struct Attempt {
     pub takeoff: Takeoff,
+    pub population: usize,
     pub feasible: bool,
     /// The first violated level of the run's best design (`None`: feasible).
     pub first_violated: Option<usize>,
@@ -36,34 +46,54 @@ pub struct Planned {
 }
 
 /// Plans `task` on `robot` with `settings` (the same settings, seed included, for every takeoff
-/// tried). When no takeoff gives a feasible design, the result is the run that got furthest down
-/// the priority levels (the first on a tie).
+/// tried), then, if no takeoff gave a feasible design, once more with the population times
+/// [`RESTART_POPULATION_FACTOR`]. `settings.time_budget` bounds all the runs together. When no
+/// run gives a feasible design, the result is the run that got furthest down the priority
+/// levels (the first on a tie).
 pub fn plan(
     robot: &RobotDescription,
     task: &Task,
     settings: &DeSettings,
 ) -> Result<Planned, SetupError> {
+    let started = Instant::now();
     // The run that got furthest down the levels so far, with its depth (feasible: past them all).
     let mut best: Option<(usize, JumpProblem, DeResult)> = None;
     let mut attempts = Vec::new();
-    for &takeoff in task.takeoffs() {
-        let problem = JumpProblem::new(robot, &with_takeoff(task, takeoff))?;
-        let result = optimize(&problem, settings);
-        let first_violated = result.best_eval.first_violated();
-        let feasible = first_violated.is_none();
-        attempts.push(Attempt {
-            takeoff,
-            feasible,
-            first_violated,
-            evaluations: result.evaluations,
-            wall_time: result.wall_time,
-        });
-        let depth = first_violated.unwrap_or(usize::MAX);
-        if best.as_ref().is_none_or(|(d, _, _)| depth > *d) {
-            best = Some((depth, problem, result));
-        }
-        if feasible {
-            break;
+    let populations = [
+        settings.population,
+        settings.population * RESTART_POPULATION_FACTOR,
+    ];
+    'runs: for population in populations {
+        for &takeoff in task.takeoffs() {
+            let time_budget = match settings.time_budget {
+                Some(b) if started.elapsed() >= b && !attempts.is_empty() => break 'runs,
+                Some(b) => Some(b.saturating_sub(started.elapsed())),
+                None => None,
+            };
+            let run_settings = DeSettings {
+                population,
+                time_budget,
+                ..settings.clone()
+            };
+            let problem = JumpProblem::new(robot, &with_takeoff(task, takeoff))?;
+            let result = optimize(&problem, &run_settings);
+            let first_violated = result.best_eval.first_violated();
+            let feasible = first_violated.is_none();
+            attempts.push(Attempt {
+                takeoff,
+                population,
+                feasible,
+                first_violated,
+                evaluations: result.evaluations,
+                wall_time: result.wall_time,
+            });
+            let depth = first_violated.unwrap_or(usize::MAX);
+            if best.as_ref().is_none_or(|(d, _, _)| depth > *d) {
+                best = Some((depth, problem, result));
+            }
+            if feasible {
+                break 'runs;
+            }
         }
     }
     let (_, problem, result) = best.expect("every task has at least one takeoff to try");

@@ -14,8 +14,9 @@
 //! (`cheetah_jump::judge`) in the jump's start frame: a jump whose entry `verify` proves, with the
 //! index's errors inside the wire margin (`judge::WIRE_MARGIN`), must land over udpm too, and so
 //! must the 0.37 m plan when the two entries it lies between do; the others are printed, and
-//! `every_jump_of_the_sequence_lands` (ignored, issue 10) asserts them all. Needs a multicast route (scripts/test or scripts/lcm-sandbox);
-//! without one it fails when CHEETAH_REQUIRE_LCM=1 and is skipped (with the reason) otherwise.
+//! `every_jump_of_the_sequence_lands` (ignored, issue 10) asserts them all. Needs a multicast
+//! route (scripts/test or scripts/lcm-sandbox); without one it fails when CHEETAH_REQUIRE_LCM=1
+//! and is skipped (with the reason) otherwise.
 mod controller_common;
 use cheetah_jump::controller::{JumpRequest, RequestMotion};
 use cheetah_jump::judge::{judge, RunFacts, TruthSample, Verdict};
@@ -38,8 +39,8 @@ use std::time::{Duration, Instant};
 
 /// The test's library: the entries the sequence plays, and a back flip 0.3 m behind, which is an
 /// entry when the build proves one and is otherwise listed apart with its reason (no flip lands
-/// today, and on seeds 1-2 of `mini-cheetah` the planner finds none: docs/controller.md, "Which
-/// plans land").
+/// today; the planner finds a back flip on some seeds only: docs/controller.md, "Which plans
+/// land").
 const SPEC: &str = "robot: mini-cheetah
 base_seed: 1
 seeds_per_task: 2

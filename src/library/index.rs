@@ -232,6 +232,11 @@ impl Entry {
             ("platform_edge_m", self.platform_edge_m),
             ("start_height_m", self.start_height_m),
             ("energy_j", self.energy_j),
+            ("aim.travel_m", self.aim.unwrap_or_default().travel_m),
+            (
+                "aim.rotation_rad",
+                self.aim.unwrap_or_default().rotation_rad,
+            ),
         ] {
             if !v.is_finite() {
                 return Err(bad(f, format!("must be finite, got {v}")));
@@ -242,16 +247,6 @@ impl Entry {
                 "energy_j",
                 format!("must be >= 0, got {}", self.energy_j),
             ));
-        }
-        if let Some(a) = self.aim {
-            for (f, v) in [
-                ("aim.travel_m", a.travel_m),
-                ("aim.rotation_rad", a.rotation_rad),
-            ] {
-                if !v.is_finite() {
-                    return Err(bad(f, format!("must be finite, got {v}")));
-                }
-            }
         }
         for (f, v) in [
             ("plan_time_s", self.plan_time_s),

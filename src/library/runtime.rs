@@ -459,23 +459,22 @@ pub fn warm_start_centre(library: &Library, q: &RequestQuery, nearest: usize) ->
         }
     }
     let aim_a = a.aim.unwrap_or_default();
-    match best {
-        Some((_, t, b)) => {
-            let aim_b = b.aim.unwrap_or_default();
-            let design = a
-                .design
-                .iter()
-                .zip(&b.design)
-                .map(|(x, y)| x + t * (y - x))
-                .collect();
-            let aim = Aim {
-                travel_m: aim_a.travel_m + t * (aim_b.travel_m - aim_a.travel_m),
-                rotation_rad: aim_a.rotation_rad + t * (aim_b.rotation_rad - aim_a.rotation_rad),
-            };
-            (design, aim)
-        }
-        None => (a.design.clone(), aim_a),
-    }
+    let Some((_, t, b)) = best else {
+        return (a.design.clone(), aim_a);
+    };
+    let lerp = |x: f64, y: f64| x + t * (y - x);
+    let aim_b = b.aim.unwrap_or_default();
+    let design = a
+        .design
+        .iter()
+        .zip(&b.design)
+        .map(|(&x, &y)| lerp(x, y))
+        .collect();
+    let aim = Aim {
+        travel_m: lerp(aim_a.travel_m, aim_b.travel_m),
+        rotation_rad: lerp(aim_a.rotation_rad, aim_b.rotation_rad),
+    };
+    (design, aim)
 }
 
 /// A trajectory planned for one request, ready to play (checked, compensated).

@@ -90,6 +90,11 @@ pub struct Trajectory {
     /// How far from the task's target the plan aims, when it was refined against the closed loop.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub aim: Option<Aim>,
+    /// The inertia about the rotation axis the plan's four-feet and two-feet phases turn the trunk
+    /// against, kg m^2, when the planner held the stance feet (`JumpProblem::held_feet_stance`);
+    /// absent, the rigid body's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub held_feet_inertia_kg_m2: Option<[f64; 2]>,
     pub frames: Vec<Frame>,
 }
 
@@ -186,6 +191,14 @@ impl Trajectory {
         }
         if self.frames.is_empty() {
             return Err(bad("frames", "no frames".into()));
+        }
+        if let Some(held) = self.held_feet_inertia_kg_m2 {
+            if !held.iter().all(|i| i.is_finite() && *i > 0.0) {
+                return Err(bad(
+                    "held_feet_inertia_kg_m2",
+                    format!("must be two inertias > 0 kg m^2, got {held:?}"),
+                ));
+            }
         }
         for (k, f) in self.frames.iter().enumerate() {
             if (f.t_s - k as f64 * self.dt_s).abs() > 1e-9 {

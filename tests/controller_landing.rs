@@ -57,6 +57,7 @@ impl Playable for Hop {
             com_vel_world_m_s: Vector3::zeros(),
             omega_body_rad_s: Vector3::zeros(),
             grf_world_n: [Vector3::new(0.0, 0.0, share); 4],
+            held_inertia_axis: None,
         });
     }
     fn motion(&self) -> Option<RequestMotion> {

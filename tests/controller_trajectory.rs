@@ -66,6 +66,7 @@ fn synthetic(motion: MotionKind, n: usize) -> Trajectory {
         landing_com_world_m: [0.0, 0.0, 0.2],
         landing_rotation_rad: -std::f64::consts::PI,
         aim: None,
+        held_feet_inertia_kg_m2: None,
         frames,
     }
 }
@@ -275,7 +276,7 @@ fn a_file_whose_content_contradicts_itself_is_refused_naming_the_field() {
     let good = synthetic(MotionKind::BackFlip, 10);
     good.validate("synthetic").unwrap();
     type Edit = fn(&mut Trajectory);
-    let cases: [(&str, Edit); 9] = [
+    let cases: [(&str, Edit); 11] = [
         ("phase_times", |t| t.phase_times.touchdown_s = 0.01),
         ("phase_times.end_s", |t| t.phase_times.end_s = 100.0),
         ("energy_j", |t| t.energy_j = -5.0),
@@ -289,6 +290,12 @@ fn a_file_whose_content_contradicts_itself_is_refused_naming_the_field() {
             t.frames[5].rotation_rad += 2.0
         }),
         ("rotation_axis_world", |t| t.rotation_axis_world = [0.0; 3]),
+        ("held_feet_inertia_kg_m2", |t| {
+            t.held_feet_inertia_kg_m2 = Some([0.2, -1.0])
+        }),
+        ("held_feet_inertia_kg_m2", |t| {
+            t.held_feet_inertia_kg_m2 = Some([0.0, 0.2])
+        }),
     ];
     for (field, edit) in cases {
         let mut t = good.clone();
@@ -300,4 +307,21 @@ fn a_file_whose_content_contradicts_itself_is_refused_naming_the_field() {
         assert!(e.contains(&format!("field `{field}`")), "{field}: {e}");
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A plan with held stance feet hands the stance feedback the inertia its model turns the trunk
+/// against in the phase played (about the pitch axis for a back flip), and none in flight or for a
+/// rigid body's plan.
+#[test]
+fn a_held_feet_plan_names_its_stance_inertia_per_phase() {
+    let mut t = synthetic(MotionKind::BackFlip, 10);
+    let mut out = PlaybackSample::default();
+    t.sample(0.01, &mut out);
+    assert_eq!(out.body.unwrap().held_inertia_axis, None);
+    t.held_feet_inertia_kg_m2 = Some([0.2, 0.22]);
+    t.validate("synthetic").unwrap();
+    t.sample(0.01, &mut out);
+    assert_eq!(out.body.unwrap().held_inertia_axis, Some((1, 0.2)));
+    t.sample(0.08, &mut out);
+    assert_eq!(out.body.unwrap().held_inertia_axis, None);
 }

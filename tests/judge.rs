@@ -52,6 +52,7 @@ fn plan(motion: MotionKind, dx: f64, rotation_rad: f64) -> Trajectory {
         landing_com_world_m: [dx, 0.0, 0.28],
         landing_rotation_rad: rotation_rad,
         aim: None,
+        held_feet_inertia_kg_m2: None,
         frames: vec![frame],
     }
 }

@@ -172,8 +172,14 @@ impl Jump {
         });
         // The momentum the plan's rigid body carries (its inertia turned with the planned
         // attitude) against the whole robot's, legs included.
+        // A plan with held stance feet carries its momentum about its axis with the inertia it
+        // records for the phase.
         let momentum_error = whole.filter(|_| ctx.cfg.stance_tracks_momentum).map(|c| {
-            rot.matrix() * ctx.inertia_body_kg_m2 * body.omega_body_rad_s
+            let mut inertia = ctx.inertia_body_kg_m2;
+            if let Some((axis, i)) = body.held_inertia_axis {
+                inertia[(axis, axis)] = i;
+            }
+            rot.matrix() * inertia * body.omega_body_rad_s
                 - c.ang_momentum_world(ctx.rot.matrix(), &omega_body)
         });
         let wrench = wrench_of(&state, &planned)

@@ -18,6 +18,10 @@ pub struct PlannedBody {
     pub omega_body_rad_s: Vector3<f64>,
     /// Planned ground force on each foot (from the ground), world, N.
     pub grf_world_n: [Vector3<f64>; NUM_LEGS],
+    /// A plan with held stance feet (`Trajectory::held_feet_inertia_kg_m2`): the trunk axis
+    /// (0 x, 1 y, 2 z) and the inertia about it, kg m^2, that carry the plan's momentum in this
+    /// phase. `None`: the rigid body's inertia does.
+    pub held_inertia_axis: Option<(usize, f64)>,
 }
 
 /// One instant of a trajectory.
@@ -268,6 +272,21 @@ impl Playable for Trajectory {
                 } else {
                     b.grf_world_n[leg]
                 })
+            }),
+            held_inertia_axis: self.held_feet_inertia_kg_m2.and_then(|[four, two]| {
+                use crate::planner::model::Phase;
+                use crate::planner::task::MotionPlane;
+                let inertia = match (if w < 0.5 { a } else { b }).phase {
+                    Phase::FourFeet => four,
+                    Phase::TwoFeet => two,
+                    _ => return None,
+                };
+                let axis = match self.task.motion.plane() {
+                    MotionPlane::Sagittal => 1,
+                    MotionPlane::Lateral => 0,
+                    MotionPlane::Yaw => 2,
+                };
+                Some((axis, inertia))
             }),
         });
     }

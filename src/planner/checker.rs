@@ -154,6 +154,24 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
     let jl = &robot.joints;
     let m = robot.srb.mass_kg;
     let inertia = Matrix3::from_diagonal(&Vector3::from(robot.srb_inertia_body_diag_kg_m2()));
+    // A plan with held stance feet turns its trunk in stance against the inertia it records
+    // (taken from the file, not re-derived here) about the motion's axis.
+    let stance_inertia = |phase: crate::planner::model::Phase| {
+        use crate::planner::model::Phase;
+        let held = match (traj.held_feet_inertia_kg_m2, phase) {
+            (Some([four, _]), Phase::FourFeet) => four,
+            (Some([_, two]), Phase::TwoFeet) => two,
+            _ => return inertia,
+        };
+        let axis = match task.motion.plane() {
+            MotionPlane::Sagittal => 1,
+            MotionPlane::Lateral => 0,
+            MotionPlane::Yaw => 2,
+        };
+        let mut i = inertia;
+        i[(axis, axis)] = held;
+        i
+    };
     let dt = traj.dt_s;
     let mut contact = Tracker::new("contact force f_z >= 1 N", "N", 0.0);
     // The planner's cone: the task's ground friction with the planning margin.
@@ -329,7 +347,10 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
                         }
                     }
                     // Body-frame angular acceleration for a body turning about one principal axis.
-                    inertia.try_inverse().unwrap_or_else(Matrix3::zeros) * (r.inverse() * mo)
+                    stance_inertia(fr.phase)
+                        .try_inverse()
+                        .unwrap_or_else(Matrix3::zeros)
+                        * (r.inverse() * mo)
                 };
                 let alpha_model = (moment(f) + moment(nf)) / 2.0;
                 let alpha_fd = (Vector3::from(nf.omega_body_rad_s) - omega_b) / dt;

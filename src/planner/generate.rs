@@ -98,6 +98,7 @@ impl JumpProblem {
             landing_com_world_m: land,
             landing_rotation_rad: self.theta_target_rad,
             aim: (!self.aim.is_zero()).then_some(self.aim),
+            held_feet_inertia_kg_m2: plan.held_feet_inertia_kg_m2,
             frames,
         })
     }

@@ -69,6 +69,12 @@ pub struct Plan {
     pub vz_to: f64,
     pub th_to: f64,
     pub om_to: f64,
+    /// The trunk's rate in flight, rad/s: `om_to`, or with held feet in stance
+    /// (`JumpProblem::held_feet_stance`) the take-off momentum over the rigid body's inertia.
+    pub om_flight: f64,
+    /// With held feet, the inertia about the axis the four-feet and the two-feet phase turn the
+    /// trunk against, kg m^2 (`None`: the rigid body's).
+    pub held_feet_inertia_kg_m2: Option<[f64; 2]>,
     pub tuck: f64,
     /// CoM height of the start crouch, m.
     pub h0: f64,
@@ -123,6 +129,7 @@ impl JumpProblem {
             start_height_m: h0,
         } = *d;
         plan.h0 = h0;
+        plan.held_feet_inertia_kg_m2 = None;
         plan.foot_world = self.foot_stance_world;
         if d1 <= 0.0 {
             return false;
@@ -148,6 +155,7 @@ impl JumpProblem {
         plan.vz_to = vz1;
         plan.th_to = psi1;
         plan.om_to = om1;
+        plan.om_flight = om1;
         plan.t3 = d1 + tf;
         plan.tuck = tuck;
         plan.landing_angle_err_rad = (psi1 + om1 * tf - self.theta_target_rad).abs();
@@ -197,8 +205,18 @@ impl JumpProblem {
         // Four feet: the net planar wrench is linear; each coordinate is a 2x2 solve.
         plan.f1_s = linear_from_rest(m, 0.0, d1, 0.0, s1, vs1);
         plan.f1_z = linear_from_rest(m, -g, d1, h0, z1, vz1);
-        plan.tau1 = linear_from_rest(ia, 0.0, d1, 0.0, th1, om1);
-        self.four_feet_motion(plan, h0);
+        // The inertia the ground's moment turns the trunk against: the rigid body's, or with
+        // held feet the whole robot's with the stance feet held (four, then the last pair), at
+        // the pose the four-feet phase ends in.
+        plan.held_feet_inertia_kg_m2 = None;
+        if self.held_feet_stance {
+            let pose = self.pose_sample(s1, z1, th1);
+            plan.held_feet_inertia_kg_m2 =
+                self.held_feet_inertias(plan, &pose).map(|(a, b)| [a, b]);
+        }
+        let [ia1, ia2] = plan.held_feet_inertia_kg_m2.unwrap_or([ia, ia]);
+        plan.tau1 = linear_from_rest(ia1, 0.0, d1, 0.0, th1, om1);
+        self.four_feet_motion(plan, h0, ia1);
         // Flight time from the takeoff height and vertical speed to the landing height; the
         // takeoff speed along the travel axis then lands the CoM exactly on the target.
         let Some(tf) = self.flight_to_landing(plan, z2, vz2) else {
@@ -241,7 +259,9 @@ impl JumpProblem {
         let r_z = plan.c2_z.scale(-1.0);
         let r_s = Poly::from_coeffs(&[s_foot]).add(&plan.c2_s.scale(-1.0));
         let tau2 = r_z.mul(&plan.f2_s).add(&r_s.mul(&plan.f2_z).scale(-1.0));
-        plan.om2 = tau2.scale(1.0 / ia).integral(om1);
+        // The first pair's joints stop as it lifts at t1, and the momentum it carried turns the
+        // trunk with the last pair's inertia.
+        plan.om2 = tau2.scale(1.0 / ia2).integral(om1 * ia1 / ia2);
         plan.th2 = plan.om2.integral(th1);
         plan.s_to = s2;
         plan.z_to = z2;
@@ -249,8 +269,12 @@ impl JumpProblem {
         plan.vz_to = vz2;
         plan.th_to = plan.th2.eval(d2);
         plan.om_to = plan.om2.eval(d2);
+        // In flight the momentum is conserved and the legs' joints stop: the rigid body's
+        // inertia carries the lift-off momentum.
+        plan.om_flight = plan.om_to * ia2 / ia;
         plan.t3 = plan.t2 + tf;
-        plan.landing_angle_err_rad = (plan.th_to + plan.om_to * tf - self.theta_target_rad).abs();
+        plan.landing_angle_err_rad =
+            (plan.th_to + plan.om_flight * tf - self.theta_target_rad).abs();
         true
     }
 
@@ -293,8 +317,8 @@ impl JumpProblem {
     }
 
     /// The CoM and angle of the four-feet phase from rest at (0, h0, 0) under its net wrench.
-    fn four_feet_motion(&self, plan: &mut Plan, h0: f64) {
-        let (m, ia) = (self.mass_kg, self.inertia_axis_kg_m2);
+    fn four_feet_motion(&self, plan: &mut Plan, h0: f64, ia: f64) {
+        let m = self.mass_kg;
         plan.c1_s = position_from_force(&plan.f1_s, m, 0.0, 0.0, 0.0);
         plan.c1_z = position_from_force(&plan.f1_z, m, -GRAVITY_M_S2, h0, 0.0);
         plan.th1 = position_from_force(&plan.tau1, ia, 0.0, 0.0, 0.0);
@@ -326,6 +350,7 @@ impl JumpProblem {
             foot_offset_first_pair_m,
         } = *d;
         plan.h0 = h0;
+        plan.held_feet_inertia_kg_m2 = None;
         self.place_feet(plan, foot_offset_last_pair_m, foot_offset_first_pair_m);
         if d1 <= 0.0 {
             return false;
@@ -383,16 +408,33 @@ impl JumpProblem {
             },
             tau_end,
         );
-        self.four_feet_motion(plan, h0);
+        self.four_feet_motion(plan, h0, ia);
         plan.s_to = s2;
         plan.z_to = z2;
         plan.vs_to = vs2;
         plan.vz_to = vz2;
         plan.th_to = th2;
         plan.om_to = om2;
+        plan.om_flight = om2;
         plan.t3 = d1 + tf;
         plan.landing_angle_err_rad = (th2 + om2 * tf - self.theta_target_rad).abs();
         true
+    }
+
+    /// The body at rest at planar position (`s`, `z`) and angle `th`.
+    fn pose_sample(&self, s: f64, z: f64, th: f64) -> BodySample {
+        let zero = Vector3::zeros();
+        BodySample {
+            phase: Phase::FourFeet,
+            com_pos_world: self.planar_pos(s, z),
+            com_vel_world: zero,
+            theta_rad: th,
+            omega_rad_s: 0.0,
+            rot_world_body: rot_about(self.plane, th),
+            omega_body: zero,
+            grf_world: [zero; NUM_LEGS],
+            contact: [true; NUM_LEGS],
+        }
     }
 
     /// The body at time `t` (0 <= t <= t3).
@@ -463,8 +505,8 @@ impl JumpProblem {
             z = plan.z_to + plan.vz_to * tl - 0.5 * GRAVITY_M_S2 * tl * tl;
             vs = plan.vs_to;
             vz = plan.vz_to - GRAVITY_M_S2 * tl;
-            th = plan.th_to + plan.om_to * tl;
-            om = plan.om_to;
+            th = plan.th_to + plan.om_flight * tl;
+            om = plan.om_flight;
         }
         let (pos, vel, omega_body) = match self.plane {
             MotionPlane::Sagittal => (
@@ -493,6 +535,15 @@ impl JumpProblem {
             omega_body,
             grf_world: grf,
             contact,
+        }
+    }
+
+    /// A point of the motion plane at travel coordinate `s` and height `z`, world.
+    #[inline]
+    fn planar_pos(&self, s: f64, z: f64) -> Vector3<f64> {
+        match self.plane {
+            MotionPlane::Lateral => Vector3::new(0.0, s, z),
+            _ => Vector3::new(s, 0.0, z),
         }
     }
 
@@ -687,5 +738,72 @@ mod tests {
             checked > 20,
             "only {checked} designs reached the landing height"
         );
+    }
+
+    /// `held_feet_inertias` against an independent derivation: the trunk turned by +-1e-5 rad
+    /// about the motion's axis (about the trunk origin, the feet where they are), the legs' angles
+    /// by IK at both poses, the joint rates per unit trunk rate by central differences, and the
+    /// whole robot's momentum from `robot::com` with those rates. Holding feet can only lower the
+    /// inertia below the rigid body's at the same posture (the legs then turn less than the
+    /// trunk), and holding four lowers it more than holding the last pair.
+    #[test]
+    fn the_held_feet_inertia_is_the_momentum_of_a_turn_with_the_feet_held() {
+        use crate::robot::com::centroidal_body;
+        let robot = RobotDescription::builtin("mini-cheetah").unwrap();
+        for motion in [MotionKind::BackFlip, MotionKind::LeftFlip] {
+            let p = JumpProblem::new(&robot, &Task::new(motion)).unwrap();
+            let plan = Plan {
+                foot_world: p.foot_stance_world,
+                ..Plan::default()
+            };
+            let (s, z, th) = (0.03, 0.25, 0.3 * p.theta_target_rad.signum());
+            let (four, two) = p
+                .held_feet_inertias(&plan, &p.pose_sample(s, z, th))
+                .unwrap();
+            let axis_body = match p.plane {
+                MotionPlane::Sagittal => Vector3::new(0.0, 1.0, 0.0),
+                _ => Vector3::new(-1.0, 0.0, 0.0),
+            };
+            let eps = 1e-5;
+            let joints_at = |th: f64| -> [f64; 12] {
+                let pose = p.pose_sample(s, z, th);
+                let mut q = [0.0; 12];
+                for leg in 0..NUM_LEGS {
+                    let (foot_hip, _) = p.stance_foot_hip(&plan, &pose, leg);
+                    let ql = p
+                        .kin
+                        .inverse_kinematics_near(leg, &foot_hip, &p.q_start[leg])
+                        .unwrap();
+                    q[leg * 3..leg * 3 + 3].copy_from_slice(ql.as_slice());
+                }
+                q
+            };
+            let (qp, qm, q0) = (joints_at(th + eps), joints_at(th - eps), joints_at(th));
+            let mut qd: [f64; 12] = std::array::from_fn(|i| (qp[i] - qm[i]) / (2.0 * eps));
+            let rot = *rot_about(p.plane, th).matrix();
+            let about_axis = |qd: &[f64; 12]| {
+                centroidal_body(&robot, &q0, qd)
+                    .ang_momentum_world(&rot, &axis_body)
+                    .dot(&(rot * axis_body))
+            };
+            let rigid = about_axis(&[0.0; 12]);
+            let fd_four = about_axis(&qd);
+            for leg in p.first_pair {
+                qd[leg * 3..leg * 3 + 3].fill(0.0);
+            }
+            let fd_two = about_axis(&qd);
+            assert!(
+                (four - fd_four).abs() < 1e-6,
+                "{motion}: four feet {four} vs {fd_four}"
+            );
+            assert!(
+                (two - fd_two).abs() < 1e-6,
+                "{motion}: two feet {two} vs {fd_two}"
+            );
+            assert!(
+                0.0 < four && four < two && two < rigid,
+                "{motion}: {four} < {two} < {rigid}"
+            );
+        }
     }
 }

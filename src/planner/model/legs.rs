@@ -3,6 +3,7 @@
 //! to the landing posture with a tuck, and the legs the plane's symmetry mirrors.
 use super::{BodySample, JumpProblem, Phase, Plan};
 use crate::planner::task::MotionPlane;
+use crate::robot::com::centroidal_body;
 use crate::robot::kinematics::{KneeDirection, LegTrig};
 use crate::robot::NUM_LEGS;
 use nalgebra::{Rotation3, Vector3};
@@ -234,6 +235,46 @@ impl JumpProblem {
                 walker.q_prev[leg] = out.q[leg];
             }
         }
+    }
+
+    /// The whole robot's angular momentum about the motion's axis per unit trunk rate about it
+    /// (kg m^2), at the pose of `body` with the feet of `plan` held on the ground: with all four
+    /// down, and with the last pair down and the first pair turning with the trunk. The rigid body
+    /// turns its whole inertia with the trunk; with feet held, the stance legs turn less than the
+    /// trunk, so the moment of the ground's forces turns the trunk faster than it would turn the
+    /// rigid body, and at lift-off the robot carries this inertia's momentum, not the rigid body's
+    /// (docs/formulation.md section 3). `None` where a leg cannot reach its foot.
+    pub fn held_feet_inertias(&self, plan: &Plan, body: &BodySample) -> Option<(f64, f64)> {
+        let mut b = *body;
+        b.com_vel_world = Vector3::zeros();
+        b.omega_rad_s = 1.0;
+        b.omega_body = match self.plane {
+            MotionPlane::Sagittal => Vector3::new(0.0, 1.0, 0.0),
+            MotionPlane::Lateral => Vector3::new(-1.0, 0.0, 0.0),
+            MotionPlane::Yaw => Vector3::new(0.0, 0.0, 1.0),
+        };
+        b.grf_world = [Vector3::zeros(); NUM_LEGS];
+        let mut q = [0.0; 12];
+        let mut qd = [0.0; 12];
+        for leg in 0..NUM_LEGS {
+            let (ql, qdl, _, _) = self.stance_leg(plan, &b, leg, &self.q_start[leg])?;
+            for j in 0..3 {
+                q[leg * 3 + j] = ql[j];
+                qd[leg * 3 + j] = qdl[j];
+            }
+        }
+        let rot = b.rot_world_body.matrix();
+        let axis_world = rot * b.omega_body;
+        let about_axis = |q: &[f64; 12], qd: &[f64; 12]| {
+            centroidal_body(&self.robot, q, qd)
+                .ang_momentum_world(rot, &b.omega_body)
+                .dot(&axis_world)
+        };
+        let all_down = about_axis(&q, &qd);
+        for leg in self.first_pair {
+            qd[leg * 3..leg * 3 + 3].fill(0.0);
+        }
+        Some((all_down, about_axis(&q, &qd)))
     }
 
     fn stance_leg(

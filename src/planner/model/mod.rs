@@ -82,6 +82,9 @@ pub struct JumpProblem {
     pub f_leg_max_n: f64,
     /// Upper bound of the takeoff speed the legs can produce, m/s.
     pub v_max_m_s: f64,
+    /// The stance turns the trunk against the inertia of the whole robot with its feet held
+    /// (`held_feet_inertias`) and the flight carries that momentum, instead of the rigid body's.
+    pub held_feet_stance: bool,
     /// Friction coefficient of the cone the contact forces stay in (`ResolvedTask::planning_friction`).
     pub mu: f64,
     /// The drive of each joint kind (ab/ad, hip, knee): the torque level's limit.
@@ -240,6 +243,7 @@ impl JumpProblem {
         let mu = task.planning_friction();
         let design = DesignKind::of(plane, m.is_flip(), task.takeoff);
         let mut p = JumpProblem {
+            held_feet_stance: design == DesignKind::Flip,
             mu,
             robot: robot.clone(),
             task,

@@ -2,8 +2,9 @@
 //! processes over udpm, driven by a C client built from nothing but `lcm-gen -c` output of this
 //! repository's `jump_request_lcmt.lcm` and `jump_status_lcmt.lcm`. The library is built in the
 //! test's directory by `jump-library build` from [`SPEC`] (front jumps of 0.3 and 0.4 m, a 90 deg
-//! spin, a back flip), which keeps only the plans that land (the back flip, which does not land
-//! today, is listed apart and its request refused as the library's), and proved in process by
+//! spin, a back flip), which keeps only the plans that land (the back flip, for which the build
+//! finds no plan that lands today, is listed apart and its request refused as the library's), and
+//! proved in process by
 //! `jump-library verify --library` (the same judge).
 //! The client sends, one after the other: a front jump of 0.3 m (an entry), one of 0.37 m (between
 //! entries: planned on the node's worker), the 90 deg spin, the back flip, and a front jump of 1 m
@@ -729,7 +730,7 @@ fn a_library_node_answers_plays_and_refuses_a_sequence_over_udpm() {
 }
 
 #[test]
-#[ignore = "known to fail: issue 10 (no back flip lands in the simulator, so the proved build leaves it out of the library and its request is refused)"]
+#[ignore = "known to fail: issue 10 (the build finds no back flip that lands: today none feasible on seeds 1-2; so it is not an entry and its request is refused)"]
 fn every_jump_of_the_sequence_lands() {
     let Some(run) = run_sequence() else { return };
     let verdicts = verdicts(&run);

@@ -7,7 +7,7 @@ use cheetah_jump::planner::constraints::planner_de_settings;
 use cheetah_jump::planner::de::optimize;
 use cheetah_jump::planner::model::{JumpProblem, Plan};
 use cheetah_jump::planner::plan;
-use cheetah_jump::planner::task::{MotionKind, MotionPlane, Obstacle, Takeoff, Task};
+use cheetah_jump::planner::task::{MotionKind, Obstacle, Takeoff, Task};
 use cheetah_jump::robot::{RobotDescription, GRAVITY_M_S2};
 use cheetah_jump::srb::{Contact, SrbModel, SrbState};
 use cheetah_jump::trajectory::Trajectory;
@@ -76,11 +76,7 @@ fn srb_replay_lands(problem: &JumpProblem, x: &[f64], robot: &RobotDescription) 
     let mut plan = Plan::default();
     assert!(problem.decode(x, &mut plan));
     let rigid = SrbModel::from_description(robot);
-    let axis_body = match problem.plane {
-        MotionPlane::Sagittal => 1,
-        MotionPlane::Lateral => 0,
-        MotionPlane::Yaw => 2,
-    };
+    let axis_body = problem.plane.rotation_axis_index();
     let model_of = |t: f64| {
         let mut m = rigid;
         if let Some([four, two]) = plan.held_feet_inertia_kg_m2 {

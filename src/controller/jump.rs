@@ -170,10 +170,9 @@ impl Jump {
                 Vector3::zeros()
             }
         });
-        // The momentum the plan's rigid body carries (its inertia turned with the planned
-        // attitude) against the whole robot's, legs included.
-        // A plan with held stance feet carries its momentum about its axis with the inertia it
-        // records for the phase.
+        // The momentum the plan carries (its rigid body's inertia turned with the planned
+        // attitude; about the motion's axis, a held-feet plan's inertia for the phase) against the
+        // whole robot's, legs included.
         let momentum_error = whole.filter(|_| ctx.cfg.stance_tracks_momentum).map(|c| {
             let mut inertia = ctx.inertia_body_kg_m2;
             if let Some((axis, i)) = body.held_inertia_axis {

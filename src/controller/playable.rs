@@ -275,18 +275,12 @@ impl Playable for Trajectory {
             }),
             held_inertia_axis: self.held_feet_inertia_kg_m2.and_then(|[four, two]| {
                 use crate::planner::model::Phase;
-                use crate::planner::task::MotionPlane;
                 let inertia = match (if w < 0.5 { a } else { b }).phase {
                     Phase::FourFeet => four,
                     Phase::TwoFeet => two,
                     _ => return None,
                 };
-                let axis = match self.task.motion.plane() {
-                    MotionPlane::Sagittal => 1,
-                    MotionPlane::Lateral => 0,
-                    MotionPlane::Yaw => 2,
-                };
-                Some((axis, inertia))
+                Some((self.task.motion.plane().rotation_axis_index(), inertia))
             }),
         });
     }

@@ -163,11 +163,7 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
             (Some([_, two]), Phase::TwoFeet) => two,
             _ => return inertia,
         };
-        let axis = match task.motion.plane() {
-            MotionPlane::Sagittal => 1,
-            MotionPlane::Lateral => 0,
-            MotionPlane::Yaw => 2,
-        };
+        let axis = task.motion.plane().rotation_axis_index();
         let mut i = inertia;
         i[(axis, axis)] = held;
         i

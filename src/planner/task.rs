@@ -53,6 +53,15 @@ impl MotionPlane {
             MotionPlane::Yaw => [0.0, 0.0, 1.0],
         }
     }
+
+    /// The trunk axis [`Self::rotation_axis`] lies along: 0 x, 1 y, 2 z.
+    pub fn rotation_axis_index(self) -> usize {
+        match self {
+            MotionPlane::Sagittal => 1,
+            MotionPlane::Lateral => 0,
+            MotionPlane::Yaw => 2,
+        }
+    }
 }
 
 impl MotionKind {

@@ -760,10 +760,7 @@ mod tests {
             let (four, two) = p
                 .held_feet_inertias(&plan, &p.pose_sample(s, z, th))
                 .unwrap();
-            let axis_body = match p.plane {
-                MotionPlane::Sagittal => Vector3::new(0.0, 1.0, 0.0),
-                _ => Vector3::new(-1.0, 0.0, 0.0),
-            };
+            let axis_body = Vector3::from(p.plane.rotation_axis());
             let eps = 1e-5;
             let joints_at = |th: f64| -> [f64; 12] {
                 let pose = p.pose_sample(s, z, th);

@@ -248,11 +248,7 @@ impl JumpProblem {
         let mut b = *body;
         b.com_vel_world = Vector3::zeros();
         b.omega_rad_s = 1.0;
-        b.omega_body = match self.plane {
-            MotionPlane::Sagittal => Vector3::new(0.0, 1.0, 0.0),
-            MotionPlane::Lateral => Vector3::new(-1.0, 0.0, 0.0),
-            MotionPlane::Yaw => Vector3::new(0.0, 0.0, 1.0),
-        };
+        b.omega_body = Vector3::from(self.plane.rotation_axis());
         b.grf_world = [Vector3::zeros(); NUM_LEGS];
         let mut q = [0.0; 12];
         let mut qd = [0.0; 12];

@@ -39,8 +39,8 @@ use std::rc::Rc;
 use std::time::{Duration, Instant};
 
 /// The test's library: the entries the sequence plays, and a back flip 0.3 m behind, which is an
-/// entry when the build proves one and is otherwise listed apart with its reason (no flip lands
-/// today; the planner finds a back flip on some seeds only: docs/controller.md, "Which plans
+/// entry when the build proves one and is otherwise listed apart with its reason (no back flip
+/// lands today, and the planner finds one on some seeds only: docs/controller.md, "Which plans
 /// land").
 const SPEC: &str = "robot: mini-cheetah
 base_seed: 1

@@ -120,6 +120,19 @@ pub enum TrajectoryError {
 }
 
 impl Trajectory {
+    /// For a plan with held stance feet, the trunk axis (0 x, 1 y, 2 z) of the motion's rotation
+    /// and the inertia about it, kg m^2, that phase `phase` turns the trunk against
+    /// (`held_feet_inertia_kg_m2`); `None` for a rigid body's plan and outside the stance.
+    pub fn held_inertia_axis(&self, phase: Phase) -> Option<(usize, f64)> {
+        let [four, two] = self.held_feet_inertia_kg_m2?;
+        let inertia = match phase {
+            Phase::FourFeet => four,
+            Phase::TwoFeet => two,
+            Phase::Flight | Phase::Landing => return None,
+        };
+        Some((self.task.motion.plane().rotation_axis_index(), inertia))
+    }
+
     /// The task's target: the CoM position at touchdown, world, m, and the rotation about
     /// `rotation_axis_world`, rad (the plan's landing without its aim).
     pub fn target(&self) -> ([f64; 3], f64) {

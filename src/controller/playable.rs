@@ -273,15 +273,7 @@ impl Playable for Trajectory {
                     b.grf_world_n[leg]
                 })
             }),
-            held_inertia_axis: self.held_feet_inertia_kg_m2.and_then(|[four, two]| {
-                use crate::planner::model::Phase;
-                let inertia = match (if w < 0.5 { a } else { b }).phase {
-                    Phase::FourFeet => four,
-                    Phase::TwoFeet => two,
-                    _ => return None,
-                };
-                Some((self.task.motion.plane().rotation_axis_index(), inertia))
-            }),
+            held_inertia_axis: self.held_inertia_axis(if w < 0.5 { a } else { b }.phase),
         });
     }
 

@@ -156,16 +156,11 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
     let inertia = Matrix3::from_diagonal(&Vector3::from(robot.srb_inertia_body_diag_kg_m2()));
     // A plan with held stance feet turns its trunk in stance against the inertia it records
     // (taken from the file, not re-derived here) about the motion's axis.
-    let stance_inertia = |phase: crate::planner::model::Phase| {
-        use crate::planner::model::Phase;
-        let held = match (traj.held_feet_inertia_kg_m2, phase) {
-            (Some([four, _]), Phase::FourFeet) => four,
-            (Some([_, two]), Phase::TwoFeet) => two,
-            _ => return inertia,
-        };
-        let axis = task.motion.plane().rotation_axis_index();
+    let stance_inertia = |phase| {
         let mut i = inertia;
-        i[(axis, axis)] = held;
+        if let Some((axis, held)) = traj.held_inertia_axis(phase) {
+            i[(axis, axis)] = held;
+        }
         i
     };
     let dt = traj.dt_s;

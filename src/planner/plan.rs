@@ -13,9 +13,8 @@ use std::time::{Duration, Instant};
 /// When no takeoff gives a feasible design, the takeoffs are tried again, once, with a population
 /// this many times the given one (a restart with a larger population, as IPOP restarts do). The
 /// first run's population (112) stalls above the joint-clearance and obstacle levels of many
-/// flips; with 4 times as many individuals, the same seed and generation limit, `jump-library
-/// survey` (seeds 1-10, both robots) finds 70 of the 80 flips feasible instead of 50, the 27 cm
-/// desk 10 of 10 instead of 5 (docs/formulation.md, section 9).
+/// flips, and 4 times as many individuals, with the same seed and generation limit, pass them
+/// (what `jump-library survey` measured: docs/formulation.md, section 9).
 pub const RESTART_POPULATION_FACTOR: usize = 4;
 
 /// `task` with its takeoff fixed to `takeoff`.
@@ -56,15 +55,19 @@ pub fn plan(
     settings: &DeSettings,
 ) -> Result<Planned, SetupError> {
     let started = Instant::now();
-    // The run that got furthest down the levels so far, with its depth (feasible: past them all).
-    let mut best: Option<(usize, JumpProblem, DeResult)> = None;
+    // Each takeoff's problem, set up at its first run (the restart reuses it).
+    let takeoffs = task.takeoffs();
+    let mut problems: Vec<Option<JumpProblem>> = takeoffs.iter().map(|_| None).collect();
+    // The run that got furthest down the levels so far: its depth (feasible: past them all), its
+    // takeoff's index and its result.
+    let mut best: Option<(usize, usize, DeResult)> = None;
     let mut attempts = Vec::new();
     let populations = [
         settings.population,
         settings.population * RESTART_POPULATION_FACTOR,
     ];
     'runs: for population in populations {
-        for &takeoff in task.takeoffs() {
+        for (i, &takeoff) in takeoffs.iter().enumerate() {
             let time_budget = match settings.time_budget {
                 Some(b) if started.elapsed() >= b && !attempts.is_empty() => break 'runs,
                 Some(b) => Some(b.saturating_sub(started.elapsed())),
@@ -75,8 +78,11 @@ pub fn plan(
                 time_budget,
                 ..settings.clone()
             };
-            let problem = JumpProblem::new(robot, &with_takeoff(task, takeoff))?;
-            let result = optimize(&problem, &run_settings);
+            let problem = match &mut problems[i] {
+                Some(p) => p,
+                slot => slot.insert(JumpProblem::new(robot, &with_takeoff(task, takeoff))?),
+            };
+            let result = optimize(problem, &run_settings);
             let first_violated = result.best_eval.first_violated();
             let feasible = first_violated.is_none();
             attempts.push(Attempt {
@@ -89,14 +95,17 @@ pub fn plan(
             });
             let depth = first_violated.unwrap_or(usize::MAX);
             if best.as_ref().is_none_or(|(d, _, _)| depth > *d) {
-                best = Some((depth, problem, result));
+                best = Some((depth, i, result));
             }
             if feasible {
                 break 'runs;
             }
         }
     }
-    let (_, problem, result) = best.expect("every task has at least one takeoff to try");
+    let (_, i, result) = best.expect("every task has at least one takeoff to try");
+    let problem = problems[i]
+        .take()
+        .expect("the best run's takeoff was set up");
     Ok(Planned {
         problem,
         result,

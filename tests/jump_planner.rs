@@ -310,9 +310,8 @@ fn jump_through_a_window_over_a_30_cm_bar() {
     );
 }
 
-/// A jump along x takes off from all four feet by default and a sideways jump keeps the paper's
-/// phases (what lands in the closed loop, `planner::task::Task::takeoffs`); a takeoff the task
-/// names is the one planned.
+/// A jump takes off from all four feet by default, along x and sideways (what lands in the
+/// closed loop, `planner::task::Task::takeoffs`); a takeoff the task names is the one planned.
 #[test]
 fn the_takeoff_rule_takes_the_takeoff_that_lands() {
     let fj = || travel(MotionKind::FrontJump, 0.3, 0.0);
@@ -326,13 +325,65 @@ fn the_takeoff_rule_takes_the_takeoff_that_lands() {
             travel(MotionKind::LeftJump, 0.0, 0.2),
             1
         ),
-        Takeoff::LastPair
+        Takeoff::AllFeet
     );
     let mut t = fj();
     t.takeoff = Some(Takeoff::LastPair);
     assert_eq!(
         plan_and_check("mini-cheetah-paper", t, 1),
         Takeoff::LastPair
+    );
+}
+
+/// A sideways jump touches down slowly enough to stop on its leading feet: its touchdown speed
+/// puts the capture point `v sqrt(h / g)` within `CAPTURE_FRACTION` of the landing feet's
+/// half-width, the limit the planner holds being the one the description's numbers give (half-width
+/// 0.049 + 0.062 + 0.004 m, stand height (0.209 + 0.195) cos 0.8 m for `mini-cheetah`); the checker
+/// passes the plan and refuses the same frames flying sideways a third faster.
+#[test]
+fn a_sideways_jump_touches_down_within_its_capture_limit() {
+    use cheetah_jump::planner::model::{Phase, CAPTURE_FRACTION};
+    let robot = RobotDescription::builtin("mini-cheetah").unwrap();
+    let planned = plan::plan(
+        &robot,
+        &travel(MotionKind::LeftJump, 0.0, 0.2),
+        &planner_de_settings(1),
+    )
+    .unwrap();
+    assert!(planned.result.feasible());
+    let (problem, r) = (planned.problem, planned.result);
+    let half_width: f64 = 0.049 + 0.062 + 0.004;
+    let height = (0.209 + 0.195) * 0.8f64.cos();
+    let limit = CAPTURE_FRACTION * half_width * (GRAVITY_M_S2 / height).sqrt();
+    assert!(
+        (problem.touchdown_speed_max_m_s - limit).abs() < 1e-12,
+        "{} against {limit}",
+        problem.touchdown_speed_max_m_s
+    );
+    let traj = problem.trajectory(&r.best_x, r.best_eval.energy_j).unwrap();
+    let touchdown = traj
+        .frames
+        .iter()
+        .rfind(|f| f.phase == Phase::Flight)
+        .unwrap()
+        .com_vel_world_m_s[1];
+    assert!(
+        touchdown > 0.0 && touchdown <= limit + 1e-12,
+        "touchdown at {touchdown} m/s, limit {limit}"
+    );
+    let name = "sideways touchdown capture point within the landing feet";
+    let report = checker::check(&traj, &robot);
+    assert!(report.passed(), "{:?}", report.failures());
+    assert!(report.checks.iter().any(|c| c.name == name));
+    let mut fast = traj.clone();
+    for f in fast.frames.iter_mut().filter(|f| f.phase == Phase::Flight) {
+        f.com_vel_world_m_s[1] *= 4.0 / 3.0;
+    }
+    let report = checker::check(&fast, &robot);
+    assert!(
+        report.failures().iter().any(|c| c.name == name),
+        "{:?}",
+        report.failures()
     );
 }
 

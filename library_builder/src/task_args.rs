@@ -84,9 +84,9 @@ pub struct TaskArgs {
     #[arg(long, value_name = "M", value_parser = FINITE_M)]
     pub start_height: Option<f64>,
     /// Which feet push until takeoff: last-pair (the paper's four-feet then two-feet phases) or
-    /// all-feet (one four-feet push, pitch or roll controlled to the takeoff) [default: front and
-    /// rear jumps all-feet, then last-pair if all-feet finds no feasible design; left and right
-    /// jumps last-pair, then all-feet; flips: last-pair; yaw-spin: all-feet].
+    /// all-feet (one four-feet push, pitch or roll controlled to the takeoff) [default: jumps
+    /// all-feet, then last-pair if all-feet finds no feasible design; flips: last-pair; yaw-spin:
+    /// all-feet].
     #[arg(long, value_name = "FEET")]
     pub takeoff: Option<Takeoff>,
     /// Coulomb friction coefficient of the ground the jump is for; the contact forces stay inside

@@ -157,7 +157,7 @@ pub struct Failure {
     pub takeoffs: Vec<crate::planner::task::Takeoff>,
     /// Of the best attempt (the one that got deepest into the hierarchy): the first violated
     /// level, its name, its unit, the violation measure DE minimised and the worst excess over the
-    /// trajectory in that unit. Level 10 (`checker: <checks>`) means the planner found the design
+    /// trajectory in that unit. Level 11 (`checker: <checks>`) means the planner found the design
     /// feasible but the independent checker refused it: `violation` is then the number of refused
     /// checks and `worst_excess` the largest excess over its allowance, each in its check's unit
     /// (listed in the name).

@@ -192,6 +192,14 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
     );
     let mut landing_pos = Tracker::new("landing position error", "m", 0.01);
     let mut landing_ang = Tracker::new("landing attitude error", "rad", 1.0f64.to_radians() + 1e-6);
+    // Sideways, the touchdown's capture point `v sqrt(h / g)` within CAPTURE_FRACTION of the
+    // half-width of the stand posture's feet (this checker's own FK) from the CoM. The fraction is
+    // the planner's rule, not physics.
+    let mut capture = Tracker::new(
+        "sideways touchdown capture point within the landing feet",
+        "m",
+        1e-9,
+    );
     let mut energy_ck = Tracker::new("energy integral |tau qd| dt matches the header", "J", 1e-6);
     // The trajectory file's own rule (`Trajectory::validate`), so that a plan the checker passes
     // also loads: a joint moves between two frames by no more than its rates explain, plus a
@@ -374,6 +382,17 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
             pos_err = (land - Vector3::from(traj.landing_com_world_m)).norm();
             ang_err = (ang - traj.landing_rotation_rad).abs();
         }
+        if task.motion.plane() == MotionPlane::Lateral {
+            let stand = robot.stand_q_rad;
+            let half_width = (pivot(robot, 1) + chain(robot, 1, stand)[2])[1].abs();
+            let landing = Vector3::from(traj.landing_com_world_m);
+            let height = landing[2] - ground_at(task, &landing);
+            let capture_point = f.com_vel_world_m_s[1].abs() * (height / G).sqrt();
+            capture.see(
+                capture_point - crate::planner::model::CAPTURE_FRACTION * half_width,
+                traj.phase_times.touchdown_s,
+            );
+        }
     }
     landing_pos.see(pos_err, traj.phase_times.touchdown_s);
     landing_ang.see(ang_err, traj.phase_times.touchdown_s);
@@ -385,6 +404,7 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
         checks: vec![
             landing_pos.check,
             landing_ang.check,
+            capture.check,
             contact.check,
             friction.check,
             angle.check,

@@ -101,6 +101,11 @@ impl JumpProblem {
         if shortcut && att > 0.0 {
             return false;
         }
+        // The touchdown's speed along the travel axis is the takeoff's (ballistic flight). Its
+        // level is the last; set now, it is final, and counts once every level is evaluated.
+        let capture = (plan.vs_to.abs() - self.touchdown_speed_max_m_s).max(0.0);
+        out.violation[Level::TouchdownCapture.index()] = capture;
+        worst[Level::TouchdownCapture.index()] = capture;
         let plan = &scratch.plan;
         let n = self.n_samples(plan);
         let dt = self.dt_s;

@@ -414,22 +414,20 @@ impl ResolvedTask {
 
 impl Task {
     /// The takeoffs the planner tries for this task, in order: the one it names, or for a jump
-    /// that names none all-feet then last-pair along x (front and rear jumps, the desk, the
-    /// window) and last-pair then all-feet sideways; flips and the spin have one takeoff each.
-    /// The order is what lands in the closed loop (docs/controller.md, "Which plans land": along x
-    /// the all-feet plans land 20 of 20 of each jump, with the paper's last-pair first the rear
-    /// jump 12 of 20; sideways the all-feet plans touch down on target and then tip over their
-    /// leading feet, 0 of 40).
+    /// that names none all-feet, then last-pair when all-feet finds no feasible design; flips and
+    /// the spin have one takeoff each. All-feet first is what lands in the closed loop
+    /// (docs/controller.md, "Which plans land": along x the all-feet plans land 20 of 20 of each
+    /// jump, with the paper's last-pair first the rear jump 12 of 20; sideways, with the held
+    /// feet and the touchdown capture level, 28 of 40, against 7 of 40 last-pair first: a push on
+    /// one pair of feet in a line is an inverted pendulum in roll that the stance feedback does not
+    /// hold).
     pub fn takeoffs(&self) -> &'static [Takeoff] {
         match self.takeoff {
             Some(Takeoff::LastPair) => &[Takeoff::LastPair],
             Some(Takeoff::AllFeet) => &[Takeoff::AllFeet],
             None if self.motion.is_flip() => &[Takeoff::LastPair],
             None if self.motion == MotionKind::YawSpin => &[Takeoff::AllFeet],
-            None if self.motion.plane() == MotionPlane::Sagittal => {
-                &[Takeoff::AllFeet, Takeoff::LastPair]
-            }
-            None => &[Takeoff::LastPair, Takeoff::AllFeet],
+            None => &[Takeoff::AllFeet, Takeoff::LastPair],
         }
     }
 
@@ -824,7 +822,7 @@ mod tests {
         assert_eq!(t.resolve(0.4).unwrap().dx_m, 0.3);
         assert_eq!(t.resolve(0.4).unwrap().takeoff, Takeoff::AllFeet);
         let t: Task = serde_json::from_str(r#"{"motion":"left-jump","dy_m":0.2}"#).unwrap();
-        assert_eq!(t.resolve(0.4).unwrap().takeoff, Takeoff::LastPair);
+        assert_eq!(t.resolve(0.4).unwrap().takeoff, Takeoff::AllFeet);
         assert_eq!(
             r.takeoff,
             Takeoff::AllFeet,

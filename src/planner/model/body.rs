@@ -364,7 +364,18 @@ impl JumpProblem {
             return true;
         };
         let vs2 = (self.s_target_m - s2) / tf;
-        let om2 = (self.theta_target_rad - th2) / tf;
+        // The flight rate that lands the target angle; with held feet the push turns the trunk
+        // against the four held feet's inertia (at the takeoff pose, where the push ends), and the
+        // momentum it leaves with is the flight's, so the trunk leaves faster than it flies.
+        let om_flight = (self.theta_target_rad - th2) / tf;
+        if self.held_feet_stance {
+            let pose = self.pose_sample(s2, z2, th2);
+            plan.held_feet_inertia_kg_m2 = self
+                .held_feet_inertias(plan, &pose)
+                .map(|(all, _)| [all, all]);
+        }
+        let ia1 = plan.held_feet_inertia_kg_m2.map_or(ia, |h| h[0]);
+        let om2 = om_flight * ia / ia1;
         let fs_end = kappa * fz_end;
         plan.f1_s = quadratic_force(
             m,
@@ -397,7 +408,7 @@ impl JumpProblem {
         let fza = share * fz_end;
         let tau_end = -(fza * (ra - rb) + rb * fz_end) - z2 * fs_end;
         plan.tau1 = quadratic_force(
-            ia,
+            ia1,
             0.0,
             d1,
             Move1d {
@@ -408,16 +419,16 @@ impl JumpProblem {
             },
             tau_end,
         );
-        self.four_feet_motion(plan, h0, ia);
+        self.four_feet_motion(plan, h0, ia1);
         plan.s_to = s2;
         plan.z_to = z2;
         plan.vs_to = vs2;
         plan.vz_to = vz2;
         plan.th_to = th2;
         plan.om_to = om2;
-        plan.om_flight = om2;
+        plan.om_flight = om_flight;
         plan.t3 = d1 + tf;
-        plan.landing_angle_err_rad = (th2 + om2 * tf - self.theta_target_rad).abs();
+        plan.landing_angle_err_rad = (th2 + om_flight * tf - self.theta_target_rad).abs();
         true
     }
 
@@ -653,7 +664,7 @@ mod tests {
         let mut side = Task::new(MotionKind::RightJump);
         side.dy_m = Some(-0.2);
         side.takeoff = Some(Takeoff::AllFeet);
-        let mut checked = 0;
+        let (mut checked, mut held) = (0, 0);
         for task in [desk, side] {
             let p = JumpProblem::new(&robot, &task).unwrap();
             assert_eq!(p.lower.len(), AllFeetDesign::LEN);
@@ -727,10 +738,30 @@ mod tests {
                     "landing z",
                 );
                 near(
-                    plan.th_to + plan.om_to * tf,
+                    plan.th_to + plan.om_flight * tf,
                     p.theta_target_rad,
                     1e-12,
                     "landing angle",
+                );
+                // The sideways push holds its four feet (the rigid body where a leg cannot reach
+                // its foot at the takeoff pose), the desk's does not: the momentum it leaves with
+                // is the flight's.
+                assert_eq!(p.held_feet_stance, p.plane == MotionPlane::Lateral);
+                let inertia = match plan.held_feet_inertia_kg_m2 {
+                    Some([four, two]) => {
+                        assert!(p.held_feet_stance, "{}", task.motion);
+                        held += 1;
+                        assert_eq!(four, two, "{}: one four-feet phase", task.motion);
+                        assert!(four > 0.0 && four < p.inertia_axis_kg_m2);
+                        four
+                    }
+                    None => p.inertia_axis_kg_m2,
+                };
+                near(
+                    plan.om_to * inertia,
+                    plan.om_flight * p.inertia_axis_kg_m2,
+                    1e-12,
+                    "momentum into flight",
                 );
             }
         }
@@ -738,6 +769,9 @@ mod tests {
             checked > 20,
             "only {checked} designs reached the landing height"
         );
+        // Spread over the bounds, most takeoff poses are out of the legs' reach (designs the reach
+        // level refuses); the others hold their feet.
+        assert!(held >= 5, "{held} of {checked} designs held their feet");
     }
 
     /// `held_feet_inertias` against an independent derivation: the trunk turned by +-1e-5 rad

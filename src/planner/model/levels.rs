@@ -1,8 +1,9 @@
 //! The priority levels of the constraints, highest first, each with its name and unit: the order
 //! the fitness ranks a candidate by, and the names and units the reports print.
 
-/// One priority level. The order of the variants is the priority (the landing first, the obstacle
-/// last) and `level as usize` its index in `Evaluation::violation`.
+/// One priority level. The order of the variants is the priority (the landing first, then the
+/// stance, the joints, the obstacles and the sideways touchdown's capture) and `level as usize`
+/// its index in `Evaluation::violation`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Level {
     LandingHeight,
@@ -15,11 +16,14 @@ pub enum Level {
     JointTorque,
     JointClearance,
     Obstacle,
+    /// Last, so that adding it left the weights of the levels above, and the plans of every
+    /// motion it does not bind, as they were (the priority sum weighs level i by 10^(11 - i)).
+    TouchdownCapture,
 }
 
 impl Level {
     /// Every level, highest priority first.
-    pub const ALL: [Level; 10] = [
+    pub const ALL: [Level; 11] = [
         Level::LandingHeight,
         Level::LandingAttitude,
         Level::ContactForce,
@@ -30,6 +34,7 @@ impl Level {
         Level::JointTorque,
         Level::JointClearance,
         Level::Obstacle,
+        Level::TouchdownCapture,
     ];
 
     /// Index of the level in the per-level arrays (0 = highest priority).
@@ -43,6 +48,7 @@ impl Level {
         match self {
             Level::LandingHeight => "landing height",
             Level::LandingAttitude => "landing attitude",
+            Level::TouchdownCapture => "touchdown capture",
             Level::ContactForce => "contact force",
             Level::FrictionCone => "friction cone",
             Level::LegReach => "leg reach",
@@ -61,6 +67,7 @@ impl Level {
             Level::LandingAttitude | Level::JointAngle => "rad",
             Level::ContactForce | Level::FrictionCone => "N",
             Level::JointVelocity => "rad/s",
+            Level::TouchdownCapture => "m/s",
             Level::JointTorque => "N m",
         }
     }

@@ -38,6 +38,15 @@ pub const LANDING_WINDOW_S: f64 = 0.02;
 pub const HEIGHT_RESOLUTION_M: f64 = 1e-9;
 /// Duration of the landing hold appended to the trajectory file, s.
 pub const LANDING_HOLD_S: f64 = 0.3;
+/// A sideways motion touches down no faster along its travel axis than puts its capture point
+/// (`v sqrt(h / g)`, the linear inverted pendulum's) within this fraction of the landing feet's
+/// half-width from the CoM. The two feet of the leading side are all a sideways landing has to
+/// stop the body on; where the capture point lies beyond them (0.8 m/s at touchdown against
+/// 0.68 m/s for `mini-cheetah`'s 0.115 m at 0.28 m) the body tips over them. The fraction is near
+/// the best the survey measured (of 40 lateral jumps, bounds at 0.81 and 0.88 of it for
+/// `mini-cheetah`, 0.75 and 0.82 for the paper robot, landed 28 and 27; 0.96 / 0.89 landed 18,
+/// 0.66 / 0.62 16, no bound 3; this fraction 26: docs/formulation.md section 7).
+pub const CAPTURE_FRACTION: f64 = 0.8;
 
 /// A task could not be set up for this robot.
 #[derive(Debug, thiserror::Error)]
@@ -85,6 +94,9 @@ pub struct JumpProblem {
     /// The stance turns the trunk against the inertia of the whole robot with its feet held
     /// (`held_feet_inertias`) and the flight carries that momentum, instead of the rigid body's.
     pub held_feet_stance: bool,
+    /// The fastest touchdown along the travel axis the landing can stop on its feet, m/s
+    /// ([`CAPTURE_FRACTION`]; infinite outside the lateral plane).
+    pub touchdown_speed_max_m_s: f64,
     /// Friction coefficient of the cone the contact forces stay in (`ResolvedTask::planning_friction`).
     pub mu: f64,
     /// The drive of each joint kind (ab/ad, hip, knee): the torque level's limit.
@@ -242,8 +254,20 @@ impl JumpProblem {
         };
         let mu = task.planning_friction();
         let design = DesignKind::of(plane, m.is_flip(), task.takeoff);
+        // Sideways, the landing stands on feet `half_width` from the CoM (the stand posture's).
+        let touchdown_speed_max = if plane == MotionPlane::Lateral {
+            let half_width = (robot.abad_pivot_body_m(1)[1] + land_foot[1]).abs();
+            CAPTURE_FRACTION * half_width * (GRAVITY_M_S2 / land_height).sqrt()
+        } else {
+            f64::INFINITY
+        };
         let mut p = JumpProblem {
-            held_feet_stance: design == DesignKind::Flip,
+            // Flips and the sideways all-feet push plan their stance with the feet held; the
+            // jumps along x, the last-pair jumps and the spin keep the rigid body (what lands:
+            // docs/formulation.md section 3).
+            held_feet_stance: design == DesignKind::Flip
+                || (design == DesignKind::AllFeet && plane == MotionPlane::Lateral),
+            touchdown_speed_max_m_s: touchdown_speed_max,
             mu,
             robot: robot.clone(),
             task,

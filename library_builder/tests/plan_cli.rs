@@ -237,3 +237,55 @@ fn plan_and_select_share_the_task_flags_and_their_help() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// Refinement keeps the start feet of the plan it refines: the crouch cannot move a foot, so an
+/// aimed design may not move them either. `mini-cheetah`'s seed-3 left jump is refined (it lands
+/// aimed, after a warm-started DE that, free to, put its left feet 4.5 cm further out) and its
+/// written plan has the foot offsets of the unrefined one.
+#[test]
+fn refinement_keeps_the_start_feet_of_the_plan_it_refines() {
+    let dir = std::env::temp_dir().join(format!("jump-cli-feet-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let plan = |extra: &[&str], name: &str| {
+        let out = dir.join(name);
+        let o = bin()
+            .args([
+                "plan",
+                "--motion",
+                "left-jump",
+                "--dy",
+                "0.2",
+                "--robot",
+                "mini-cheetah",
+                "--seed",
+                "3",
+                "--json",
+                "--out",
+            ])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        cheetah_jump::trajectory::Trajectory::load(&out).unwrap()
+    };
+    let refined = plan(&[], "refined.json");
+    let unrefined = plan(&["--no-refine"], "unrefined.json");
+    let aim = refined.aim.expect("the written plan is an aimed one");
+    assert!(aim.travel_m != 0.0 || aim.rotation_rad != 0.0, "{aim:?}");
+    let feet = |t: &cheetah_jump::trajectory::Trajectory| -> Vec<f64> {
+        t.design_names
+            .iter()
+            .zip(&t.design)
+            .filter(|(n, _)| n.starts_with("foot_offset"))
+            .map(|(_, v)| *v)
+            .collect()
+    };
+    assert_eq!(feet(&refined).len(), 2);
+    assert_eq!(feet(&refined), feet(&unrefined));
+    assert!(
+        refined.design != unrefined.design,
+        "the refinement changed nothing"
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}

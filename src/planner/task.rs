@@ -418,7 +418,7 @@ impl Task {
     /// the spin have one takeoff each. All-feet first is what lands in the closed loop
     /// (docs/controller.md, "Which plans land": along x the all-feet plans land 20 of 20 of each
     /// jump, with the paper's last-pair first the rear jump 12 of 20; sideways, with the held
-    /// feet and the touchdown capture level, 28 of 40, against 7 of 40 last-pair first: a push on
+    /// feet and the touchdown capture level, 34 of 40, against 7 of 40 last-pair first: a push on
     /// one pair of feet in a line is an inverted pendulum in roll that the stance feedback does not
     /// hold).
     pub fn takeoffs(&self) -> &'static [Takeoff] {

@@ -45,7 +45,8 @@ pub const LANDING_HOLD_S: f64 = 0.3;
 /// 0.68 m/s for `mini-cheetah`'s 0.115 m at 0.28 m) the body tips over them. The fraction is near
 /// the best the survey measured (of 40 lateral jumps, bounds at 0.81 and 0.88 of it for
 /// `mini-cheetah`, 0.75 and 0.82 for the paper robot, landed 28 and 27; 0.96 / 0.89 landed 18,
-/// 0.66 / 0.62 16, no bound 3; this fraction 26: docs/formulation.md section 7).
+/// 0.66 / 0.62 16, no bound 3; this fraction 26, and 34 with the refinement keeping a sideways
+/// jump's start feet: docs/formulation.md section 7).
 pub const CAPTURE_FRACTION: f64 = 0.8;
 
 /// A task could not be set up for this robot.

@@ -1,13 +1,14 @@
 //! The planner's own trajectories in the closed loop: a 0.3 m front jump and a half-turn yaw spin
-//! for `mini-cheetah`, the paper robot's right flip, and its jump onto the 27 cm desk in the world
+//! for `mini-cheetah`, the paper robot's front flip, and its jump onto the 27 cm desk in the world
 //! the task makes (`jump-library world`), are planned by `jump-library plan` (seed 1, its defaults, refinement
 //! included; no seed is picked to pass), and each is played by `cheetah-jump --trajectory FILE
 //! --auto-jump` against `cheetah-sim --lockstep`, as separate processes over udpm. The
 //! simulator's ground truth is read from its `--log` and handed with the node's own account
 //! (states, faults) to the one judge of "landed" (`cheetah_jump::judge`), the one `jump-library
-//! verify` and the survey use. The flip is the paper robot's seed-1 right flip: of the eight
-//! seed-1 flips of the survey (four flips, two robots) it is the one that lands
-//! (docs/controller.md, "Which plans land"). Needs a multicast route (run inside the namespace of scripts/test or
+//! verify` and the survey use. The flip is the paper robot's seed-1 front flip: of the eight
+//! seed-1 flips of the survey (four flips, two robots) two land, it and the `mini-cheetah` left
+//! flip, which lands 0.140 rad from its target attitude against the limit's 0.15, where the
+//! udpm run's f32 wire and timing would decide (docs/controller.md, "Which plans land"). Needs a multicast route (run inside the namespace of scripts/test or
 //! scripts/lcm-sandbox); without one it fails when CHEETAH_REQUIRE_LCM=1 and is skipped (with the
 //! reason) otherwise.
 mod controller_common;
@@ -65,14 +66,14 @@ fn planned_jump_onto_the_27_cm_desk_lands_on_it_in_the_simulator() {
     );
 }
 
-/// A full turn about the travel axis 0.2 m to the right (the flips' default), planned with held
-/// feet in stance (docs/formulation.md section 3).
+/// A full turn forward, 0.2 m ahead (the flips' default), planned with held feet in stance and
+/// its flight turned by the whole robot (docs/formulation.md section 3).
 #[test]
-fn planned_right_flip_lands_on_its_target_in_the_simulator() {
+fn planned_front_flip_lands_on_its_target_in_the_simulator() {
     if unavailable().is_some() {
         return;
     }
-    play("mini-cheetah-paper", "right-flip", &[], 3);
+    play("mini-cheetah-paper", "front-flip", &[], 3);
 }
 
 /// Runs `jump-library` with `args` and asserts that it succeeded.

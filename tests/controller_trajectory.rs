@@ -167,56 +167,60 @@ fn a_trajectory_outside_the_joint_limits_is_refused() {
     assert!(e.to_string().contains("joint 2"), "{e}");
 }
 
-/// The feed-forward compensation of the planner's trajectory: with a constant planned joint
-/// acceleration the added stance torque is (gear^2 I_spin + link inertia) qdd plus the joint
-/// losses at the planned rate, the inertia holds at least the rotor's reflected part, and flight
-/// frames are left as planned.
+/// The feed-forward compensation of the planner's trajectory adds the joint losses at the planned
+/// rate (the same plan compensated on a robot without losses differs by exactly them) and leaves
+/// flight frames as planned.
 #[test]
-fn compensation_adds_reflected_inertia_and_losses_on_stance_joints() {
-    use cheetah_jump::controller::compensation::{
-        compensate_unmodelled_torque, joint_inertia_kg_m2, DRY_FRICTION_SMOOTHING_RAD_S,
-    };
+fn compensation_adds_the_losses_on_stance_joints_and_leaves_flight_alone() {
+    use cheetah_jump::controller::compensation::{compensate_feed_forward, joint_loss_n_m};
     let robot = cheetah_jump::robot::RobotDescription::builtin("mini-cheetah").unwrap();
+    let mut lossless = robot.clone();
+    lossless.motor.joint_damping_n_m_s = 0.0;
+    lossless.motor.joint_dry_friction_n_m = 0.0;
     let qdd = [3.0, -20.0, 40.0];
     let mut t = synthetic(MotionKind::FrontJump, 20);
     for f in &mut t.frames {
         f.qd_rad_s = std::array::from_fn(|i| qdd[i % 3] * f.t_s - 0.1);
     }
     let before = t.clone();
-    let rms = compensate_unmodelled_torque(&mut t, &robot);
+    let mut without = t.clone();
+    let rms = compensate_feed_forward(&mut t, &robot);
     assert!(rms > 0.0 && rms.is_finite());
-    let inertia = joint_inertia_kg_m2(&robot);
-    for (inertia_j, g) in inertia.iter().zip(robot.rotors.gear_ratio) {
-        assert!(*inertia_j >= g * g * robot.rotors.inertia_diag_kg_m2[2]);
-    }
-    for (a, b) in before.frames.iter().zip(&t.frames) {
+    compensate_feed_forward(&mut without, &lossless);
+    assert!(robot.motor.joint_damping_n_m_s > 0.0 && robot.motor.joint_dry_friction_n_m > 0.0);
+    for ((a, b), c) in before.frames.iter().zip(&t.frames).zip(&without.frames) {
         for i in 0..12 {
-            let du = b.tau_n_m[i] - a.tau_n_m[i];
             if !a.contact[i / 3] {
-                assert_eq!(du, 0.0, "flight frame at {} s changed", a.t_s);
+                assert_eq!(
+                    b.tau_n_m[i], a.tau_n_m[i],
+                    "flight frame at {} s changed",
+                    a.t_s
+                );
                 continue;
             }
-            let qd = a.qd_rad_s[i];
-            let loss = robot.motor.joint_damping_n_m_s * qd
-                + robot.motor.joint_dry_friction_n_m * (qd / DRY_FRICTION_SMOOTHING_RAD_S).tanh();
-            let want = inertia[i % 3] * qdd[i % 3] + loss;
+            let loss = joint_loss_n_m(&robot, a.qd_rad_s[i]);
+            let du = b.tau_n_m[i] - c.tau_n_m[i];
             assert!(
-                (du - want).abs() < 1e-9,
-                "joint {i} at {} s: {du} vs {want}",
+                (du - loss).abs() < 1e-9,
+                "joint {i} at {} s: {du} vs {loss}",
                 a.t_s
             );
         }
     }
 }
 
-/// The leg-weight compensation against the analytic leg Jacobian: with all of a leg's mass in one
-/// point at the foot, the added stance torque is `J^T m (R^T (g e_z + a) + omega x (omega x p))`
-/// (the planner's `J`, an independent formula); in free fall without rotation it is zero.
+/// The legs' dynamics in the compensation against the analytic leg Jacobian: with all of a leg's
+/// mass in one point at the foot, still joints and no losses, the added stance torque is
+/// `J^T m (R^T (g e_z + a) + omega x (omega x p))` (the planner's `J`, an independent formula); in
+/// free fall without rotation it is zero. (The joints' own motion is checked against the
+/// simulator's inverse dynamics in `sim/tests/whole_body_com.rs`.)
 #[test]
-fn leg_weight_compensation_is_j_transpose_of_the_effective_weight() {
-    use cheetah_jump::controller::compensation::compensate_leg_weight;
+fn the_legs_dynamics_compensation_is_j_transpose_of_the_effective_weight() {
+    use cheetah_jump::controller::compensation::compensate_feed_forward;
     use cheetah_jump::robot::{LegKinematics, RobotDescription};
     let mut robot = RobotDescription::builtin("mini-cheetah").unwrap();
+    robot.motor.joint_damping_n_m_s = 0.0;
+    robot.motor.joint_dry_friction_n_m = 0.0;
     let kin = LegKinematics::new(&robot);
     let tilt = UnitQuaternion::from_euler_angles(0.1, -0.3, 0.2);
     let accel = Vector3::new(2.0, -1.0, 4.0);
@@ -228,6 +232,12 @@ fn leg_weight_compensation_is_j_transpose_of_the_effective_weight() {
             f.com_vel_world_m_s = (accel * f.t_s).into();
             f.omega_body_rad_s = omega.into();
             f.contact = [true; 4];
+            f.qd_rad_s = [0.0; 12];
+        }
+        // Still joints: every frame at the first frame's angles.
+        let q0 = t.frames[0].q_rad;
+        for f in &mut t.frames {
+            f.q_rad = q0;
         }
         t
     };
@@ -238,9 +248,13 @@ fn leg_weight_compensation_is_j_transpose_of_the_effective_weight() {
     robot.rotors.mass_kg = 0.0;
     robot.knee_link.mass_kg = m;
     robot.knee_link.com_link_m = [0.0, -robot.legs.knee_offset_y_m, -robot.legs.knee_link_m];
+    robot.abad_link.inertia_com_kg_m2 = [[0.0; 3]; 3];
+    robot.hip_link.inertia_com_kg_m2 = [[0.0; 3]; 3];
+    robot.knee_link.inertia_com_kg_m2 = [[0.0; 3]; 3];
+    robot.rotors.inertia_diag_kg_m2 = [0.0; 3];
     let before = build(accel, omega);
     let mut t = before.clone();
-    let rms = compensate_leg_weight(&mut t, &robot);
+    let rms = compensate_feed_forward(&mut t, &robot);
     assert!(rms > 0.1, "{rms}");
     let rot = tilt.to_rotation_matrix();
     let field_world = Vector3::new(0.0, 0.0, 9.81) + accel;
@@ -263,10 +277,13 @@ fn leg_weight_compensation_is_j_transpose_of_the_effective_weight() {
     }
     // Free fall, no rotation: the links need no torque to follow the trunk.
     let robot = RobotDescription::builtin("mini-cheetah").unwrap();
+    let mut lossless = robot.clone();
+    lossless.motor.joint_damping_n_m_s = 0.0;
+    lossless.motor.joint_dry_friction_n_m = 0.0;
     let before = build(Vector3::new(0.0, 0.0, -9.81), Vector3::zeros());
     let mut t = before.clone();
-    let rms = compensate_leg_weight(&mut t, &robot);
-    assert!(rms < 1e-9, "{rms}");
+    let rms = compensate_feed_forward(&mut t, &lossless);
+    assert!(rms < 1e-6, "{rms}");
 }
 
 #[test]
@@ -324,4 +341,56 @@ fn a_held_feet_plan_names_its_stance_inertia_per_phase() {
     assert_eq!(out.body.unwrap().held_inertia_axis, Some((1, 0.2)));
     t.sample(0.08, &mut out);
     assert_eq!(out.body.unwrap().held_inertia_axis, None);
+}
+
+/// While the stance feedback pushes through a stance leg, the leg's joint PD is
+/// `jump_stance_gains`; in the planned flight every leg keeps `jump_gains`, and a sideways plan
+/// keeps them in stance too. (The test's jumps push with all four feet to their takeoff.)
+#[test]
+fn stance_legs_under_the_feedback_take_the_stance_gains() {
+    use cheetah_jump::controller::{Gains, WireState};
+    use cheetah_jump::planner::{constraints::planner_de_settings, plan};
+    let cfg = ControllerConfig {
+        jump_gains: Gains::uniform(10.0, 1.0),
+        jump_stance_gains: Gains::uniform(7.0, 0.3),
+        ..ControllerConfig::default()
+    };
+    let mut left = Task::new(MotionKind::LeftJump);
+    left.dy_m = Some(0.2);
+    let p = plan::plan(&robot(), &left, &planner_de_settings(1)).unwrap();
+    assert!(p.result.feasible());
+    let sideways = p
+        .problem
+        .trajectory(&p.result.best_x, p.result.best_eval.energy_j)
+        .unwrap();
+    for (traj, stance_gains) in [(front_jump().clone(), (7.0, 0.3)), (sideways, (10.0, 1.0))] {
+        assert!(traj.frames[0].contact.iter().all(|&c| c));
+        let mut rig = Rig::new(cfg.clone(), Some(traj));
+        rig.run_until(StateId::Stand, 5.0);
+        rig.request(1, RequestMotion::Loaded);
+        rig.run_until(StateId::Jump, 3.0);
+        let (mut stance, mut flight) = (0, 0);
+        while rig.state() == StateId::Jump {
+            let cmd = rig.out.command;
+            let want = match rig.out.status.wire_state {
+                WireState::Flight => {
+                    flight += 1;
+                    (10.0, 1.0)
+                }
+                _ => {
+                    stance += 1;
+                    stance_gains
+                }
+            };
+            for i in 0..12 {
+                let got = (cmd.kp_joint_n_m_rad[i], cmd.kd_joint_n_m_s_rad[i]);
+                assert_eq!(got, want, "joint {i} in {:?}", rig.out.status.wire_state);
+            }
+            rig.tick();
+        }
+        assert!(
+            stance > 50 && flight > 50,
+            "{stance} stance and {flight} flight ticks"
+        );
+    }
 }

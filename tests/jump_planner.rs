@@ -98,6 +98,10 @@ fn srb_replay_lands(problem: &JumpProblem, x: &[f64], robot: &RobotDescription) 
     let mut t: f64 = 0.0;
     let mut contacts = Vec::with_capacity(4);
     let mut inertia_now = model_of(0.0).inertia_body_kg_m2[(axis_body, axis_body)];
+    let axis = Unit::new_normalize(Vector3::from(problem.rotation_axis_world()));
+    // At take-off: the attitude and the flight's turn of the whole robot over the planned swing
+    // for the momentum the replay lifts off with (the rigid body's turn where the plan has none).
+    let mut flight: Option<(Rotation3<f64>, f64)> = None;
     loop {
         // 1 kHz steps, cut at the contact changes (t1, t2) so no step straddles a force jump.
         let mut h = dt;
@@ -121,6 +125,13 @@ fn srb_replay_lands(problem: &JumpProblem, x: &[f64], robot: &RobotDescription) 
         let inertia = model.inertia_body_kg_m2[(axis_body, axis_body)];
         s.omega_body[axis_body] *= inertia_now / inertia;
         inertia_now = inertia;
+        if flight.is_none() && t >= plan.t2 - 1e-12 {
+            let rate = s.omega_body[axis_body] * problem.plane.rotation_axis()[axis_body];
+            let turn = plan.flight_turn.map_or(rate * (plan.t3 - plan.t2), |ft| {
+                ft.turn_rad(rate * inertia_now)
+            });
+            flight = Some((s.rot_world_body.to_rotation_matrix(), turn));
+        }
         let prev = s;
         model.step_rk4(&mut s, &contacts, h);
         t += h;
@@ -131,14 +142,11 @@ fn srb_replay_lands(problem: &JumpProblem, x: &[f64], robot: &RobotDescription) 
             let p = prev.com_pos_world + a * (s.com_pos_world - prev.com_pos_world);
             let err = (p - Vector3::from(target)).norm();
             assert!(err < 0.02, "SRB replay lands {err} m from the target");
-            let axis = Unit::new_normalize(Vector3::from(problem.rotation_axis_world()));
             let want = Rotation3::from_axis_angle(&axis, problem.theta_target_rad);
-            let got = s.rot_world_body.to_rotation_matrix();
+            let (at_takeoff, turn) = flight.expect("the replay took off");
+            let got = Rotation3::from_axis_angle(&axis, turn) * at_takeoff;
             let ang = (want.inverse() * got).angle();
-            assert!(
-                ang < 2.0f64.to_radians() + 0.5 * dt * s.omega_body.norm(),
-                "SRB replay lands {ang} rad off"
-            );
+            assert!(ang < 2.0f64.to_radians(), "SRB replay lands {ang} rad off");
             return;
         }
         assert!(
@@ -625,7 +633,8 @@ fn the_held_feet_stance_carries_the_momentum_of_the_plans_own_legs() {
             task.motion
         );
         // The checker turns the stance with the inertia the file records: read as a rigid body's
-        // plan, the same frames break the rotational dynamics.
+        // plan, the same frames break the rotational dynamics, and the momentum they lift off
+        // with no longer turns the whole robot's flight onto the landing attitude.
         assert!(checker::check(&traj, &robot).passed());
         let mut rigid_read = traj.clone();
         rigid_read.held_feet_inertia_kg_m2 = None;
@@ -633,7 +642,10 @@ fn the_held_feet_stance_carries_the_momentum_of_the_plans_own_legs() {
         let failed: Vec<&str> = report.failures().iter().map(|c| c.name).collect();
         assert_eq!(
             failed,
-            ["angular acceleration = I^-1 sum (p - c) x f"],
+            [
+                "whole-body flight turn (conserved momentum over the swing) lands the attitude",
+                "angular acceleration = I^-1 sum (p - c) x f"
+            ],
             "{}",
             task.motion
         );

@@ -352,8 +352,10 @@ struct VerifyArgs {
     /// Write the run as CSV, one row per control tick from the jump's start: time (s), the
     /// controller's state, the plan's CoM position and rotation about the motion's axis, the
     /// simulated trunk position, velocity and rotation (m, m/s, rad), the summed foot load (N),
-    /// and the angular momentum about the motion's axis and the whole-body CoM of the plan (its
-    /// trunk twist and joint motion) and of the simulated robot (N m s).
+    /// the angular momentum about the motion's axis and the whole-body CoM of the plan (its
+    /// trunk twist and joint motion) and of the simulated robot (N m s), and the plan's CoM
+    /// velocity and the simulated whole-body CoM and its velocity, moved as the trunk columns
+    /// are to start at the plan's first CoM (m, m/s).
     #[arg(long, value_name = "FILE", conflicts_with = "library")]
     trace: Option<PathBuf>,
     /// Write the run as an LCM log (simulator_state every tick, jump_status on every state
@@ -390,7 +392,8 @@ fn write_trace(
     let mut csv = String::from(
         "t_s,state,plan_x_m,plan_y_m,plan_z_m,plan_rotation_rad,sim_x_m,sim_y_m,sim_z_m,\
          sim_vx_m_s,sim_vy_m_s,sim_vz_m_s,sim_rotation_rad,foot_load_n,\
-         plan_ang_momentum_n_m_s,sim_ang_momentum_n_m_s\n",
+         plan_ang_momentum_n_m_s,sim_ang_momentum_n_m_s,plan_vx_m_s,plan_vy_m_s,plan_vz_m_s,\
+         sim_com_x_m,sim_com_y_m,sim_com_z_m,sim_com_vx_m_s,sim_com_vy_m_s,sim_com_vz_m_s\n",
     );
     if let Some(j0) = run.states.iter().position(|s| *s == StateId::Jump) {
         let j0 = j0.saturating_sub(1);
@@ -413,9 +416,13 @@ fn write_trace(
             // trunk twist and joint motion) and the simulated robot's.
             let l_plan = axis.dot(&planned_ang_momentum_world(robot, f)?);
             let l_sim = axis.dot(&run.centroidal_ang_momentum_world[j0 + k]);
+            let (com, com_vel) = run.com_world[j0 + k];
+            let c =
+                com - run.com_world[j0].0 + nalgebra::Vector3::from(traj.frames[0].com_pos_world_m);
             writeln!(
                 csv,
-                "{t:.4},{},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.4},{:.4},{:.4},{:.5},{:.2},{:.4},{:.4}",
+                "{t:.4},{},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.4},{:.4},{:.4},{:.5},{:.2},{:.4},{:.4},\
+                 {:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.4},{:.4},{:.4}",
                 run.states[j0 + k].name(),
                 f.com_pos_world_m[0],
                 f.com_pos_world_m[1],
@@ -430,7 +437,16 @@ fn write_trace(
                 turned,
                 s.foot_load_n,
                 l_plan,
-                l_sim
+                l_sim,
+                f.com_vel_world_m_s[0],
+                f.com_vel_world_m_s[1],
+                f.com_vel_world_m_s[2],
+                c.x,
+                c.y,
+                c.z,
+                com_vel.x,
+                com_vel.y,
+                com_vel.z
             )?;
         }
     }

@@ -7,7 +7,7 @@
 //! and on request writes the run as an LCM log (`simulator_state` every tick, `jump_status` on every
 //! state change, as the nodes publish them) for `jump-library plot`.
 use anyhow::{bail, Context};
-use cheetah_jump::controller::compensation::{compensate_leg_weight, compensate_unmodelled_torque};
+use cheetah_jump::controller::compensation::compensate_feed_forward;
 use cheetah_jump::controller::wire::{
     command_to_lcm, est_from_lcm, leg_command_from_lcm, leg_from_lcm, status_to_lcm,
 };
@@ -44,6 +44,10 @@ pub struct VerifyRun {
     /// N m s: what flight conserves, so where it departs from the plan's tells a push that fell
     /// short from legs that took the trunk's rotation in flight.
     pub centroidal_ang_momentum_world: Vec<nalgebra::Vector3<f64>>,
+    /// The whole robot's centre of mass (links and rotors) and its velocity at each sample,
+    /// world, m and m/s: what the plan's CoM stands for (the trunk origin is not it once the legs
+    /// move).
+    pub com_world: Vec<(nalgebra::Vector3<f64>, nalgebra::Vector3<f64>)>,
 }
 
 impl VerifyRun {
@@ -89,8 +93,7 @@ pub fn verify(
     config.dt_s = period_s;
     let mut playable = traj.clone();
     if compensate {
-        compensate_unmodelled_torque(&mut playable, robot);
-        compensate_leg_weight(&mut playable, robot);
+        compensate_feed_forward(&mut playable, robot);
     }
     let duration_s = traj.frames.last().map_or(0.0, |f| f.t_s);
     let mut ctrl = Controller::new(robot, config, Some(Box::new(playable)))
@@ -113,6 +116,7 @@ pub fn verify(
     let mut states = Vec::with_capacity(max_ticks);
     let mut tick_compute_us = Vec::with_capacity(max_ticks);
     let mut centroidal = Vec::with_capacity(max_ticks);
+    let mut com = Vec::with_capacity(max_ticks);
     let mut collisions = Vec::new();
     let mut rejected = 0;
     let mut t_s = 0.0;
@@ -128,6 +132,7 @@ pub fn verify(
         let est = messages::state_estimator(&sim, &mut noise);
         let gt = messages::simulator_state(&mut sim, k as i64);
         centroidal.push(centroidal_ang_momentum_world(&sim));
+        com.push(com_world(&sim));
         let mut input = TickInput {
             t_s,
             leg: leg_from_lcm(&data),
@@ -211,7 +216,19 @@ pub fn verify(
         states,
         tick_compute_us,
         centroidal_ang_momentum_world: centroidal,
+        com_world: com,
     })
+}
+
+/// The whole robot's centre of mass and its velocity (total linear momentum over total mass),
+/// world, m and m/s (the kinematics must be current).
+fn com_world(sim: &Simulator) -> (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>) {
+    let h = sim.ws.momentum_world(&sim.model);
+    let mass_kg = sim.model.robot.multibody_mass_kg();
+    (
+        sim.ws.com_world(&sim.model),
+        nalgebra::Vector3::new(h[3], h[4], h[5]) / mass_kg,
+    )
 }
 
 /// The whole robot's angular momentum about its centre of mass, world, N m s (the kinematics must

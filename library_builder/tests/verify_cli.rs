@@ -208,40 +208,14 @@ fn the_trace_holds_the_simulated_angular_momentum_which_flight_conserves() {
     let trace = dir.join("run.csv");
     let (code, v) = verify_json(&path, &["--trace", trace.to_str().unwrap()]);
     assert_eq!(code, 0, "{v}");
-    let text = std::fs::read_to_string(&trace).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (header, rows, states) = read_trace(&trace);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
     let (load, l_sim, l_plan) = (
         col("foot_load_n"),
         col("sim_ang_momentum_n_m_s"),
         col("plan_ang_momentum_n_m_s"),
     );
-    let rows: Vec<Vec<f64>> = lines
-        .map(|l| {
-            l.split(',')
-                .enumerate()
-                .map(|(i, x)| if i == 1 { 0.0 } else { x.parse().unwrap() })
-                .collect()
-        })
-        .collect();
-    // The longest run of rows without foot load is the flight; leave a row at each end, where
-    // a contact may act within the tick.
-    let mut best = (0, 0);
-    let mut start = None;
-    for (i, r) in rows.iter().enumerate() {
-        match (r[load] == 0.0, start) {
-            (true, None) => start = Some(i),
-            (false, Some(s)) => {
-                if i - s > best.1 - best.0 {
-                    best = (s, i);
-                }
-                start = None;
-            }
-            _ => {}
-        }
-    }
-    let flight = &rows[best.0 + 1..best.1 - 1];
+    let flight = &rows[flight_rows(&rows, &states, load)];
     assert!(flight.len() > 50, "flight of {} ticks", flight.len());
     let l0 = flight[0][l_sim];
     let spread = flight
@@ -253,4 +227,112 @@ fn the_trace_holds_the_simulated_angular_momentum_which_flight_conserves() {
         "the simulated angular momentum moved by {spread} N m s in flight"
     );
     assert!(flight.iter().all(|r| r[l_plan].is_finite()));
+}
+
+/// The trace's header, its rows as numbers (the state column read as 0) and the state of each row.
+fn read_trace(path: &Path) -> (Vec<String>, Vec<Vec<f64>>, Vec<String>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let (mut rows, mut states) = (Vec::new(), Vec::new());
+    for l in lines {
+        states.push(l.split(',').nth(1).unwrap().to_string());
+        rows.push(
+            l.split(',')
+                .enumerate()
+                .map(|(i, x)| if i == 1 { 0.0 } else { x.parse().unwrap() })
+                .collect(),
+        );
+    }
+    (header, rows, states)
+}
+
+/// The longest run of rows of the jump state without foot load (the flight), less a row at each
+/// end where a contact may act within the tick.
+fn flight_rows(rows: &[Vec<f64>], states: &[String], load: usize) -> std::ops::Range<usize> {
+    let (mut best, mut start) = ((0, 0), None);
+    for (i, r) in rows.iter().enumerate() {
+        match (r[load] == 0.0 && states[i] == "jump", start) {
+            (true, None) => start = Some(i),
+            (false, Some(s)) => {
+                if i - s > best.1 - best.0 {
+                    best = (s, i);
+                }
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    best.0 + 1..best.1 - 1
+}
+
+/// The simulated robot's flight against the planner's model of it: its whole-body CoM falls
+/// freely (the trace's CoM columns against gravity), and its trunk turns as the whole robot's
+/// conserved momentum over the planned swing says, `(L - h(q, qd)) / I(q)` along the plan's joint
+/// frames (docs/formulation.md section 3, "Flight"), not as a rigid body with the stand posture's inertia
+/// would. Seed 1 of the `mini-cheetah` front flip, unrefined: a flip swings its legs furthest.
+#[test]
+fn a_planned_flips_flight_turns_as_the_whole_robot_over_its_swing() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("flip.traj.json");
+    let o = bin()
+        .args([
+            "plan",
+            "--robot",
+            "mini-cheetah",
+            "--motion",
+            "front-flip",
+            "--seed",
+            "1",
+            "--no-refine",
+            "--out",
+        ])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(path.exists(), "{}", String::from_utf8_lossy(&o.stderr));
+    let trace = dir.path().join("run.csv");
+    let (_, v) = verify_json(&path, &["--trace", trace.to_str().unwrap()]);
+    let traj = cheetah_jump::trajectory::Trajectory::load(&path).unwrap();
+    let robot = RobotDescription::builtin("mini-cheetah").unwrap();
+    let (header, rows, states) = read_trace(&trace);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let flight = flight_rows(&rows, &states, col("foot_load_n"));
+    assert!(flight.len() > 100, "flight of {} ticks: {v}", flight.len());
+    let rows = &rows[flight];
+    // Free fall of the whole-body CoM.
+    let (vx, vz, t) = (col("sim_com_vx_m_s"), col("sim_com_vz_m_s"), col("t_s"));
+    let (a, b) = (&rows[0], &rows[rows.len() - 1]);
+    let fall = (b[vz] - a[vz]) / (b[t] - a[t]);
+    assert!((fall + 9.81).abs() < 0.05, "CoM falls at {fall} m/s^2");
+    assert!((b[vx] - a[vx]).abs() < 1e-3, "{} {}", a[vx], b[vx]);
+    // The turn: the robot's, the whole robot's over the plan's swing, the rigid body's.
+    let (l_col, rot) = (col("sim_ang_momentum_n_m_s"), col("sim_rotation_rad"));
+    let l = a[l_col];
+    let axis = nalgebra::Vector3::new(0.0, 1.0, 0.0);
+    let mut whole = 0.0;
+    for w in rows.windows(2) {
+        let rate = |r: &Vec<f64>| {
+            let k = ((r[t] / traj.dt_s).round() as usize).min(traj.frames.len() - 1);
+            let f = &traj.frames[k];
+            let c = cheetah_jump::robot::com::centroidal_body(&robot, &f.q_rad, &f.qd_rad_s);
+            (l - axis.dot(&c.ang_momentum_n_m_s)) / axis.dot(&(c.inertia_com_kg_m2 * axis))
+        };
+        whole += 0.5 * (rate(&w[0]) + rate(&w[1])) * (w[1][t] - w[0][t]);
+    }
+    let sim = b[rot] - a[rot];
+    let rigid = l / robot.srb_inertia_body_diag_kg_m2()[1] * (b[t] - a[t]);
+    // Measured: 4.14 rad against 4.24 and 4.56. The whole robot's model reads the plan's joints;
+    // the robot's legs follow them through the jump state's soft joint PD (kp 10), a little late.
+    // Within the judge's attitude limit, the model's error is one a plan can be aimed by.
+    let limit = cheetah_jump::judge::LIMITS.attitude_rad;
+    assert!(
+        (sim - whole).abs() < 0.3 * (sim - rigid).abs() && (sim - whole).abs() < limit,
+        "flight turn {sim} rad: the whole robot's model {whole}, the rigid body's {rigid}"
+    );
 }

@@ -8,6 +8,23 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+/// Random joint angles (within +-2.5 rad) and rates (+-20 rad/s), trunk twist (+-5 per component)
+/// and attitude (roll and pitch within 1 rad).
+fn random_moving_state(rng: &mut ChaCha8Rng, s: &mut cheetah_sim::State) {
+    for i in 0..12 {
+        s.q_rad[i] = rng.random_range(-2.5..2.5);
+        s.qd_rad_s[i] = rng.random_range(-20.0..20.0);
+    }
+    for k in 0..6 {
+        s.twist_body[k] = rng.random_range(-5.0..5.0);
+    }
+    s.rot_world_body = UnitQuaternion::from_euler_angles(
+        rng.random_range(-1.0..1.0),
+        rng.random_range(-1.0..1.0),
+        rng.random_range(-3.0..3.0),
+    );
+}
+
 #[test]
 fn the_root_crates_com_equals_the_simulators() {
     for name in ["mini-cheetah", "mini-cheetah-paper"] {
@@ -95,11 +112,8 @@ fn the_root_crates_centroidal_momentum_equals_the_simulators() {
         let mut largest_l: f64 = 0.0;
         for _ in 0..100 {
             let mut s = sim.state.clone();
+            random_moving_state(&mut rng, &mut s);
             let mut sums = MassSums::trunk(&r);
-            for i in 0..12 {
-                s.q_rad[i] = rng.random_range(-2.5..2.5);
-                s.qd_rad_s[i] = rng.random_range(-20.0..20.0);
-            }
             for leg in 0..4 {
                 let q = Vector3::new(s.q_rad[leg * 3], s.q_rad[leg * 3 + 1], s.q_rad[leg * 3 + 2]);
                 let qd = Vector3::new(
@@ -109,14 +123,6 @@ fn the_root_crates_centroidal_momentum_equals_the_simulators() {
                 );
                 sums.add(&leg_mass_sums(&r, leg, &q, &qd));
             }
-            for k in 0..6 {
-                s.twist_body[k] = rng.random_range(-5.0..5.0);
-            }
-            s.rot_world_body = UnitQuaternion::from_euler_angles(
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-3.0..3.0),
-            );
             sim.set_state(s.clone());
             sim.ws.update_kinematics(&sim.model, &sim.state);
             let h = sim.ws.momentum_world(&sim.model);
@@ -144,6 +150,80 @@ fn the_root_crates_centroidal_momentum_equals_the_simulators() {
         assert!(
             worst_v < 1e-6,
             "{name}: CoM velocity differs by {worst_v} m/s"
+        );
+    }
+}
+
+/// The root crate's leg inverse dynamics (`cheetah_jump::robot::com::leg_inverse_dynamics`, by
+/// virtual work over the description's bodies, for the controller's feed-forward) against the
+/// simulator's: at random trunk twists and accelerations and random joint angles, rates and
+/// accelerations, the joint torques each leg needs with no force on its foot are the leg rows of
+/// `H [a_base; qdd] + C` (composite-rigid-body mass matrix and recursive Newton-Euler bias,
+/// gravity included).
+#[test]
+fn the_root_crates_leg_inverse_dynamics_equals_the_simulators() {
+    use cheetah_jump::robot::com::{leg_inverse_dynamics, LegMotion};
+    use nalgebra::SVector;
+    for name in ["mini-cheetah", "mini-cheetah-paper"] {
+        let r = RobotDescription::builtin(name).unwrap();
+        let mut sim = Simulator::new(&r, &World::flat()).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let (mut worst, mut largest): (f64, f64) = (0.0, 0.0);
+        for _ in 0..100 {
+            let mut s = sim.state.clone();
+            random_moving_state(&mut rng, &mut s);
+            let mut u_dot = SVector::<f64, 18>::zeros();
+            for (k, a) in u_dot.iter_mut().enumerate() {
+                *a = if k < 6 {
+                    rng.random_range(-50.0..50.0)
+                } else {
+                    rng.random_range(-300.0..300.0)
+                };
+            }
+            sim.set_state(s.clone());
+            sim.ws.update_kinematics(&sim.model, &sim.state);
+            sim.ws.clear_forces();
+            let h = sim.ws.crba(&sim.model);
+            let c = sim.ws.rnea_bias(
+                &sim.model,
+                &Vector3::new(0.0, 0.0, -cheetah_jump::robot::GRAVITY_M_S2),
+            );
+            let want = h * u_dot + c;
+            // The base's generalised acceleration is the rate of the body-frame twist: the origin's
+            // acceleration in the world is R (v_dot + w x v).
+            let rot = *s.rot_world_body.to_rotation_matrix().matrix();
+            let w = Vector3::new(s.twist_body[0], s.twist_body[1], s.twist_body[2]);
+            let v = Vector3::new(s.twist_body[3], s.twist_body[4], s.twist_body[5]);
+            let w_dot = Vector3::new(u_dot[0], u_dot[1], u_dot[2]);
+            let v_dot = Vector3::new(u_dot[3], u_dot[4], u_dot[5]);
+            for leg in 0..4 {
+                let at = |x: &dyn Fn(usize) -> f64| {
+                    Vector3::new(x(leg * 3), x(leg * 3 + 1), x(leg * 3 + 2))
+                };
+                let m = LegMotion {
+                    rot_world_body: rot,
+                    omega_body_rad_s: w,
+                    omega_dot_body_rad_s2: w_dot,
+                    origin_accel_world_m_s2: rot * (v_dot + w.cross(&v)),
+                    q_rad: at(&|i| s.q_rad[i]),
+                    qd_rad_s: at(&|i| s.qd_rad_s[i]),
+                    qdd_rad_s2: at(&|i| u_dot[6 + i]),
+                };
+                let got = leg_inverse_dynamics(&r, leg, &m);
+                for j in 0..3 {
+                    let tw = want[6 + leg * 3 + j];
+                    worst = worst.max((got[j] - tw).abs());
+                    largest = largest.max(tw.abs());
+                }
+            }
+        }
+        assert!(
+            largest > 5.0,
+            "{name}: the motions barely load the legs ({largest} N m)"
+        );
+        assert!(
+            worst < 1e-4 * largest,
+            "{name}: leg torques differ by {worst} N m (largest {largest})"
         );
     }
 }

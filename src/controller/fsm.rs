@@ -74,6 +74,11 @@ pub struct ControllerConfig {
     pub crouch_gains: Gains,
     /// Playback gains (upstream's back flip: Kp 10, Kd 1).
     pub jump_gains: Gains,
+    /// Joint PD of a stance leg while the stance feedback pushes through it (plans with a body;
+    /// a sideways plan keeps `jump_gains`): its foot holds its joints to the body's motion, so a
+    /// hip or knee rate error is the body's, which the feedback wrench corrects, and a rate gain
+    /// turns it into a force against the push (docs/controller.md, "Stance feedback").
+    pub jump_stance_gains: Gains,
     /// Touchdown detection: feet needed, foot height above z = 0 (m), planned flight before it
     /// is armed (s).
     pub contact_min_feet: u8,
@@ -140,6 +145,10 @@ impl Default for ControllerConfig {
             crouch_hold_s: 0.3,
             crouch_gains: Gains::uniform(40.0, 1.5),
             jump_gains: Gains::uniform(10.0, 1.0),
+            jump_stance_gains: Gains {
+                kp: [10.0; 3],
+                kd: [1.0, 0.0, 0.0],
+            },
             contact_min_feet: 2,
             contact_height_m: 0.02,
             min_flight_s: 0.05,
@@ -258,6 +267,7 @@ impl ControllerConfig {
             ("stand_gains", &self.stand_gains),
             ("crouch_gains", &self.crouch_gains),
             ("jump_gains", &self.jump_gains),
+            ("jump_stance_gains", &self.jump_stance_gains),
             ("landing_gains", &self.landing_gains),
         ] {
             for v in g.kp.iter().chain(&g.kd) {

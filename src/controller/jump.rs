@@ -5,7 +5,12 @@
 //! the foot forces that correct the robot towards the plan's CoM and attitude: the feedback wrench
 //! (about the whole robot's CoM and on its angular momentum, `stance_about_com`,
 //! `stance_tracks_momentum`) plus the planned one, distributed over the stance feet by the force
-//! QP, minus the planned forces the feed-forward already holds. Leaves to landing at the
+//! QP, minus the planned forces the feed-forward already holds; the stance legs' joint PD is
+//! `jump_stance_gains` then (by default no rate gain on the hip and knee: a stance leg's joints
+//! move with the body, and a rate gain on them pushed against the push: the paper robot's seed-1
+//! spin lost the load of a diagonal pair 14 ms before lift-off with the jump gains' 1 N m s/rad),
+//! except in a sideways plan, which keeps `jump_gains` (its side flips landed 1 of 36 without the
+//! rate gain, 7 with it: docs/controller.md). Leaves to landing at the
 //! trajectory's end, or earlier on touchdown: after at least `min_flight_s` of planned flight (in
 //! all, so a late touchdown during the plan's landing phase counts), at least `contact_min_feet`
 //! feet down (`contact::feet_down`: near the landing ground and loaded). The safety checks stay on:
@@ -147,6 +152,20 @@ impl Jump {
         };
         if !gains.enabled || !ctx.inputs_fresh || !contact.iter().any(|&c| c) {
             return;
+        }
+        // The stance legs push under force control from here on (module text); a sideways push
+        // keeps the jump gains.
+        let sideways = ctx.playable.is_some_and(|p| p.sideways());
+        let g = if sideways {
+            &ctx.cfg.jump_gains
+        } else {
+            &ctx.cfg.jump_stance_gains
+        };
+        for leg in (0..NUM_LEGS).filter(|&l| contact[l]) {
+            for j in 0..3 {
+                cmd.kp_joint_n_m_rad[leg * 3 + j] = g.kp[j];
+                cmd.kd_joint_n_m_s_rad[leg * 3 + j] = g.kd[j];
+            }
         }
         let mut state = BodyState::of_tick(ctx, input);
         // The whole robot about its CoM, once per tick for both readings of the feedback.

@@ -76,6 +76,10 @@ pub trait Playable: Send {
     fn landing_ground_m(&self) -> f64 {
         0.0
     }
+    /// The plan turns or travels sideways (a left or right jump or flip: the lateral plane).
+    fn sideways(&self) -> bool {
+        false
+    }
 }
 
 /// Fractional frame index: (lower frame, upper frame, weight of the upper).
@@ -283,6 +287,10 @@ impl Playable for Trajectory {
 
     fn ground_friction(&self) -> f64 {
         self.task.ground_friction
+    }
+
+    fn sideways(&self) -> bool {
+        self.task.motion.plane() == crate::planner::task::MotionPlane::Lateral
     }
 
     fn landing_ground_m(&self) -> f64 {

@@ -148,6 +148,65 @@ fn intrusion(task: &ResolvedTask, p: &Vector3<f64>) -> f64 {
     worst
 }
 
+/// How far the whole robot's flight may land from the frames' landing attitude, rad: the landing
+/// level's 1 deg plus an allowance for what this re-derivation and the planner's differ by. The
+/// planner integrates its turn over 9 nodes of the swing to the landing posture at the target
+/// attitude; this check over the 2 ms frames to the posture the frames land in, from a take-off
+/// rate carried on from the last stance frame. They differed by up to 0.005 rad over the plans
+/// measured (the `mini-cheetah` seed-1 front flip's refined plan); the allowance is twice that.
+pub const FLIGHT_TURN_TOL_RAD: f64 = crate::planner::model::LANDING_ANGLE_TOL_RAD + 0.01;
+
+/// The flight re-derived from the whole robot: the momentum about the motion's axis the last
+/// stance frame carries (its recorded stance inertia, else the rigid body's, times its rate) is
+/// conserved, and over the flight frames the trunk turns at `(L - h(q, qd)) / I(q)` (the frames'
+/// own joints; `robot::com::centroidal_body`, whose momentum agrees with the simulator's
+/// multibody: `sim/tests/whole_body_com.rs`). Returns how far the take-off angle plus that turn
+/// lands from the file's landing rotation, rad; `None` without a flight.
+fn whole_body_flight_error(
+    traj: &Trajectory,
+    robot: &RobotDescription,
+    stance_inertia: &dyn Fn(crate::planner::model::Phase) -> Matrix3<f64>,
+) -> Option<f64> {
+    use crate::planner::model::Phase;
+    let frames = &traj.frames;
+    let axis_world = Vector3::from(traj.rotation_axis_world);
+    let rot_of = |f: &crate::trajectory::Frame| {
+        let [w, x, y, z] = f.quat_wxyz;
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z))
+    };
+    let first = frames.iter().position(|f| f.phase == Phase::Flight)?;
+    let last = frames.iter().rposition(|f| f.phase == Phase::Flight)?;
+    let lift = frames.get(first.checked_sub(1)?)?;
+    let before = frames.get(first.checked_sub(2)?)?;
+    let axis_lift = rot_of(lift).inverse() * axis_world;
+    let inertia = stance_inertia(lift.phase);
+    // The rate at take-off: the last stance frame's, carried on to take-off at the rate it
+    // changes over the last two frames (the push still turns the trunk up to the end).
+    let rate_of = |f: &crate::trajectory::Frame| axis_lift.dot(&Vector3::from(f.omega_body_rad_s));
+    let slope = if before.phase == lift.phase {
+        (rate_of(lift) - rate_of(before)) / (lift.t_s - before.t_s)
+    } else {
+        0.0
+    };
+    let rate_to = rate_of(lift) + slope * (traj.phase_times.takeoff_s - lift.t_s);
+    let l = axis_lift.dot(&(inertia * axis_lift)) * rate_to;
+    let rate = |f: &crate::trajectory::Frame| {
+        let axis = rot_of(f).inverse() * axis_world;
+        let c = crate::robot::com::centroidal_body(robot, &f.q_rad, &f.qd_rad_s);
+        (l - axis.dot(&c.ang_momentum_n_m_s)) / axis.dot(&(c.inertia_com_kg_m2 * axis))
+    };
+    let (t2, t3) = (traj.phase_times.takeoff_s, traj.phase_times.touchdown_s);
+    let (fa, fb) = (&frames[first], &frames[last]);
+    // The frames' angle at take-off, from the first flight frame back at its own rate.
+    let rate_a = axis_world.dot(&(rot_of(fa) * Vector3::from(fa.omega_body_rad_s)));
+    let th_to = fa.rotation_rad - rate_a * (fa.t_s - t2);
+    let mut turn = rate(fa) * (fa.t_s - t2) + rate(fb) * (t3 - fb.t_s);
+    for w in frames[first..=last].windows(2) {
+        turn += 0.5 * (rate(&w[0]) + rate(&w[1])) * (w[1].t_s - w[0].t_s);
+    }
+    Some((th_to + turn - traj.landing_rotation_rad).abs())
+}
+
 /// Checks `traj` against `robot`.
 pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
     let task = &traj.task;
@@ -396,6 +455,14 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
     }
     landing_pos.see(pos_err, traj.phase_times.touchdown_s);
     landing_ang.see(ang_err, traj.phase_times.touchdown_s);
+    let mut flight_turn = Tracker::new(
+        "whole-body flight turn (conserved momentum over the swing) lands the attitude",
+        "rad",
+        FLIGHT_TURN_TOL_RAD,
+    );
+    if let Some(err) = whole_body_flight_error(traj, robot, &stance_inertia) {
+        flight_turn.see(err, traj.phase_times.touchdown_s);
+    }
     energy_ck.see(
         (energy - traj.energy_j).abs() / traj.energy_j.abs().max(1.0),
         0.0,
@@ -404,6 +471,7 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
         checks: vec![
             landing_pos.check,
             landing_ang.check,
+            flight_turn.check,
             capture.check,
             contact.check,
             friction.check,

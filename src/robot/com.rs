@@ -324,6 +324,24 @@ const CARRIED: [[bool; 6]; 3] = [
     [false, false, true, false, false, false],
 ];
 
+/// The velocity of body `i`'s CoM and its angular velocity relative to the trunk (trunk frame)
+/// from the joints that carry it (`axis x (p - origin) qd`, `axis qd`); a rotor's spin is apart.
+fn relative_twist(
+    joints: &LegJoints,
+    i: usize,
+    b: &LegBody,
+    qd: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let (mut v, mut w) = (Vector3::zeros(), Vector3::zeros());
+    for (j, (origin, axis)) in joints.iter().enumerate() {
+        if CARRIED[j][i] {
+            v += axis.cross(&(b.com_body_m - origin)) * qd[j];
+            w += axis * qd[j];
+        }
+    }
+    (v, w)
+}
+
 /// The mass sums of one leg's links and rotors at joint angles `q` moving at `qd` (trunk at rest):
 /// each body moves by the joints that carry it (`axis x (p - origin) qd`) and turns with them,
 /// and each rotor spins at `gear * qd` about its joint's axis on top of its parent link's rate.
@@ -338,14 +356,7 @@ pub fn leg_mass_sums(
     let spin_inertia = robot.rotors.inertia_diag_kg_m2[2];
     let mut s = MassSums::ZERO;
     for (i, b) in bodies.iter().enumerate() {
-        let mut v = Vector3::zeros();
-        let mut w = Vector3::zeros();
-        for (j, (origin, axis)) in joints.iter().enumerate() {
-            if CARRIED[j][i] {
-                v += axis.cross(&(b.com_body_m - origin)) * qd[j];
-                w += axis * qd[j];
-            }
-        }
+        let (v, w) = relative_twist(&joints, i, b, qd);
         // Bodies 3, 4, 5 are the rotors of joints 0, 1, 2.
         let spin = if i >= 3 {
             joints[i - 3].1 * (gear[i - 3] * qd[i - 3] * spin_inertia)
@@ -362,6 +373,86 @@ pub fn leg_mass_sums(
         );
     }
     s
+}
+
+/// The motion of the trunk and one leg at an instant: the trunk's attitude (world from trunk),
+/// its rate and angular acceleration (trunk frame), its origin's acceleration (world), and the
+/// leg's joint angles, rates and accelerations.
+#[derive(Clone, Copy, Debug)]
+pub struct LegMotion {
+    pub rot_world_body: Matrix3<f64>,
+    pub omega_body_rad_s: Vector3<f64>,
+    pub omega_dot_body_rad_s2: Vector3<f64>,
+    pub origin_accel_world_m_s2: Vector3<f64>,
+    pub q_rad: Vector3<f64>,
+    pub qd_rad_s: Vector3<f64>,
+    pub qdd_rad_s2: Vector3<f64>,
+}
+
+/// Time step of the central differences of the bodies' momenta in [`leg_inverse_dynamics`], s.
+const MOMENTUM_DIFF_STEP_S: f64 = 1e-5;
+
+/// The joint torques (ab/ad, hip, knee), N m, that move one leg's links and rotors as `m` says
+/// with no force on the foot, against gravity `GRAVITY_M_S2`: the leg's own rigid-body dynamics,
+/// which a stance torque `J^T f` leaves out (it treats the leg as massless). By virtual work,
+/// `tau_j = sum_i (dp_i/dq_j) . (dP_i/dt - m_i g) + (dtheta_i/dq_j) . dh_i/dt` over the leg's
+/// bodies, with `P_i` and `h_i` each body's linear momentum and angular momentum about its CoM in
+/// the world (a rotor spins at `gear qd` about its joint's axis: its own joint turns it by `gear`).
+/// The momenta's rates are central differences in time of the exact kinematics along the motion
+/// (the trunk turning on at its rate and acceleration, the joints at theirs).
+pub fn leg_inverse_dynamics(robot: &RobotDescription, leg: usize, m: &LegMotion) -> Vector3<f64> {
+    let gear = robot.rotors.gear_ratio;
+    let spin_inertia = robot.rotors.inertia_diag_kg_m2[2];
+    // Every body's world momenta (relative to the trunk origin's own motion, whose acceleration is
+    // added below) at time offset h along the motion.
+    let momenta = |h: f64| {
+        let q = m.q_rad + m.qd_rad_s * h + m.qdd_rad_s2 * (0.5 * h * h);
+        let qd = m.qd_rad_s + m.qdd_rad_s2 * h;
+        let w = m.omega_body_rad_s + m.omega_dot_body_rad_s2 * h;
+        let turn = m.omega_body_rad_s * h + m.omega_dot_body_rad_s2 * (0.5 * h * h);
+        let rot = m.rot_world_body * *nalgebra::Rotation3::new(turn).matrix();
+        let (bodies, joints) = leg_bodies_and_joints_body(robot, leg, &q);
+        let mut out = [(Vector3::zeros(), Vector3::zeros()); 6];
+        for (i, b) in bodies.iter().enumerate() {
+            let (v_rel, w_rel) = relative_twist(&joints, i, b, &qd);
+            // The body's velocity from the trunk's turning and the joints, less the origin's.
+            let v = rot * (w.cross(&b.com_body_m) + v_rel);
+            let inertia = rot
+                * b.rot_body_link
+                * b.inertia_com_kg_m2
+                * b.rot_body_link.transpose()
+                * rot.transpose();
+            let mut h_i = inertia * (rot * (w + w_rel));
+            if i >= 3 {
+                h_i += rot * joints[i - 3].1 * (gear[i - 3] * qd[i - 3] * spin_inertia);
+            }
+            out[i] = (v * b.mass_kg, h_i);
+        }
+        out
+    };
+    let (plus, minus) = (
+        momenta(MOMENTUM_DIFF_STEP_S),
+        momenta(-MOMENTUM_DIFF_STEP_S),
+    );
+    let (bodies, joints) = leg_bodies_and_joints_body(robot, leg, &m.q_rad);
+    let rot = m.rot_world_body;
+    let field = m.origin_accel_world_m_s2 + Vector3::new(0.0, 0.0, super::GRAVITY_M_S2);
+    let mut tau = Vector3::zeros();
+    for (i, b) in bodies.iter().enumerate() {
+        let dp = (plus[i].0 - minus[i].0) / (2.0 * MOMENTUM_DIFF_STEP_S) + field * b.mass_kg;
+        let dh = (plus[i].1 - minus[i].1) / (2.0 * MOMENTUM_DIFF_STEP_S);
+        for (j, (origin, axis)) in joints.iter().enumerate() {
+            let axis_world = rot * axis;
+            if CARRIED[j][i] {
+                let lever = rot * axis.cross(&(b.com_body_m - origin));
+                tau[j] += lever.dot(&dp) + axis_world.dot(&dh);
+            }
+            if i == 3 + j {
+                tau[j] += gear[j] * axis_world.dot(&dh);
+            }
+        }
+    }
+    tau
 }
 
 #[cfg(test)]

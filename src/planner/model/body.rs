@@ -2,6 +2,7 @@
 //! angle polynomials of four feet, two feet, ballistic flight) and the body at any instant of it,
 //! with the ground reaction force on each foot (docs/formulation.md).
 use super::design::{AllFeetDesign, DesignKind, PlanarDesign, YawDesign};
+use super::flight::FlightTurn;
 use super::{JumpProblem, HEIGHT_RESOLUTION_M};
 use crate::planner::grf::{linear_force, position_from_force, quadratic_force, Move1d, Poly};
 use crate::planner::task::MotionPlane;
@@ -69,12 +70,17 @@ pub struct Plan {
     pub vz_to: f64,
     pub th_to: f64,
     pub om_to: f64,
-    /// The trunk's rate in flight, rad/s: `om_to`, or with held feet in stance
-    /// (`JumpProblem::held_feet_stance`) the take-off momentum over the rigid body's inertia.
+    /// The trunk's mean rate in flight, rad/s: its turn over the planned swing (`flight_turn`)
+    /// over the flight time. The body's flight turns at this rate; the robot's trunk turns faster
+    /// as its legs fold in and slower as they reach out, and arrives at the same angle.
     pub om_flight: f64,
     /// With held feet, the inertia about the axis the four-feet and the two-feet phase turn the
     /// trunk against, kg m^2 (`None`: the rigid body's).
     pub held_feet_inertia_kg_m2: Option<[f64; 2]>,
+    /// The flight's turn of the trunk per lift-off momentum and the swing's share of it, from the
+    /// whole robot (`JumpProblem::flight_turn`; `None` where a leg could not reach, and the
+    /// flight then turns the rigid body).
+    pub flight_turn: Option<FlightTurn>,
     pub tuck: f64,
     /// CoM height of the start crouch, m.
     pub h0: f64,
@@ -130,6 +136,7 @@ impl JumpProblem {
         } = *d;
         plan.h0 = h0;
         plan.held_feet_inertia_kg_m2 = None;
+        plan.flight_turn = None;
         plan.foot_world = self.foot_stance_world;
         if d1 <= 0.0 {
             return false;
@@ -143,7 +150,15 @@ impl JumpProblem {
         let Some(tf) = self.flight_to_landing(plan, z1, vz1) else {
             return true;
         };
-        let om1 = (self.theta_target_rad - psi1) / tf;
+        plan.t3 = d1 + tf;
+        plan.tuck = tuck;
+        // The flight's turn needs the lift-off momentum the whole robot's flight turns it by.
+        let turn = self.theta_target_rad - psi1;
+        let lift = self.pose_sample(0.0, z1, psi1);
+        plan.flight_turn = self.flight_turn(plan, &lift, &lift, &self.touchdown_pose());
+        let om1 = plan
+            .flight_turn
+            .map_or(turn / tf, |ft| ft.momentum_for(turn) / ia);
         plan.tau1 = linear_from_rest(ia, 0.0, d1, 0.0, psi1, om1);
         plan.th1 = position_from_force(&plan.tau1, ia, 0.0, 0.0, 0.0);
         plan.v1_s = Poly::ZERO;
@@ -155,10 +170,8 @@ impl JumpProblem {
         plan.vz_to = vz1;
         plan.th_to = psi1;
         plan.om_to = om1;
-        plan.om_flight = om1;
-        plan.t3 = d1 + tf;
-        plan.tuck = tuck;
-        plan.landing_angle_err_rad = (psi1 + om1 * tf - self.theta_target_rad).abs();
+        plan.om_flight = plan.flight_turn.map_or(om1, |_| turn / tf);
+        plan.landing_angle_err_rad = (psi1 + plan.om_flight * tf - self.theta_target_rad).abs();
         true
     }
 
@@ -195,6 +208,7 @@ impl JumpProblem {
             theta_t1_rad
         };
         plan.h0 = h0;
+        plan.flight_turn = None;
         self.place_feet(plan, foot_offset_last_pair_m, foot_offset_first_pair_m);
         if d1 <= 0.0 || d2 <= 0.0 {
             return false;
@@ -269,10 +283,16 @@ impl JumpProblem {
         plan.vz_to = vz2;
         plan.th_to = plan.th2.eval(d2);
         plan.om_to = plan.om2.eval(d2);
-        // In flight the momentum is conserved and the legs' joints stop: the rigid body's
-        // inertia carries the lift-off momentum.
-        plan.om_flight = plan.om_to * ia2 / ia;
         plan.t3 = plan.t2 + tf;
+        // In flight the momentum the last phase leaves with is conserved, and the trunk turns by
+        // what the legs' swing leaves it (the rigid body's inertia where a leg cannot reach).
+        let l_to = plan.om_to * ia2;
+        plan.om_flight = l_to / ia;
+        let (first_lift, last_lift) = (self.body_at(plan, plan.t1), self.body_at(plan, plan.t2));
+        plan.flight_turn = self.flight_turn(plan, &first_lift, &last_lift, &self.touchdown_pose());
+        if let Some(ft) = plan.flight_turn {
+            plan.om_flight = ft.turn_rad(l_to) / tf;
+        }
         plan.landing_angle_err_rad =
             (plan.th_to + plan.om_flight * tf - self.theta_target_rad).abs();
         true
@@ -351,6 +371,7 @@ impl JumpProblem {
         } = *d;
         plan.h0 = h0;
         plan.held_feet_inertia_kg_m2 = None;
+        plan.flight_turn = None;
         self.place_feet(plan, foot_offset_last_pair_m, foot_offset_first_pair_m);
         if d1 <= 0.0 {
             return false;
@@ -367,15 +388,23 @@ impl JumpProblem {
         // The flight rate that lands the target angle; with held feet the push turns the trunk
         // against the four held feet's inertia (at the takeoff pose, where the push ends), and the
         // momentum it leaves with is the flight's, so the trunk leaves faster than it flies.
-        let om_flight = (self.theta_target_rad - th2) / tf;
+        let turn = self.theta_target_rad - th2;
+        let om_flight = turn / tf;
+        let pose = self.pose_sample(s2, z2, th2);
         if self.held_feet_stance {
-            let pose = self.pose_sample(s2, z2, th2);
             plan.held_feet_inertia_kg_m2 = self
                 .held_feet_inertias(plan, &pose)
                 .map(|(all, _)| [all, all]);
         }
         let ia1 = plan.held_feet_inertia_kg_m2.map_or(ia, |h| h[0]);
-        let om2 = om_flight * ia / ia1;
+        // The momentum that turns the whole robot's flight by `turn` over the planned swing (the
+        // rigid body's where a leg cannot reach).
+        plan.t3 = d1 + tf;
+        plan.flight_turn = self.flight_turn(plan, &pose, &pose, &self.touchdown_pose());
+        let l_to = plan
+            .flight_turn
+            .map_or(om_flight * ia, |ft| ft.momentum_for(turn));
+        let om2 = l_to / ia1;
         let fs_end = kappa * fz_end;
         plan.f1_s = quadratic_force(
             m,
@@ -427,7 +456,6 @@ impl JumpProblem {
         plan.th_to = th2;
         plan.om_to = om2;
         plan.om_flight = om_flight;
-        plan.t3 = d1 + tf;
         plan.landing_angle_err_rad = (th2 + om_flight * tf - self.theta_target_rad).abs();
         true
     }
@@ -446,6 +474,17 @@ impl JumpProblem {
             grf_world: [zero; NUM_LEGS],
             contact: [true; NUM_LEGS],
         }
+    }
+
+    /// The body at the touchdown a plan aims at: on the target, at the landing height and the
+    /// target angle (a plan that meets the landing levels touches down there within their
+    /// tolerances).
+    pub(super) fn touchdown_pose(&self) -> BodySample {
+        self.pose_sample(
+            self.s_target_m,
+            self.land_height_m + self.task.dz_m,
+            self.theta_target_rad,
+        )
     }
 
     /// The body at time `t` (0 <= t <= t3).
@@ -744,8 +783,7 @@ mod tests {
                     "landing angle",
                 );
                 // The sideways push holds its four feet (the rigid body where a leg cannot reach
-                // its foot at the takeoff pose), the desk's does not: the momentum it leaves with
-                // is the flight's.
+                // its foot at the takeoff pose), the desk's does not.
                 assert_eq!(p.held_feet_stance, p.plane == MotionPlane::Lateral);
                 let inertia = match plan.held_feet_inertia_kg_m2 {
                     Some([four, two]) => {
@@ -757,9 +795,15 @@ mod tests {
                     }
                     None => p.inertia_axis_kg_m2,
                 };
+                // The momentum it leaves with turns the whole robot's flight onto the target (the
+                // rigid body's flight where a leg cannot reach its lift-off or landing foot).
+                let turn = match plan.flight_turn {
+                    Some(ft) => ft.turn_rad(plan.om_to * inertia),
+                    None => plan.om_to * inertia / p.inertia_axis_kg_m2 * tf,
+                };
                 near(
-                    plan.om_to * inertia,
-                    plan.om_flight * p.inertia_axis_kg_m2,
+                    plan.th_to + turn,
+                    p.theta_target_rad,
                     1e-12,
                     "momentum into flight",
                 );

@@ -273,7 +273,7 @@ impl JumpProblem {
         Some((all_down, about_axis(&q, &qd)))
     }
 
-    fn stance_leg(
+    pub(super) fn stance_leg(
         &self,
         plan: &Plan,
         body: &BodySample,
@@ -354,7 +354,11 @@ impl JumpProblem {
     /// Joint angles that put the foot of `leg` on the landing ground below where the stand posture
     /// would put it, at the touchdown pose of `plan`.
     pub fn landing_posture(&self, plan: &Plan, leg: usize) -> Option<Vector3<f64>> {
-        let body = self.body_at(plan, plan.t3);
+        self.landing_posture_at(&self.body_at(plan, plan.t3), leg)
+    }
+
+    /// [`Self::landing_posture`] at the touchdown pose `body`.
+    pub fn landing_posture_at(&self, body: &BodySample, leg: usize) -> Option<Vector3<f64>> {
         let pivot = Vector3::from(self.robot.abad_pivot_body_m(leg));
         let stand = self.kin.foot_pos_hip(leg, &self.q_land[leg]);
         let mut foot = body.com_pos_world + body.rot_world_body * (pivot + stand);

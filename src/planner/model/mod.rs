@@ -6,11 +6,13 @@
 //! `levels` the constraints' priority levels. The equations are in `docs/formulation.md`.
 mod body;
 mod design;
+mod flight;
 mod legs;
 mod levels;
 
 pub use body::{flight_time, BodySample, Phase, Plan};
 pub use design::{AllFeetDesign, DesignKind, PlanarDesign, YawDesign};
+pub use flight::{FlightTurn, FLIGHT_TURN_INTERVALS};
 pub use legs::{Sample, SwingStart, Walker};
 pub use levels::{Level, N_LEVELS};
 

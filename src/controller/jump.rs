@@ -10,7 +10,7 @@
 //! move with the body, and a rate gain on them pushed against the push: the paper robot's seed-1
 //! spin lost the load of a diagonal pair 14 ms before lift-off with the jump gains' 1 N m s/rad),
 //! except in a sideways plan, which keeps `jump_gains` (its side flips landed 1 of 36 without the
-//! rate gain, 7 with it: docs/controller.md). Leaves to landing at the
+//! rate gain, 8 with it: docs/controller.md). Leaves to landing at the
 //! trajectory's end, or earlier on touchdown: after at least `min_flight_s` of planned flight (in
 //! all, so a late touchdown during the plan's landing phase counts), at least `contact_min_feet`
 //! feet down (`contact::feet_down`: near the landing ground and loaded). The safety checks stay on:

@@ -110,27 +110,20 @@ impl JumpProblem {
         let (mut q, mut qd) = ([0.0; 12], [0.0; 12]);
         for i in 0..=n {
             let t = plan.t2 + tf * i as f64 / n as f64;
+            let mut legs = [(Vector3::zeros(), Vector3::zeros()); NUM_LEGS];
             for &leg in self.computed_legs {
-                let (ql, qdl) = self.swing_leg(plan, leg, &swing[leg], t);
-                for j in 0..3 {
-                    q[leg * 3 + j] = ql[j];
-                    qd[leg * 3 + j] = qdl[j];
-                }
+                legs[leg] = self.swing_leg(plan, leg, &swing[leg], t);
             }
             for leg in 0..NUM_LEGS {
                 if let Some(src) = self.mirror_of(leg) {
-                    // Sagittal mirrors flip the ab/ad angle (left and right), lateral ones copy.
-                    let flip = if self.plane == MotionPlane::Sagittal {
-                        -1.0
-                    } else {
-                        1.0
-                    };
-                    q[leg * 3] = flip * q[src * 3];
-                    qd[leg * 3] = flip * qd[src * 3];
-                    for j in 1..3 {
-                        q[leg * 3 + j] = q[src * 3 + j];
-                        qd[leg * 3 + j] = qd[src * 3 + j];
-                    }
+                    let (qs, qds) = legs[src];
+                    legs[leg] = (self.mirrored_joints(&qs), self.mirrored_joints(&qds));
+                }
+            }
+            for (leg, (ql, qdl)) in legs.iter().enumerate() {
+                for j in 0..3 {
+                    q[leg * 3 + j] = ql[j];
+                    qd[leg * 3 + j] = qdl[j];
                 }
             }
             let c = centroidal_body(&self.robot, &q, &qd);

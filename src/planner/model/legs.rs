@@ -209,23 +209,19 @@ impl JumpProblem {
         }
         for leg in 0..NUM_LEGS {
             if let Some(src) = self.mirror_of(leg) {
-                let (q, qd, tau) = (out.q[src], out.qd[src], out.tau[src]);
+                out.q[leg] = self.mirrored_joints(&out.q[src]);
+                out.qd[leg] = self.mirrored_joints(&out.qd[src]);
+                out.tau[leg] = self.mirrored_joints(&out.tau[src]);
                 let (hip, knee, foot) =
                     (out.hip_world[src], out.knee_world[src], out.foot_world[src]);
                 match self.plane {
                     MotionPlane::Sagittal => {
-                        out.q[leg] = Vector3::new(-q[0], q[1], q[2]);
-                        out.qd[leg] = Vector3::new(-qd[0], qd[1], qd[2]);
-                        out.tau[leg] = Vector3::new(-tau[0], tau[1], tau[2]);
                         let my = |v: Vector3<f64>| Vector3::new(v[0], -v[1], v[2]);
                         out.hip_world[leg] = my(hip);
                         out.knee_world[leg] = my(knee);
                         out.foot_world[leg] = my(foot);
                     }
                     _ => {
-                        out.q[leg] = q;
-                        out.qd[leg] = qd;
-                        out.tau[leg] = tau;
                         let mx = |v: Vector3<f64>| Vector3::new(-v[0], v[1], v[2]);
                         out.hip_world[leg] = mx(hip);
                         out.knee_world[leg] = mx(knee);
@@ -234,6 +230,17 @@ impl JumpProblem {
                 }
                 walker.q_prev[leg] = out.q[leg];
             }
+        }
+    }
+
+    /// A mirrored leg's joint angles, rates or torques from its source leg's ([`Self::mirror_of`]):
+    /// the sagittal plane's left/right mirror flips the ab/ad joint, the lateral plane's
+    /// front/back copy keeps all three.
+    #[inline]
+    pub(super) fn mirrored_joints(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        match self.plane {
+            MotionPlane::Sagittal => Vector3::new(-v[0], v[1], v[2]),
+            _ => *v,
         }
     }
 

@@ -116,6 +116,9 @@ pub struct Verdict {
     pub limits: LandingLimits,
     /// Target CoM displacement at touchdown (x, y) from the start, m.
     pub planned_displacement_m: [f64; 2],
+    /// Time of the sample the controller saw when it entered the jump (the run's clock, s): the
+    /// start every figure below is measured from.
+    pub jump_start_s: Option<f64>,
     /// Simulated trunk displacement at touchdown (x, y) from the jump's start, m.
     pub touchdown_displacement_m: Option<[f64; 2]>,
     pub touchdown_error_m: Option<f64>,
@@ -194,6 +197,7 @@ pub fn judge(traj: &Trajectory, samples: &[TruthSample], facts: &RunFacts) -> Ve
         landed: false,
         limits: lim,
         planned_displacement_m: planned_disp,
+        jump_start_s: None,
         touchdown_displacement_m: None,
         touchdown_error_m: None,
         planned_rotation_rad: target_rotation,
@@ -223,6 +227,7 @@ pub fn judge(traj: &Trajectory, samples: &[TruthSample], facts: &RunFacts) -> Ve
     };
     let run = &samples[j0..];
     let start = &run[0];
+    v.jump_start_s = Some(start.t_s);
     let axis = Vector3::from(traj.rotation_axis_world);
     v.apex_m = run.iter().map(|s| s.pos_world_m.z).reduce(f64::max);
     v.rest_displacement_m = last.map(|s| {

@@ -110,7 +110,9 @@ struct JudgeArgs {
     /// The trajectory file the node played.
     #[arg(long, value_name = "FILE")]
     trajectory: PathBuf,
-    /// LCM log of the run (lcm-logger), holding simulator_state and jump_status.
+    /// LCM log of the run (lcm-logger), holding simulator_state and jump_status. The jump's start
+    /// is dated by its first takeoff or flight status in the log (from its progress), so a log
+    /// that lost some statuses is judged as one that kept them all.
     #[arg(long, value_name = "FILE")]
     log: PathBuf,
     /// The node's `cheetah-jump --json` output of the run.

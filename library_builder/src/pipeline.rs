@@ -17,7 +17,7 @@ use cheetah_jump::controller::ControllerConfig;
 use cheetah_jump::judge::Verdict;
 use cheetah_jump::planner::checker::{self, CheckReport};
 use cheetah_jump::planner::constraints::JumpScratch;
-use cheetah_jump::planner::de::{optimize, DeSettings, Evaluation, WarmStart};
+use cheetah_jump::planner::de::{optimize, DeSettings, Evaluation, Objective, WarmStart};
 use cheetah_jump::planner::model::{Aim, JumpProblem, SetupError, N_LEVELS};
 use cheetah_jump::planner::plan::{self, Planned};
 use cheetah_jump::planner::task::{MotionPlane, Task};
@@ -32,6 +32,9 @@ pub const MAX_REFINE_ITERATIONS: usize = 4;
 const REFINE_POPULATION: usize = 40;
 const REFINE_GENERATIONS: usize = 80;
 const REFINE_SPREAD: f64 = 0.05;
+/// The cost of moving a refined design away from the last one: a move of `REFINE_SPREAD` of
+/// every variable's range costs this fraction of the last design's energy per variable.
+const REFINE_ANCHOR_WEIGHT: f64 = 1.0;
 /// The parts of a refinement step tried in turn when the aimed task has no feasible design.
 const REFINE_STEP_FRACTIONS: [f64; 3] = [1.0, 0.5, 0.25];
 
@@ -270,6 +273,51 @@ fn keep_start_feet(problem: &mut JumpProblem, x: &[f64]) {
     }
 }
 
+/// An aimed problem whose energy also counts how far a design moves from the last proved one
+/// (`REFINE_ANCHOR_WEIGHT`): iterative learning needs the closed loop's response to the aim to be
+/// a smooth one, and the lowest-energy design near the last one may differ from it in every
+/// variable (and the robot's error with it) by more than the aim moved.
+struct Anchored<'a> {
+    problem: &'a JumpProblem,
+    anchor: &'a [f64],
+    /// Energy per squared move, J, per variable in units of `REFINE_SPREAD` of its range.
+    weight_j: f64,
+}
+
+impl Anchored<'_> {
+    fn penalty_j(&self, x: &[f64]) -> f64 {
+        let (lo, hi) = (self.problem.lower(), self.problem.upper());
+        let moved: f64 = x
+            .iter()
+            .zip(self.anchor)
+            .zip(lo.iter().zip(hi))
+            .filter(|(_, (l, h))| *h > *l)
+            .map(|((x, a), (l, h))| ((x - a) / (REFINE_SPREAD * (h - l))).powi(2))
+            .sum();
+        self.weight_j * moved
+    }
+}
+
+impl Objective for Anchored<'_> {
+    type Scratch = JumpScratch;
+    fn dim(&self) -> usize {
+        self.problem.dim()
+    }
+    fn lower(&self) -> &[f64] {
+        self.problem.lower()
+    }
+    fn upper(&self) -> &[f64] {
+        self.problem.upper()
+    }
+    fn new_scratch(&self) -> JumpScratch {
+        self.problem.new_scratch()
+    }
+    fn evaluate(&self, x: &[f64], scratch: &mut JumpScratch, shortcut: bool, out: &mut Evaluation) {
+        self.problem.evaluate(x, scratch, shortcut, out);
+        out.energy_j += self.penalty_j(x);
+    }
+}
+
 fn refine(
     robot: &RobotDescription,
     problem: &JumpProblem,
@@ -341,7 +389,12 @@ fn refine(
                 }),
                 ..cheetah_jump::planner::constraints::planner_de_settings(seed)
             };
-            let r = optimize(&aimed, &settings);
+            let anchored = Anchored {
+                problem: &aimed,
+                anchor: &x,
+                weight_j: REFINE_ANCHOR_WEIGHT * last.0.energy_j,
+            };
+            let r = optimize(&anchored, &settings);
             if r.feasible() {
                 aimed.evaluate_detailed(&r.best_x, &mut scratch, false, &mut eval, &mut worst);
                 found = Some((tried, aimed, r.best_x));
@@ -386,4 +439,43 @@ fn refine(
             stopped: stopped.to_string(),
         },
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cheetah_jump::planner::task::MotionKind;
+
+    /// The refinement's anchor costs nothing at the last design, its weight for a move of
+    /// `REFINE_SPREAD` of one variable's range, four times that for twice the move, and adds it to
+    /// the energy of the aimed problem's evaluation (the levels unchanged).
+    #[test]
+    fn the_anchor_costs_the_squared_move_in_spreads_of_each_range() {
+        let robot = RobotDescription::builtin("mini-cheetah").unwrap();
+        let problem = JumpProblem::new(&robot, &Task::new(MotionKind::FrontFlip)).unwrap();
+        let (lo, hi) = (problem.lower().to_vec(), problem.upper().to_vec());
+        let anchor: Vec<f64> = lo.iter().zip(&hi).map(|(l, h)| 0.5 * (l + h)).collect();
+        let a = Anchored {
+            problem: &problem,
+            anchor: &anchor,
+            weight_j: 3.0,
+        };
+        assert_eq!(a.penalty_j(&anchor), 0.0);
+        let i = (0..lo.len()).find(|&i| hi[i] > lo[i]).unwrap();
+        for (moves, cost) in [(1.0, 3.0), (-2.0, 12.0)] {
+            let mut x = anchor.clone();
+            x[i] += moves * REFINE_SPREAD * (hi[i] - lo[i]);
+            assert!(
+                (a.penalty_j(&x) - cost).abs() < 1e-9,
+                "{moves}: {}",
+                a.penalty_j(&x)
+            );
+            let (mut plain, mut anchored) = (Evaluation::default(), Evaluation::default());
+            let mut scratch = problem.new_scratch();
+            problem.evaluate(&x, &mut scratch, false, &mut plain);
+            a.evaluate(&x, &mut scratch, false, &mut anchored);
+            assert_eq!(plain.violation, anchored.violation);
+            assert!((anchored.energy_j - plain.energy_j - cost).abs() < 1e-9);
+        }
+    }
 }

@@ -68,8 +68,9 @@ fn verify_lands_the_plan_the_lcm_closed_loop_lands_and_refuses_a_push_taken_away
         "flight {flight} s, planned {planned} s"
     );
 
-    // Without its stance torques the open-loop playback cannot jump: with the stance feedback off,
-    // not landed, exit 5, and said why.
+    // Without its stance torques the open-loop playback cannot jump: with the stance feedback off
+    // and upstream's playback gains (kp 10, kd 1; the default's kp 40 tracks the planned joints
+    // stiffly enough to jump this plan on them alone), not landed, exit 5, and said why.
     let mut t = cheetah_jump::trajectory::Trajectory::load(&path).unwrap();
     let takeoff = t.phase_times.takeoff_s;
     for f in t.frames.iter_mut().filter(|f| f.t_s <= takeoff) {
@@ -79,6 +80,7 @@ fn verify_lands_the_plan_the_lcm_closed_loop_lands_and_refuses_a_push_taken_away
     t.save(&weak).unwrap();
     let mut open_loop = cheetah_jump::controller::ControllerConfig::default();
     open_loop.stance_control.enabled = false;
+    open_loop.jump_gains = cheetah_jump::controller::Gains::uniform(10.0, 1.0);
     let config = dir.join("open-loop.yaml");
     cheetah_jump::yaml::save(&open_loop, &config).unwrap();
     let (code, v) = verify_json(&weak, &["--config", config.to_str().unwrap()]);

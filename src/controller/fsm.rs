@@ -72,7 +72,10 @@ pub struct ControllerConfig {
     pub crouch_s: f64,
     pub crouch_hold_s: f64,
     pub crouch_gains: Gains,
-    /// Playback gains (upstream's back flip: Kp 10, Kd 1).
+    /// Playback gains: the legs in flight, and a sideways plan's stance legs. Upstream's back flip
+    /// plays with Kp 10, Kd 1; a swing that follows its plan turns the trunk as planned, and with
+    /// Kp 40, Kd 1.5 and the stance attitude gains of `stance_control` the side flips landed 17 of
+    /// 31 against 5 of 31 (docs/controller.md, "Which plans land").
     pub jump_gains: Gains,
     /// Joint PD of a stance leg while the stance feedback pushes through it (plans with a body;
     /// a sideways plan keeps `jump_gains`): its foot holds its joints to the body's motion, so a
@@ -144,7 +147,7 @@ impl Default for ControllerConfig {
             crouch_s: 1.0,
             crouch_hold_s: 0.3,
             crouch_gains: Gains::uniform(40.0, 1.5),
-            jump_gains: Gains::uniform(10.0, 1.0),
+            jump_gains: Gains::uniform(40.0, 1.5),
             jump_stance_gains: Gains {
                 kp: [10.0; 3],
                 kd: [1.0, 0.0, 0.0],
@@ -166,15 +169,16 @@ impl Default for ControllerConfig {
             attitude_tol_rad: 1.0,
             landing_tilt_limit_rad: 1.2,
             joint_limit_margin_rad: 0.3,
-            // Position gains twice the attitude's share: on the one pair of feet of the two-feet
-            // phase the CoM drifts from its plan otherwise (survey --seeds 5: 32 of 72 feasible
-            // plans land against 27 of 72 at kp 60, kd 12; docs/controller.md).
+            // On the one pair of feet of the two-feet phase the CoM drifts from its plan with
+            // lower position gains (survey --seeds 5: 32 of 72 feasible plans land against 27 of
+            // 72 at kp 60, kd 12); the attitude's and momentum's gains are a flip's (its push
+            // turns the trunk at 60 rad/s^2; docs/controller.md).
             stance_control: BodyControl {
                 enabled: true,
                 kp_pos_1_s2: [120.0, 120.0, 120.0],
                 kd_vel_1_s: [20.0, 20.0, 20.0],
-                kp_rot_1_s2: [80.0, 80.0, 80.0],
-                kd_omega_1_s: [12.0, 12.0, 12.0],
+                kp_rot_1_s2: [250.0, 250.0, 250.0],
+                kd_omega_1_s: [25.0, 25.0, 25.0],
                 fz_max_n: 300.0,
                 weights: QpWeights::default(),
             },

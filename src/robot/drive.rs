@@ -1,5 +1,6 @@
 //! The joint drives: what torque each joint can give at each rate, from the motor model of the
-//! robot description. The planner's torque level uses it; the simulator applies the same law
+//! robot description. The planner's torque level uses a share of it (`scaled`,
+//! `planner::model::PLANNING_TORQUE_FRACTION`); the simulator applies the full law
 //! (sim/tests/drive_limit.rs compares the two).
 use super::RobotDescription;
 
@@ -34,6 +35,15 @@ impl DriveLimit {
         }
     }
 
+    /// The drive with `fraction` of its torque at every speed (the cap and the voltage's line).
+    pub fn scaled(self, fraction: f64) -> Self {
+        DriveLimit {
+            cap_n_m: fraction * self.cap_n_m,
+            stall_n_m: fraction * self.stall_n_m,
+            slope_n_m_s_per_rad: fraction * self.slope_n_m_s_per_rad,
+        }
+    }
+
     /// How far `|tau|` at rate `qd` lies beyond what the drive gives, N m (<= 0 inside).
     #[inline]
     pub fn excess(&self, tau: f64, qd: f64) -> f64 {
@@ -42,5 +52,31 @@ impl DriveLimit {
             - self
                 .cap_n_m
                 .min(self.stall_n_m - self.slope_n_m_s_per_rad * motoring_qd)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A scaled drive gives `fraction` of the torque at every speed: at the cap (standing still),
+    /// on the voltage's line (motoring fast) and braking.
+    #[test]
+    fn a_scaled_drive_gives_its_fraction_of_the_torque_at_every_speed() {
+        let robot = RobotDescription::builtin("mini-cheetah").unwrap();
+        for joint in 0..3 {
+            let full = DriveLimit::new(&robot, joint);
+            let part = full.scaled(0.85);
+            let no_load = full.stall_n_m / full.slope_n_m_s_per_rad;
+            for qd in [0.0, 0.5 * no_load, 0.9 * no_load, -0.5 * no_load] {
+                // The torque available is where the excess is zero: `tau - excess(tau, qd)`.
+                let available = |d: &DriveLimit| 1.0 - d.excess(1.0, qd);
+                let (f, p) = (available(&full), available(&part));
+                assert!(
+                    (p - 0.85 * f).abs() < 1e-12,
+                    "joint {joint} at {qd} rad/s: {p} vs 0.85 x {f}"
+                );
+            }
+        }
     }
 }

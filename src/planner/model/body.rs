@@ -487,6 +487,21 @@ impl JumpProblem {
         )
     }
 
+    /// `body` without the plan's aim: the pose the closed loop is expected to reach when an aimed
+    /// plan commands `body` (refinement aims a plan by the error the robot made; the robot then
+    /// arrives on the task's target, not on the aimed point).
+    pub(super) fn unaimed(&self, body: &BodySample) -> BodySample {
+        if self.aim.is_zero() {
+            return *body;
+        }
+        let s = self.travel_coord(&body.com_pos_world) - self.aim.travel_m;
+        self.pose_sample(
+            s,
+            body.com_pos_world[2],
+            body.theta_rad - self.aim.rotation_rad,
+        )
+    }
+
     /// The body at time `t` (0 <= t <= t3).
     pub fn body_at(&self, plan: &Plan, t: f64) -> BodySample {
         let zero = Vector3::zeros();
@@ -816,6 +831,39 @@ mod tests {
         // Spread over the bounds, most takeoff poses are out of the legs' reach (designs the reach
         // level refuses); the others hold their feet.
         assert!(held >= 5, "{held} of {checked} designs held their feet");
+    }
+
+    /// An aimed plan's legs land for the pose without its aim (`unaimed`): the landing posture at
+    /// the aimed touchdown pose is the unaimed problem's at its own. A front flip aimed 0.6 rad
+    /// further (a refinement step of the survey's flips) so still reaches the floor with every
+    /// leg, which at the aimed pose itself some leg cannot (a side flip's roll of 0.6 rad leaves
+    /// its legs the reach).
+    #[test]
+    fn an_aimed_plans_legs_land_for_the_pose_without_the_aim() {
+        use crate::planner::model::Aim;
+        let robot = RobotDescription::builtin("mini-cheetah").unwrap();
+        for motion in [MotionKind::FrontFlip, MotionKind::LeftFlip] {
+            let p = JumpProblem::new(&robot, &Task::new(motion)).unwrap();
+            let aimed = p.with_aim(Aim {
+                travel_m: 0.05,
+                rotation_rad: 0.6 * p.theta_target_rad.signum(),
+            });
+            let pose = aimed.touchdown_pose();
+            for leg in 0..NUM_LEGS {
+                let want = p.landing_posture_at(&p.touchdown_pose(), leg).unwrap();
+                let got = aimed.landing_posture_at(&pose, leg).unwrap();
+                assert!(
+                    (want - got).norm() < 1e-12,
+                    "{motion} leg {leg}: {got} vs {want}"
+                );
+            }
+            if motion == MotionKind::FrontFlip {
+                assert!(
+                    (0..NUM_LEGS).any(|leg| p.landing_posture_at(&pose, leg).is_none()),
+                    "{motion}: every leg reaches the floor at the aimed pose itself"
+                );
+            }
+        }
     }
 
     /// `held_feet_inertias` against an independent derivation: the trunk turned by +-1e-5 rad

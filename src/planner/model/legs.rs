@@ -364,8 +364,12 @@ impl JumpProblem {
         self.landing_posture_at(&self.body_at(plan, plan.t3), leg)
     }
 
-    /// [`Self::landing_posture`] at the touchdown pose `body`.
+    /// [`Self::landing_posture`] at the touchdown pose `body`. An aimed plan's legs land for the
+    /// pose without the aim (`unaimed`), the one the robot arrives at: the aim turns the trunk's
+    /// plan, not the ground the feet meet (a flip aimed 0.6 rad further would otherwise reach for
+    /// the floor with a trunk pitched 0.6 rad, out of the legs' reach).
     pub fn landing_posture_at(&self, body: &BodySample, leg: usize) -> Option<Vector3<f64>> {
+        let body = &self.unaimed(body);
         let pivot = Vector3::from(self.robot.abad_pivot_body_m(leg));
         let stand = self.kin.foot_pos_hip(leg, &self.q_land[leg]);
         let mut foot = body.com_pos_world + body.rot_world_body * (pivot + stand);

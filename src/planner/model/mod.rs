@@ -113,6 +113,12 @@ pub struct JumpProblem {
     pub dt_s: f64,
 }
 
+/// The share of each drive's torque (at every speed) a plan may use; the rest is the stance
+/// feedback's and the feed-forward's (the legs' dynamics, the drive's losses). A plan at the full
+/// limit rides it through its push (the mini-cheetah seed-4 front flip held its hips at the cap
+/// for 0.2 s), and the feedback then has nothing left to correct with.
+pub const PLANNING_TORQUE_FRACTION: f64 = 0.9;
+
 /// An offset of the point a plan lands on from the task's target: the closed loop's error turned
 /// back (`jump-library plan` refines a plan by aiming it where the robot then lands on the target).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -292,7 +298,7 @@ impl JumpProblem {
             q_tuck,
             f_leg_max_n: f_leg_max,
             v_max_m_s: v_max,
-            drive: [0, 1, 2].map(|j| DriveLimit::new(robot, j)),
+            drive: [0, 1, 2].map(|j| DriveLimit::new(robot, j).scaled(PLANNING_TORQUE_FRACTION)),
             design,
             lower: Vec::new(),
             upper: Vec::new(),

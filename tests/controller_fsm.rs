@@ -62,7 +62,10 @@ fn full_sequence_with_the_stock_backflip() {
     assert!((rig.out.command.q_des_rad[8] - f0[6]).abs() < 1e-6);
     assert!((rig.out.command.tau_ff_n_m[1] - 1.2 * f0[14] / 2.0).abs() < 1e-5);
     assert!((rig.out.command.tau_ff_n_m[7] - 1.2 * f0[16] / 2.0).abs() < 1e-5);
-    assert_eq!(rig.out.command.kp_joint_n_m_rad[1], cfg.jump_gains.kp[1]);
+    // An upstream file plays with upstream's gains, not the planner trajectories' jump gains.
+    assert_eq!(rig.out.command.kp_joint_n_m_rad[1], cfg.dat_gains.kp[1]);
+    assert_eq!(rig.out.command.kd_joint_n_m_s_rad[1], cfg.dat_gains.kd[1]);
+    assert_ne!(cfg.dat_gains.kp[1], cfg.jump_gains.kp[1]);
     let mut saw_flight = false;
     let t_jump = {
         let t0 = rig.input.t_s;

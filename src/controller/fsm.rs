@@ -77,6 +77,9 @@ pub struct ControllerConfig {
     /// Kp 40, Kd 1.5 and the stance attitude gains of `stance_control` the side flips landed 17 of
     /// 31 against 5 of 31 (docs/controller.md, "Which plans land").
     pub jump_gains: Gains,
+    /// Playback gains of an upstream `.dat` file (no body motion: played open loop with
+    /// upstream's back flip gains, Kp 10, Kd 1, as its own state plays it).
+    pub dat_gains: Gains,
     /// Joint PD of a stance leg while the stance feedback pushes through it (plans with a body;
     /// a sideways plan keeps `jump_gains`): its foot holds its joints to the body's motion, so a
     /// hip or knee rate error is the body's, which the feedback wrench corrects, and a rate gain
@@ -148,6 +151,7 @@ impl Default for ControllerConfig {
             crouch_hold_s: 0.3,
             crouch_gains: Gains::uniform(40.0, 1.5),
             jump_gains: Gains::uniform(40.0, 1.5),
+            dat_gains: Gains::uniform(10.0, 1.0),
             jump_stance_gains: Gains {
                 kp: [10.0; 3],
                 kd: [1.0, 0.0, 0.0],
@@ -172,7 +176,7 @@ impl Default for ControllerConfig {
             // On the one pair of feet of the two-feet phase the CoM drifts from its plan with
             // lower position gains (survey --seeds 5: 32 of 72 feasible plans land against 27 of
             // 72 at kp 60, kd 12); the attitude's and momentum's gains are a flip's (its push
-            // turns the trunk at 60 rad/s^2; docs/controller.md).
+            // speeds the trunk up at about 36 rad/s^2; docs/controller.md).
             stance_control: BodyControl {
                 enabled: true,
                 kp_pos_1_s2: [120.0, 120.0, 120.0],
@@ -271,6 +275,7 @@ impl ControllerConfig {
             ("stand_gains", &self.stand_gains),
             ("crouch_gains", &self.crouch_gains),
             ("jump_gains", &self.jump_gains),
+            ("dat_gains", &self.dat_gains),
             ("jump_stance_gains", &self.jump_stance_gains),
             ("landing_gains", &self.landing_gains),
         ] {

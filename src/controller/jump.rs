@@ -110,7 +110,13 @@ impl Jump {
         cmd.q_des_rad = j.q_rad;
         cmd.qd_des_rad_s = j.qd_rad_s;
         cmd.tau_ff_n_m = j.tau_n_m;
-        ctx.cfg.jump_gains.apply(cmd);
+        // A plan with its body motion plays with the jump gains, an upstream `.dat` (none) as
+        // upstream plays it.
+        if self.sample.body.is_some() {
+            ctx.cfg.jump_gains.apply(cmd);
+        } else {
+            ctx.cfg.dat_gains.apply(cmd);
+        }
         self.stance_feedback(ctx, input, cmd, qp);
 
         let dt = (input.t_s - self.t_prev_s).max(0.0);

@@ -316,6 +316,28 @@ impl Objective for Anchored<'_> {
         self.problem.evaluate(x, scratch, shortcut, out);
         out.energy_j += self.penalty_j(x);
     }
+    /// The aimed problem's early rejection, with the penalty (known from `x` alone) added to each
+    /// partial energy, so that a trial's rejection stays as cheap as the plain problem's.
+    fn evaluate_or_reject(
+        &self,
+        x: &[f64],
+        scratch: &mut JumpScratch,
+        shortcut: bool,
+        reject: &dyn Fn(&Evaluation) -> bool,
+        out: &mut Evaluation,
+    ) -> bool {
+        let penalty_j = self.penalty_j(x);
+        let with_penalty = |partial: &Evaluation| {
+            let mut e = *partial;
+            e.energy_j += penalty_j;
+            reject(&e)
+        };
+        let rejected = self
+            .problem
+            .evaluate_or_reject(x, scratch, shortcut, &with_penalty, out);
+        out.energy_j += penalty_j;
+        rejected
+    }
 }
 
 fn refine(
@@ -476,6 +498,15 @@ mod tests {
             a.evaluate(&x, &mut scratch, false, &mut anchored);
             assert_eq!(plain.violation, anchored.violation);
             assert!((anchored.energy_j - plain.energy_j - cost).abs() < 1e-9);
+            // The early-rejecting path gives the same evaluation when nothing is rejected, and its
+            // partial energies carry the penalty: a rejection at the penalty alone cuts it short.
+            let mut kept = Evaluation::default();
+            assert!(!a.evaluate_or_reject(&x, &mut scratch, false, &|_| false, &mut kept));
+            assert_eq!(kept.violation, anchored.violation);
+            assert!((kept.energy_j - anchored.energy_j).abs() < 1e-9);
+            let below = |e: &Evaluation| e.energy_j >= cost - 1e-9;
+            let mut cut = Evaluation::default();
+            assert!(a.evaluate_or_reject(&x, &mut scratch, false, &below, &mut cut));
         }
     }
 }

@@ -5,10 +5,10 @@
 //! --auto-jump` against `cheetah-sim --lockstep`, as separate processes over udpm. The
 //! simulator's ground truth is read from its `--log` and handed with the node's own account
 //! (states, faults) to the one judge of "landed" (`cheetah_jump::judge`), the one `jump-library
-//! verify` and the survey use. The flip is the paper robot's seed-1 front flip: of the eight
-//! seed-1 flips of the survey (four flips, two robots) two land, it and the `mini-cheetah` left
-//! flip, which lands 0.140 rad from its target attitude against the limit's 0.15, where the
-//! udpm run's f32 wire and timing would decide (docs/controller.md, "Which plans land"). Needs a multicast route (run inside the namespace of scripts/test or
+//! verify` and the survey use. The flip is the paper robot's seed-1 front flip: of the seven
+//! feasible seed-1 flips of the survey (four flips, two robots; `mini-cheetah` has no feasible
+//! back flip) five land, it among them, 0.094 rad from its target attitude against the limit's
+//! 0.15 (docs/controller.md, "Which plans land"). Needs a multicast route (run inside the namespace of scripts/test or
 //! scripts/lcm-sandbox); without one it fails when CHEETAH_REQUIRE_LCM=1 and is skipped (with the
 //! reason) otherwise.
 mod controller_common;

@@ -20,7 +20,7 @@ use cheetah_jump::planner::constraints::JumpScratch;
 use cheetah_jump::planner::de::{optimize, DeSettings, Evaluation, Objective, WarmStart};
 use cheetah_jump::planner::model::{Aim, JumpProblem, SetupError, N_LEVELS};
 use cheetah_jump::planner::plan::{self, Planned};
-use cheetah_jump::planner::task::{MotionPlane, Task};
+use cheetah_jump::planner::task::Task;
 use cheetah_jump::robot::RobotDescription;
 use cheetah_jump::trajectory::Trajectory;
 use cheetah_sim::World;
@@ -254,25 +254,6 @@ fn secant_step(aim: f64, error: f64, previous: Option<(f64, f64)>) -> f64 {
     aim - error / slope
 }
 
-/// For a sideways jump, fixes the start feet of `problem`'s designs (the foot offsets' bounds)
-/// where `x` puts them. The crouch brings the body down over the feet where the stand leaves them
-/// and cannot move a foot; across the narrow sideways support a refined design that moves them (a
-/// longer aim widens the stance) tipped the robot over in the crouch (the paper robot's lateral
-/// jumps). Elsewhere the feet stay free: kept for every motion, the desk landed 1 of 10 instead of
-/// 7 and the side flips, whose last pair's feet are the lever they turn about, 7 of 39 instead of
-/// 10 (docs/controller.md, "Refinement").
-fn keep_start_feet(problem: &mut JumpProblem, x: &[f64]) {
-    if problem.plane != MotionPlane::Lateral || problem.task.motion.is_flip() {
-        return;
-    }
-    for (i, name) in problem.names.iter().enumerate() {
-        if name.starts_with("foot_offset") {
-            problem.lower[i] = x[i];
-            problem.upper[i] = x[i];
-        }
-    }
-}
-
 /// An aimed problem whose energy also counts how far a design moves from the last proved one
 /// (`REFINE_ANCHOR_WEIGHT`): iterative learning needs the closed loop's response to the aim to be
 /// a smooth one, and the lowest-energy design near the last one may differ from it in every
@@ -395,8 +376,7 @@ fn refine(
                 rotation_rad: from.rotation_rad
                     + fraction * (next.rotation_rad - from.rotation_rad),
             };
-            let mut aimed = problem.with_aim(tried);
-            keep_start_feet(&mut aimed, &x);
+            let aimed = problem.with_aim(tried);
             aimed.evaluate_detailed(&x, &mut scratch, false, &mut eval, &mut worst);
             if eval.is_feasible() {
                 found = Some((tried, aimed, x.clone()));

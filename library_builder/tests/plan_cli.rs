@@ -238,12 +238,12 @@ fn plan_and_select_share_the_task_flags_and_their_help() {
     assert_eq!(o.status.code(), Some(2));
 }
 
-/// Refinement keeps the start feet of the plan it refines: the crouch cannot move a foot, so an
-/// aimed design may not move them either. `mini-cheetah`'s seed-3 left jump is refined (it lands
-/// aimed, after a warm-started DE that, free to, put its left feet 4.5 cm further out) and its
-/// written plan has the foot offsets of the unrefined one.
+/// Refinement keeps the start feet where the stand leaves them: the crouch cannot move a foot, so
+/// neither the plan nor an aimed design may move them. `mini-cheetah`'s seed-3 left jump is refined
+/// (it is written aimed, after a warm-started DE) and both its written plan and the unrefined one
+/// have their foot offsets at zero.
 #[test]
-fn refinement_keeps_the_start_feet_of_the_plan_it_refines() {
+fn refinement_keeps_the_start_feet_where_the_stand_leaves_them() {
     let dir = std::env::temp_dir().join(format!("jump-cli-feet-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let plan = |extra: &[&str], name: &str| {
@@ -281,8 +281,8 @@ fn refinement_keeps_the_start_feet_of_the_plan_it_refines() {
             .map(|(_, v)| *v)
             .collect()
     };
-    assert_eq!(feet(&refined).len(), 2);
-    assert_eq!(feet(&refined), feet(&unrefined));
+    assert_eq!(feet(&refined), [0.0, 0.0]);
+    assert_eq!(feet(&unrefined), [0.0, 0.0]);
     assert!(
         refined.design != unrefined.design,
         "the refinement changed nothing"

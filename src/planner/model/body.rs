@@ -704,6 +704,54 @@ mod tests {
         assert!((short - 0.01).abs() < 1e-12, "{short}");
     }
 
+    /// Every plan starts with its feet where the stand leaves them (the crouch cannot move a
+    /// foot): for each motion of both robots, both takeoffs where a motion has two, designs spread
+    /// over the whole box (lower and upper bound included) decode to stance feet at the stand's.
+    #[test]
+    fn every_design_starts_on_the_feet_the_stand_leaves() {
+        let mut decoded = 0;
+        for name in ["mini-cheetah", "mini-cheetah-paper"] {
+            let robot = RobotDescription::builtin(name).unwrap();
+            for m in MotionKind::ALL {
+                let takeoffs: &[Option<Takeoff>] = if m.is_flip() || m == MotionKind::YawSpin {
+                    &[None]
+                } else {
+                    &[Some(Takeoff::AllFeet), Some(Takeoff::LastPair)]
+                };
+                for &takeoff in takeoffs {
+                    let mut task = Task::reference(m);
+                    task.takeoff = takeoff;
+                    let p = JumpProblem::new(&robot, &task).unwrap();
+                    let mut plan = Plan::default();
+                    for k in 0..20 {
+                        let x: Vec<f64> = (0..p.lower.len())
+                            .map(|i| {
+                                let u = match k {
+                                    0 => 0.0,
+                                    1 => 1.0,
+                                    _ => ((k as f64) * (0.618_033_988_75 + 0.1 * i as f64)).fract(),
+                                };
+                                p.lower[i] + u * (p.upper[i] - p.lower[i])
+                            })
+                            .collect();
+                        if !p.decode(&x, &mut plan) {
+                            continue;
+                        }
+                        decoded += 1;
+                        if m == MotionKind::YawSpin {
+                            continue;
+                        }
+                        for leg in 0..4 {
+                            let d = (plan.foot_world[leg] - p.foot_stance_world[leg]).norm();
+                            assert!(d < 1e-12, "{name} {m:?} {takeoff:?} leg {leg}: {d} m");
+                        }
+                    }
+                }
+            }
+        }
+        assert!(decoded > 200, "{decoded} designs decoded");
+    }
+
     /// The all-feet push reaches the takeoff state of the design, ends on the takeoff forces it
     /// names (the last pair's share included), and the flight lands on the target CoM and angle,
     /// for designs spread over the bounds of a sagittal desk jump and a lateral jump.
@@ -862,6 +910,48 @@ mod tests {
                     (0..NUM_LEGS).any(|leg| p.landing_posture_at(&pose, leg).is_none()),
                     "{motion}: every leg reaches the floor at the aimed pose itself"
                 );
+            }
+        }
+    }
+
+    /// A landing on a platform keeps its feet the judge's position limit beyond the edge: the
+    /// paper robot's desk (edge 0.3 m, landing CoM 0.5 m ahead) puts its trailing feet, 0.198 m
+    /// behind the CoM where the stand would, 0.05 m beyond the edge, on the platform's height,
+    /// and leaves the leading feet where the stand puts them; on flat ground nothing moves.
+    #[test]
+    fn landing_feet_keep_the_position_limit_from_a_platform_edge() {
+        let robot = RobotDescription::builtin("mini-cheetah-paper").unwrap();
+        let mut desk = Task::new(MotionKind::FrontJump);
+        desk.dx_m = Some(0.5);
+        desk.dz_m = Some(0.27);
+        desk.platform_edge_m = Some(0.3);
+        let flat = Task {
+            dz_m: None,
+            platform_edge_m: None,
+            ..desk.clone()
+        };
+        let margin = crate::judge::LIMITS.position_m;
+        for (task, on_desk) in [(desk, true), (flat, false)] {
+            let p = JumpProblem::new(&robot, &task).unwrap();
+            let pose = p.touchdown_pose();
+            for leg in 0..NUM_LEGS {
+                let q = p.landing_posture_at(&pose, leg).unwrap();
+                let pivot = Vector3::from(robot.abad_pivot_body_m(leg));
+                let foot = pose.com_pos_world
+                    + pose.rot_world_body * (pivot + p.kin.foot_pos_hip(leg, &q));
+                let stand = pose.com_pos_world
+                    + pose.rot_world_body * (pivot + p.kin.foot_pos_hip(leg, &p.q_land[leg]));
+                let trailing = stand.x < 0.3 + margin;
+                if on_desk {
+                    assert!((foot.z - 0.27).abs() < 1e-9, "leg {leg} z {}", foot.z);
+                    if trailing {
+                        assert!((foot.x - (0.3 + margin)).abs() < 1e-9, "leg {leg}: {foot}");
+                    } else {
+                        assert!((foot.x - stand.x).abs() < 1e-9, "leg {leg}: {foot}");
+                    }
+                } else {
+                    assert!((foot - Vector3::new(stand.x, stand.y, 0.0)).norm() < 1e-9);
+                }
             }
         }
     }

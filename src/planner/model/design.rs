@@ -79,9 +79,10 @@ design_vector! {
         two_feet_duration_s,
         s_t1_m,
         z_t1_m,
-        /// Jumps: the planar angle at t1, rad. Flips: the fraction theta_t1 / (omega_t1 t1),
-        /// which lies in [1/3, 2/3] exactly when the linear moment from rest never turns the body
-        /// backwards (docs/formulation.md).
+        /// Jumps: the planar angle at t1, rad. Flips: the fraction theta_t1 / (omega_t1 t1), in
+        /// [0, 2/3]: [1/3, 2/3] where the linear moment from rest keeps its sense, below 1/3 where
+        /// it begins against the turn and the body swings back to level by t1 at 0
+        /// (docs/formulation.md).
         theta_t1_rad / flips: theta_t1_over_omega_t1_t1,
         vs_t1_m_s,
         vz_t1_m_s,
@@ -208,12 +209,13 @@ impl JumpProblem {
             signed(dir, -0.1 * l, 0.4 * l)
         };
         // Flips: the angle at t1 as the fraction theta1 / (omega1 t1) (see `PlanarDesign`); jumps
-        // may counter-rotate and keep the angle itself.
-        let th1 = if flip {
-            (1.0 / 3.0, 2.0 / 3.0)
-        } else {
-            (-0.5, 0.5)
-        };
+        // keep the angle itself. A fraction under 1/3 is a counter-swing: the four feet first turn
+        // the body against the flip, then with it, back to level or beyond by t1, as upstream's
+        // `mc_flip.dat` dips its nose 0.12 rad before its back flip rises. The counter-swing lets
+        // the four-feet phase end turning faster at a small angle: with it the back flip is
+        // feasible on 7 of 20 seeds and lands 5 (1 and 0 with the fraction at 1/3 or more), and
+        // the flips land 58 of 67 (51 of 61; docs/controller.md, "Which plans land").
+        let th1 = if flip { (0.0, 2.0 / 3.0) } else { (-0.5, 0.5) };
         let vs1 = if dir == 0.0 {
             (-0.5 * vmax, 0.5 * vmax)
         } else {
@@ -230,20 +232,15 @@ impl JumpProblem {
             MotionPlane::Sagittal => self.robot.legs.abad_pivot_body_m[0],
             _ => self.foot_stance_world[1][1],
         };
-        // Feet may be placed behind their hips (never ahead: the knee bends backward, so a foot
-        // ahead of its hip lowers the knee toward the floor), as far as the leg reaches at 80 %
-        // of its length from the deepest crouch.
-        let foot_reach = ((0.8 * l).powi(2) - h_lo * h_lo).max(0.0).sqrt();
-        // Lateral motions move the feet across the travel axis, where "behind the hip" has no
-        // meaning: outward (widening the stance) as far as the leg reaches, inward by at most half
-        // the nominal half-width, so that the feet never cross under the body (the legs would
-        // collide, which no level checks, and the crouch into such a stance rolls the robot over).
-        let foot_offset = if self.plane == MotionPlane::Lateral {
-            let half_width = self.foot_stance_world[1][1];
-            (-0.5 * half_width, foot_reach)
-        } else {
-            (-foot_reach, 0.0)
-        };
+        // The start feet stay where the stand leaves them (offsets bounded to zero): the crouch
+        // lowers the body over its feet and cannot move one, so a design that places them
+        // elsewhere starts its push from a posture the robot is not in. With the offsets free
+        // (behind the hips, or outward sideways), the paper robot's seed-1 right flip put its
+        // first pair 0.14 m outward and its crouch ended rolled 0.12 rad; the survey landed 130
+        // of 159 feasible plans of the nine motions with them free, 151 of 161 with them here
+        // (docs/controller.md, "Which plans land"). The offsets stay in the design for a start
+        // that can step its feet into place, which the controller does not have.
+        let foot_offset = (0.0, 0.0);
         if self.design == DesignKind::AllFeet {
             // The two phases' variables collapse into one push: its duration spans both phases'
             // ranges; the takeoff state is bounded like the four-feet state at t1 (all feet down:

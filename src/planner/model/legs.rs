@@ -373,6 +373,7 @@ impl JumpProblem {
         let pivot = Vector3::from(self.robot.abad_pivot_body_m(leg));
         let stand = self.kin.foot_pos_hip(leg, &self.q_land[leg]);
         let mut foot = body.com_pos_world + body.rot_world_body * (pivot + stand);
+        self.keep_off_the_edge(&mut foot);
         foot[2] = self.ground_height(self.travel_coord(&foot));
         let p = body
             .rot_world_body
@@ -381,6 +382,28 @@ impl JumpProblem {
         self.kin
             .inverse_kinematics_near(leg, &p, &self.q_land[leg])
             .ok()
+    }
+
+    /// Moves a landing foot that would come down within the judge's position limit
+    /// (`judge::LIMITS.position_m`) of a platform's edge to that distance beyond it, along the
+    /// travel axis, towards the landing CoM: a touchdown the judge accepts then keeps the foot on
+    /// the platform. Where the stand puts them, the paper robot's trailing feet on the 27 cm desk
+    /// (edge 0.3 m, CoM landing 0.5 m ahead) came down 2 mm from the edge, slid off it and left
+    /// the robot resting pitched 0.33 rad across the edge.
+    fn keep_off_the_edge(&self, foot: &mut Vector3<f64>) {
+        let t = &self.task;
+        if t.dz_m == 0.0 {
+            return;
+        }
+        let axis = match self.plane {
+            MotionPlane::Lateral => 1,
+            _ => 0,
+        };
+        let dir = if t.travel_m() >= 0.0 { 1.0 } else { -1.0 };
+        let margin = crate::judge::LIMITS.position_m;
+        if dir * (foot[axis] - t.platform_edge_m) < margin {
+            foot[axis] = t.platform_edge_m + dir * margin;
+        }
     }
 
     /// The hip, knee and foot of `leg` in the world from the sines of its angles.

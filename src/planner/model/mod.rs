@@ -214,8 +214,9 @@ impl JumpProblem {
         if task.dz_m != 0.0 && plane != MotionPlane::Yaw {
             // The start feet stand on the start floor and the landing feet on the platform, so
             // the edge must lie beyond the leading start feet and short of the trailing landing
-            // feet. The foot offsets only move start feet back from the edge, and the landing
-            // posture puts the feet where the stand posture does.
+            // feet. The start feet are where the stand leaves them, and the landing posture
+            // puts the feet where the stand posture does (moved further onto the platform where
+            // that is within the judge's position limit of the edge, `keep_off_the_edge`).
             let along = |v: &Vector3<f64>| match plane {
                 MotionPlane::Sagittal => v[0],
                 _ => v[1],

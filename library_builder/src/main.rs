@@ -1130,7 +1130,7 @@ struct PlanArgs {
     verify: bool,
     /// Write the plan DE found instead of refining it against the closed loop. By default a plan
     /// that does not land in the simulator is aimed by its touchdown error and proved again, up to
-    /// 4 times (docs/controller.md, "Refinement"), and the best proved plan is written.
+    /// 6 times (docs/controller.md, "Refinement"), and the best proved plan is written.
     #[arg(long)]
     no_refine: bool,
     /// Simulator world the jump is for (YAML, sim/worlds/): its ground friction is the plan's

@@ -25,8 +25,10 @@ use cheetah_jump::robot::RobotDescription;
 use cheetah_jump::trajectory::Trajectory;
 use cheetah_sim::World;
 
-/// Refinement iterations at most after the first proof.
-pub const MAX_REFINE_ITERATIONS: usize = 4;
+/// Refinement iterations at most after the first proof. A flip's touchdown attitude moves by
+/// 0.1-0.3 rad between aimed steps near its target, so more steps give the near misses more
+/// tries: at 6 the flips landed 63 of 67 in the survey, at 4 58 (docs/controller.md).
+pub const MAX_REFINE_ITERATIONS: usize = 6;
 /// The warm-started DE of a refinement step: population, generations, and the spread of the
 /// initial population around the last design (fraction of each variable's range).
 const REFINE_POPULATION: usize = 40;

@@ -120,6 +120,11 @@ pub enum TrajectoryError {
 }
 
 impl Trajectory {
+    /// Time of the last frame, s (0 for a trajectory without frames).
+    pub fn duration_s(&self) -> f64 {
+        self.frames.len().saturating_sub(1) as f64 * self.dt_s
+    }
+
     /// For a plan with held stance feet, the trunk axis (0 x, 1 y, 2 z) of the motion's rotation
     /// and the inertia about it, kg m^2, that phase `phase` turns the trunk against
     /// (`held_feet_inertia_kg_m2`); `None` for a rigid body's plan and outside the stance.
@@ -278,7 +283,7 @@ impl Trajectory {
             ));
         }
         let pt = &self.phase_times;
-        let last_t = (self.frames.len() - 1) as f64 * self.dt_s;
+        let last_t = self.duration_s();
         let times = [
             ("four_feet_end_s", pt.four_feet_end_s),
             ("takeoff_s", pt.takeoff_s),

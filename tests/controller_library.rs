@@ -7,7 +7,6 @@
 //! while the worker plans leaves the robot standing and its late answer unplayed. The library's
 //! one entry is a front jump of 0.3 m planned here (seed 1), as the allocation test plans it.
 mod controller_common;
-use cheetah_jump::controller::Playable;
 use cheetah_jump::controller::{
     Detail, FaultCode, JumpRequest, Reply, RequestMotion, StateId, TrajectoryRef,
 };

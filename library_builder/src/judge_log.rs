@@ -12,8 +12,7 @@ use std::path::Path;
 /// Reads the run and judges it against `traj`. `events`: the node's `--json` lines (its `end`
 /// line gives the final state and the fault count, its first `fault` state line the reason).
 pub fn judge_log(traj: &Trajectory, log: &Path, events: &Path) -> anyhow::Result<Verdict> {
-    let duration_s = traj.frames.len().saturating_sub(1) as f64 * traj.dt_s;
-    let (samples, jump_start) = read_log(log, duration_s)?;
+    let (samples, jump_start) = read_log(log, traj.duration_s())?;
     let text = std::fs::read_to_string(events)
         .with_context(|| format!("--events {}", events.display()))?;
     let mut facts = RunFacts {

@@ -233,7 +233,7 @@ fn unit_quat(q: &[f64; 4]) -> UnitQuaternion<f64> {
 /// The planner's trajectory file (validated by `Trajectory::load`: finite, frames at k dt).
 impl Playable for Trajectory {
     fn duration_s(&self) -> f64 {
-        self.frames.len().saturating_sub(1) as f64 * self.dt_s
+        Trajectory::duration_s(self)
     }
 
     fn sample(&self, t_s: f64, out: &mut PlaybackSample) {

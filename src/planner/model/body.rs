@@ -688,6 +688,15 @@ mod tests {
     use crate::planner::task::{MotionKind, Takeoff, Task};
     use crate::robot::RobotDescription;
 
+    /// The paper's desk: a 0.5 m front jump onto a 27 cm platform whose edge is 0.3 m ahead.
+    fn desk_27cm() -> Task {
+        let mut desk = Task::new(MotionKind::FrontJump);
+        desk.dx_m = Some(0.5);
+        desk.dz_m = Some(0.27);
+        desk.platform_edge_m = Some(0.3);
+        desk
+    }
+
     #[test]
     fn flight_time_at_the_apex_is_the_rise_time() {
         // Takeoff speeds that put the apex exactly at the landing height analytically; in floats
@@ -758,10 +767,7 @@ mod tests {
     #[test]
     fn the_all_feet_push_meets_its_takeoff_values_and_lands_on_target() {
         let robot = RobotDescription::builtin("mini-cheetah-paper").unwrap();
-        let mut desk = Task::new(MotionKind::FrontJump);
-        desk.dx_m = Some(0.5);
-        desk.dz_m = Some(0.27);
-        desk.platform_edge_m = Some(0.3);
+        let mut desk = desk_27cm();
         desk.takeoff = Some(Takeoff::AllFeet);
         let mut side = Task::new(MotionKind::RightJump);
         side.dy_m = Some(-0.2);
@@ -921,10 +927,7 @@ mod tests {
     #[test]
     fn landing_feet_keep_the_position_limit_from_a_platform_edge() {
         let robot = RobotDescription::builtin("mini-cheetah-paper").unwrap();
-        let mut desk = Task::new(MotionKind::FrontJump);
-        desk.dx_m = Some(0.5);
-        desk.dz_m = Some(0.27);
-        desk.platform_edge_m = Some(0.3);
+        let desk = desk_27cm();
         let flat = Task {
             dz_m: None,
             platform_edge_m: None,

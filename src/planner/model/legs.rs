@@ -391,18 +391,17 @@ impl JumpProblem {
     /// (edge 0.3 m, CoM landing 0.5 m ahead) came down 2 mm from the edge, slid off it and left
     /// the robot resting pitched 0.33 rad across the edge.
     fn keep_off_the_edge(&self, foot: &mut Vector3<f64>) {
-        let t = &self.task;
-        if t.dz_m == 0.0 {
+        let (Some(axis), true) = (self.plane.travel_axis(), self.task.dz_m != 0.0) else {
             return;
-        }
-        let axis = match self.plane {
-            MotionPlane::Lateral => 1,
-            _ => 0,
         };
-        let dir = if t.travel_m() >= 0.0 { 1.0 } else { -1.0 };
         let margin = crate::judge::LIMITS.position_m;
-        if dir * (foot[axis] - t.platform_edge_m) < margin {
-            foot[axis] = t.platform_edge_m + dir * margin;
+        if self.beyond_edge_m(foot[axis]) < margin {
+            let dir = if self.task.travel_m() >= 0.0 {
+                1.0
+            } else {
+                -1.0
+            };
+            foot[axis] = self.task.platform_edge_m + dir * margin;
         }
     }
 

@@ -352,19 +352,20 @@ impl JumpProblem {
         }
     }
 
+    /// How far travel coordinate `s` lies beyond the platform's edge in the direction of travel,
+    /// m (negative: short of it, over the start floor).
+    #[inline]
+    pub fn beyond_edge_m(&self, s: f64) -> f64 {
+        let t = &self.task;
+        let dir = if t.travel_m() >= 0.0 { 1.0 } else { -1.0 };
+        dir * (s - t.platform_edge_m)
+    }
+
     /// Height of the ground under a point at travel coordinate `s` (the platform of `dz`).
     #[inline]
     pub fn ground_height(&self, s: f64) -> f64 {
         let t = &self.task;
-        if t.dz_m == 0.0 {
-            return 0.0;
-        }
-        let beyond = if t.travel_m() >= 0.0 {
-            s >= t.platform_edge_m
-        } else {
-            s <= t.platform_edge_m
-        };
-        if beyond {
+        if t.dz_m != 0.0 && self.beyond_edge_m(s) >= 0.0 {
             t.dz_m
         } else {
             0.0

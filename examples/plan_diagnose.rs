@@ -1,7 +1,8 @@
 //! Prints, for one design vector of one task, every 2 ms sample of the planner's model as CSV:
 //! phase, CoM, angle, and per computed leg the joint angles, rates, torques and the joint heights
 //! above the local floor. A tool for finding where and why a design breaks a constraint level
-//! (the planner's JSON output carries the best design, not the sample where it fails):
+//! (the planner's JSON output carries the best design, not the sample where it fails). On stderr,
+//! the design's phase times and takeoff state, then every level's violation and worst excess:
 //!
 //!     cargo run --release --example plan_diagnose -- --task task.yaml --design 0.3,0.2,...
 use std::path::PathBuf;
@@ -9,7 +10,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 
-use cheetah_jump::planner::model::{JumpProblem, Plan, Sample, Walker};
+use cheetah_jump::planner::model::{JumpProblem, Level, Plan, Sample, Walker, N_LEVELS};
 use cheetah_jump::planner::task::Task;
 use cheetah_jump::robot::description::RobotDescription;
 
@@ -55,6 +56,21 @@ fn main() -> Result<()> {
         "t1 {:.4} t2 {:.4} t3 {:.4} takeoff s {:.4} z {:.4} vs {:.4} vz {:.4} theta {:.4} omega {:.4}",
         plan.t1, plan.t2, plan.t3, plan.s_to, plan.z_to, plan.vs_to, plan.vz_to, plan.th_to, plan.om_to
     );
+    let mut scratch = cheetah_jump::planner::de::Objective::new_scratch(&problem);
+    let mut eval = cheetah_jump::planner::de::Evaluation::default();
+    let mut worst = [0.0; N_LEVELS];
+    problem.evaluate_detailed(&a.design, &mut scratch, false, &mut eval, &mut worst);
+    for level in Level::ALL {
+        let i = level.index();
+        eprintln!(
+            "level {i} {}: violation {:.4} worst {:.4} {}",
+            level.name(),
+            eval.violation[i],
+            worst[i],
+            level.unit()
+        );
+    }
+    eprintln!("energy {:.3} J", eval.energy_j);
     let mut walker = Walker {
         q_prev: problem.q_start,
         swing: Default::default(),

@@ -1138,9 +1138,10 @@ struct PlanArgs {
     /// friction 0.5].
     #[arg(long, value_name = "FILE")]
     world: Option<PathBuf>,
-    /// Fitness: priority-first, priority-sum, flat, deb.
-    #[arg(long, default_value = "priority-sum")]
-    fitness: FitnessKind,
+    /// Fitness: priority-first, priority-sum (the paper's hierarchy), flat, deb (Deb's
+    /// feasibility rules; docs/optimizer.md, "Which fitness plans") [default: priority-sum].
+    #[arg(long)]
+    fitness: Option<FitnessKind>,
     /// DE strategy: rand1bin, best1bin, current-to-best1bin, jde.
     #[arg(long, default_value = "jde")]
     strategy: Strategy,
@@ -1186,13 +1187,14 @@ fn plan(a: PlanArgs) -> anyhow::Result<Exit> {
     };
     // Seeds a.seed, a.seed + 1, ...: the first plan that is feasible, confirmed by the checker and
     // (with --verify) lands in the closed loop is kept; if none is, the last one tried.
+    let defaults = planner_de_settings(a.seed);
     let settings = DeSettings {
         strategy: a.strategy,
-        fitness: a.fitness,
+        fitness: a.fitness.unwrap_or(defaults.fitness),
         population: a.population,
         max_generations: a.generations,
         time_budget: a.time_budget.map(Duration::from_secs_f64),
-        ..planner_de_settings(a.seed)
+        ..defaults
     };
     let config = cheetah_jump::controller::ControllerConfig::default();
     let proof = pipeline::Proof {
@@ -1297,7 +1299,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<Exit> {
             "seeds_tried": tried,
             "verify": proof,
             "refinement": refinement,
-            "fitness": a.fitness.name(),
+            "fitness": settings.fitness.name(),
             "highest_level_reached": first_bad.unwrap_or(N_LEVELS),
             "highest_level_name": first_bad.map(level_name).unwrap_or("all met"),
             "n_levels": N_LEVELS,

@@ -154,7 +154,8 @@ pub fn plan_task(
             ..settings.clone()
         };
         let planned = plan::plan(robot, task, &settings)?;
-        let outcome = prove(robot, planned, proof, seed).with_context(|| format!("seed {seed}"))?;
+        let outcome =
+            prove(robot, planned, proof, &settings).with_context(|| format!("seed {seed}"))?;
         let run = last.insert(SeedRun {
             seed,
             outcome,
@@ -167,11 +168,13 @@ pub fn plan_task(
     Ok(last)
 }
 
+/// Checks and proves a planned run; `settings` are the DE settings it was planned with (the
+/// refinement's DE runs with them: the same seed, strategy and fitness).
 fn prove(
     robot: &RobotDescription,
     planned: Planned,
     proof: Option<&Proof>,
-    seed: u64,
+    settings: &DeSettings,
 ) -> anyhow::Result<Outcome> {
     if !planned.result.feasible() {
         return Ok(Outcome {
@@ -211,7 +214,7 @@ fn prove(
         &planned.result.best_x,
         (traj, report, verdict),
         p,
-        seed,
+        settings,
     )?;
     let (traj, report, verdict) = kept;
     Ok(Outcome {
@@ -329,7 +332,7 @@ fn refine(
     x0: &[f64],
     first: Proved,
     proof: &Proof,
-    seed: u64,
+    settings: &DeSettings,
 ) -> anyhow::Result<(Proved, Refinement)> {
     let step = |aim: Aim, feasible: bool, v: Option<&Verdict>| RefineStep {
         aim,
@@ -384,14 +387,17 @@ fn refine(
                 found = Some((tried, aimed, x.clone()));
                 break;
             }
+            // The plan's own settings (seed, strategy, fitness), with the refinement's population,
+            // generations and warm start, and no time budget of its own.
             let settings = DeSettings {
                 population: REFINE_POPULATION,
                 max_generations: REFINE_GENERATIONS,
+                time_budget: None,
                 warm_start: Some(WarmStart {
                     centre: x.clone(),
                     spread: REFINE_SPREAD,
                 }),
-                ..cheetah_jump::planner::constraints::planner_de_settings(seed)
+                ..settings.clone()
             };
             let anchored = Anchored {
                 problem: &aimed,

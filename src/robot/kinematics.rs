@@ -114,23 +114,16 @@ fn unwrap_near(x: f64, reference: f64) -> f64 {
     x + 2.0 * PI * ((reference - x) / (2.0 * PI)).round()
 }
 
-/// Wraps an angle to (-pi, pi]. The IK's angles are differences of two atan2 values, within
-/// (-2 pi, 2 pi], so one shift suffices; the general case (fmod) is kept for anything else.
+/// The sine, cosine and argument in (-pi, pi] of the complex number x + i y (0 when it is 0).
 #[inline]
-fn wrap_pi(x: f64) -> f64 {
-    if x > PI && x <= 3.0 * PI {
-        x - 2.0 * PI
-    } else if x <= -PI && x > -3.0 * PI {
-        x + 2.0 * PI
-    } else if x > -PI && x <= PI {
-        x
+fn unit_arg(x: f64, y: f64) -> (f64, f64, f64) {
+    let n = (x * x + y * y).sqrt();
+    if n > 0.0 {
+        let q = y.atan2(x);
+        // atan2 gives -pi only for y = -0 with x < 0: the same point as +pi.
+        (y / n, x / n, if q == -PI { PI } else { q })
     } else {
-        let y = x.rem_euclid(2.0 * PI);
-        if y > PI {
-            y - 2.0 * PI
-        } else {
-            y
-        }
+        (0.0, 1.0, 0.0)
     }
 }
 
@@ -273,14 +266,23 @@ impl LegKinematics {
 
     /// Both in-plane solutions (ab/ad angle and leg-plane depth `a`) for the two branches
     /// `a >= 0` (`below = true`, the foot below the hip in the leg plane) and `a <= 0`, then the
-    /// elbow. Shared by [`Self::inverse_kinematics`] and [`Self::inverse_kinematics_near`].
+    /// elbow, with the sines and cosines of the solution. Shared by [`Self::inverse_kinematics`]
+    /// and [`Self::inverse_kinematics_near`].
+    ///
+    /// Each angle is the argument of one complex product (a difference of two angles is the
+    /// angle of one number times the other's conjugate), so one `atan2` gives it and the same
+    /// product, normalised, gives its sine and cosine: three `atan2` and no `sin_cos` for the
+    /// angles and [`LegTrig`] together, against five `atan2` and four `sin_cos` when each
+    /// difference took two and the sines were computed from the angles again (the planner's
+    /// fitness does this at every stance sample: 13-16 % fewer instructions for a whole DE run,
+    /// `docs/benchmarks.md`, "Plan time with refinement").
     fn ik_branch(
         &self,
         leg: usize,
         p: &Vector3<f64>,
         knee: KneeDirection,
         below: bool,
-    ) -> Result<Vector3<f64>, IkError> {
+    ) -> Result<(Vector3<f64>, LegTrig), IkError> {
         if leg >= NUM_LEGS {
             return Err(IkError::BadLeg { leg });
         }
@@ -307,8 +309,9 @@ impl LegKinematics {
             });
         };
         let a = if below { a_sq.sqrt() } else { -a_sq.sqrt() };
-        // The foot is R_x(q0) (b, l, -a): q0 turns (l, -a) onto (p_y, p_z).
-        let q0 = wrap_pi(p[2].atan2(p[1]) - (-a).atan2(l));
+        // The foot is R_x(q0) (b, l, -a): q0 turns (l, -a) onto (p_y, p_z), the argument of
+        // (p_y + i p_z)(l + i a).
+        let (s0, c0, q0) = unit_arg(p[1] * l - p[2] * a, p[1] * a + p[2] * l);
         // Planar two-link problem in the leg plane: (b, a) = e^{i q1} (l2 + l3 e^{i q2}).
         let b = p[0];
         let (l2, l3) = (self.l2_m, self.l3_m);
@@ -328,17 +331,27 @@ impl LegKinematics {
                 reach_max_m,
             });
         }
-        let half = one_minus_c
-            .max(0.0)
-            .sqrt()
-            .atan2(one_plus_c.max(0.0).sqrt());
-        let q2 = match knee {
-            KneeDirection::Backward => 2.0 * half,
-            KneeDirection::Forward => -2.0 * half,
+        // q2 = 2 h with tan h = sqrt(u / w); sin q2 = 2 sqrt(u w) / (u + w) and cos q2 =
+        // (w - u) / (u + w), where u + w = 2 but for rounding and the clamp.
+        let (u, w) = (one_minus_c.max(0.0), one_plus_c.max(0.0));
+        let elbow = match knee {
+            KneeDirection::Backward => 1.0,
+            KneeDirection::Forward => -1.0,
         };
-        let (s2, c2) = q2.sin_cos();
-        let q1 = wrap_pi(b.atan2(a) - (l3 * s2).atan2(l2 + l3 * c2));
-        Ok(Vector3::new(q0, q1, q2))
+        let q2 = elbow * 2.0 * u.sqrt().atan2(w.sqrt());
+        let (s2, c2) = (elbow * 2.0 * (u * w).sqrt() / (u + w), (w - u) / (u + w));
+        // q1 = arg(a + i b) - arg(l2 + l3 e^{i q2}): the argument of (a + i b)(x2 - i y2).
+        let (x2, y2) = (l2 + l3 * c2, l3 * s2);
+        let (s1, c1, q1) = unit_arg(a * x2 + b * y2, b * x2 - a * y2);
+        let trig = LegTrig {
+            s0,
+            c0,
+            s1,
+            c1,
+            s12: s1 * c2 + c1 * s2,
+            c12: c1 * c2 - s1 * s2,
+        };
+        Ok((Vector3::new(q0, q1, q2), trig))
     }
 
     /// Closed-form inverse kinematics: the joint angles (rad) that put the foot at `foot_pos_hip`.
@@ -353,6 +366,17 @@ impl LegKinematics {
         foot_pos_hip: &Vector3<f64>,
         knee: KneeDirection,
     ) -> Result<Vector3<f64>, IkError> {
+        self.inverse_kinematics_trig(leg, foot_pos_hip, knee)
+            .map(|(q, _)| q)
+    }
+
+    /// [`Self::inverse_kinematics`] with the sines and cosines of the solution.
+    pub fn inverse_kinematics_trig(
+        &self,
+        leg: usize,
+        foot_pos_hip: &Vector3<f64>,
+        knee: KneeDirection,
+    ) -> Result<(Vector3<f64>, LegTrig), IkError> {
         self.ik_branch(leg, foot_pos_hip, knee, true)
     }
 
@@ -365,26 +389,38 @@ impl LegKinematics {
         foot_pos_hip: &Vector3<f64>,
         q_ref: &Vector3<f64>,
     ) -> Result<Vector3<f64>, IkError> {
+        self.inverse_kinematics_near_trig(leg, foot_pos_hip, q_ref)
+            .map(|(q, _)| q)
+    }
+
+    /// [`Self::inverse_kinematics_near`] with the sines and cosines of the solution.
+    pub fn inverse_kinematics_near_trig(
+        &self,
+        leg: usize,
+        foot_pos_hip: &Vector3<f64>,
+        q_ref: &Vector3<f64>,
+    ) -> Result<(Vector3<f64>, LegTrig), IkError> {
         if !q_ref.iter().all(|x| x.is_finite()) {
             return Err(IkError::NonFinite { leg });
         }
-        let mut best: Option<(f64, Vector3<f64>)> = None;
+        let mut best: Option<(f64, Vector3<f64>, LegTrig)> = None;
         for below in [true, false] {
             for knee in [KneeDirection::Backward, KneeDirection::Forward] {
-                let q = self.ik_branch(leg, foot_pos_hip, knee, below)?;
+                let (q, trig) = self.ik_branch(leg, foot_pos_hip, knee, below)?;
                 let q = Vector3::new(
                     unwrap_near(q[0], q_ref[0]),
                     unwrap_near(q[1], q_ref[1]),
                     unwrap_near(q[2], q_ref[2]),
                 );
                 let cost = (q - q_ref).norm_squared();
-                if best.is_none_or(|(c, _)| cost < c) {
-                    best = Some((cost, q));
+                if best.is_none_or(|(c, _, _)| cost < c) {
+                    best = Some((cost, q, trig));
                 }
             }
         }
         // The loop ran at least once without error, so `best` is set.
-        best.map(|(_, q)| q).ok_or(IkError::NonFinite { leg })
+        best.map(|(_, q, trig)| (q, trig))
+            .ok_or(IkError::NonFinite { leg })
     }
 
     /// Joint torques (N m) that make the foot push on the environment with `foot_force_hip` (N,
@@ -453,17 +489,6 @@ mod tests {
 
     fn kin() -> LegKinematics {
         LegKinematics::new(&RobotDescription::builtin("mini-cheetah").unwrap())
-    }
-
-    #[test]
-    fn wrap_pi_wraps() {
-        for k in -6..=6 {
-            for x in [-PI, -3.0, -1.0, 0.0, 0.5, 3.0, PI] {
-                let y = wrap_pi(x + 2.0 * PI * k as f64);
-                assert!(y > -PI && y <= PI, "{x} {k} -> {y}");
-                assert!((y.sin() - x.sin()).abs() < 1e-12 && (y.cos() - x.cos()).abs() < 1e-12);
-            }
-        }
     }
 
     #[test]
@@ -657,6 +682,34 @@ mod tests {
             let p = k.foot_pos_hip(leg, &q);
             let back = k.inverse_kinematics_near(leg, &p, &(q + Vector3::from(d))).unwrap();
             prop_assert!((back - q).amax() < 1e-9, "leg {} q {} -> {}", leg, q, back);
+        }
+
+        /// The sines and cosines the IK returns with its angles are those of the angles, on
+        /// every branch the near IK may pick (the planner uses them for the Jacobian and the
+        /// joint positions instead of computing them again), and the angles stay in (-pi, pi].
+        #[test]
+        fn ik_trig_is_the_trig_of_its_angles(x in -0.45..0.45f64, y in -0.45..0.45f64,
+                                             z in -0.45..0.45f64, leg in 0usize..4,
+                                             r in prop::array::uniform3(-7.0..7.0f64)) {
+            let k = kin();
+            let p = Vector3::new(x, y, z);
+            let same = |q: &Vector3<f64>, tr: &LegTrig| {
+                let want = LegTrig::new(q);
+                [(tr.s0, want.s0), (tr.c0, want.c0), (tr.s1, want.s1), (tr.c1, want.c1),
+                 (tr.s12, want.s12), (tr.c12, want.c12)]
+                    .iter()
+                    .all(|(got, want)| (got - want).abs() < 1e-12)
+            };
+            for knee in [KneeDirection::Backward, KneeDirection::Forward] {
+                if let Ok((q, tr)) = k.inverse_kinematics_trig(leg, &p, knee) {
+                    prop_assert!(same(&q, &tr), "leg {} p {} q {}", leg, p, q);
+                    prop_assert!(q[0] > -PI && q[0] <= PI && q[1] > -PI && q[1] <= PI);
+                    prop_assert!((k.foot_pos_hip_trig(leg, &tr) - p).amax() < 1e-9);
+                }
+            }
+            if let Ok((q, tr)) = k.inverse_kinematics_near_trig(leg, &p, &Vector3::from(r)) {
+                prop_assert!(same(&q, &tr), "leg {} p {} near {:?}: q {}", leg, p, r, q);
+            }
         }
 
         #[test]

@@ -300,16 +300,15 @@ impl JumpProblem {
             self.task.motion.is_flip()
                 && (q[0] - q_ref[0]).abs() > crate::trajectory::MAX_FRAME_STEP_RAD
         };
-        let q = match self
+        let (q, trig) = match self
             .kin
-            .inverse_kinematics(leg, &p, KneeDirection::Backward)
+            .inverse_kinematics_trig(leg, &p, KneeDirection::Backward)
         {
-            Ok(q) if (q - q_ref).amax() < 0.5 && !abad_switch(&q) => q,
-            _ => self.kin.inverse_kinematics_near(leg, &p, q_ref).ok()?,
+            Ok((q, trig)) if (q - q_ref).amax() < 0.5 && !abad_switch(&q) => (q, trig),
+            _ => self.kin.inverse_kinematics_near_trig(leg, &p, q_ref).ok()?,
         };
-        // One Jacobian for both the rates and the torques, and one set of sines for it and the
+        // One Jacobian for both the rates and the torques, and the IK's sines for it and the
         // joint positions.
-        let trig = LegTrig::new(&q);
         let j = self.kin.foot_jacobian_hip_trig(leg, &trig);
         let det = j.determinant();
         let scale = self.kin.l2_m * self.kin.l3_m * (self.kin.l2_m + self.kin.l3_m);

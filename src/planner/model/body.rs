@@ -682,7 +682,6 @@ pub fn flight_time(z0: f64, vz0: f64, z1: f64) -> Result<f64, f64> {
 }
 
 #[cfg(test)]
-#[cfg(test)]
 mod tests {
     use super::*;
     use crate::planner::task::{MotionKind, Takeoff, Task};

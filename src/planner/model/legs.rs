@@ -395,12 +395,7 @@ impl JumpProblem {
         };
         let margin = crate::judge::LIMITS.position_m;
         if self.beyond_edge_m(foot[axis]) < margin {
-            let dir = if self.task.travel_m() >= 0.0 {
-                1.0
-            } else {
-                -1.0
-            };
-            foot[axis] = self.task.platform_edge_m + dir * margin;
+            foot[axis] = self.task.platform_edge_m + self.travel_sign() * margin;
         }
     }
 

@@ -352,13 +352,21 @@ impl JumpProblem {
         }
     }
 
+    /// The sense of travel along the travel axis: 1 forward (or no travel), -1 backward.
+    #[inline]
+    pub fn travel_sign(&self) -> f64 {
+        if self.task.travel_m() >= 0.0 {
+            1.0
+        } else {
+            -1.0
+        }
+    }
+
     /// How far travel coordinate `s` lies beyond the platform's edge in the direction of travel,
     /// m (negative: short of it, over the start floor).
     #[inline]
     pub fn beyond_edge_m(&self, s: f64) -> f64 {
-        let t = &self.task;
-        let dir = if t.travel_m() >= 0.0 { 1.0 } else { -1.0 };
-        dir * (s - t.platform_edge_m)
+        self.travel_sign() * (s - self.task.platform_edge_m)
     }
 
     /// Height of the ground under a point at travel coordinate `s` (the platform of `dz`).

@@ -38,6 +38,14 @@ pub const LIMITS: LandingLimits = LandingLimits {
 /// Refinement aims inside it; the udpm tests hold to landing the entries proved inside it.
 pub const WIRE_MARGIN: f64 = 0.5;
 
+/// The shortest time with every foot unloaded that counts as the jump's flight, s (10 control
+/// ticks; the shortest planned flight, a 0.3 m front jump's, is about 75 ms). A push planned to
+/// start near the feet's minimum force can unload them for a few milliseconds (the paper
+/// robot's seed-5 front flip, for 4 ms at 6 ms into the push, with the flip's stiff ab/ad): that
+/// hop is not the flight, and judging its end as the touchdown would read the whole flip as
+/// missing.
+pub const MIN_FLIGHT_S: f64 = 0.02;
+
 impl LandingLimits {
     /// The larger of the touchdown errors over their limits (infinite for a missing error).
     pub fn worst_fraction(
@@ -119,7 +127,8 @@ pub struct Verdict {
     /// Time of the sample the controller saw when it entered the jump (the run's clock, s): the
     /// start every figure below is measured from.
     pub jump_start_s: Option<f64>,
-    /// Simulated trunk displacement at touchdown (x, y) from the jump's start, m.
+    /// Simulated trunk displacement at touchdown (x, y) from the jump's start, m, in the start's
+    /// heading frame (x forward).
     pub touchdown_displacement_m: Option<[f64; 2]>,
     pub touchdown_error_m: Option<f64>,
     /// Target rotation about the motion's axis, rad, and the simulated one at touchdown (the world
@@ -141,7 +150,7 @@ pub struct Verdict {
     pub tilt_at_end_rad: f64,
     pub speed_at_end_m_s: f64,
     pub rate_at_end_rad_s: f64,
-    /// Trunk displacement (x, y) from the jump's start at the end, m.
+    /// Trunk displacement (x, y) from the jump's start at the end, m, in the start's heading frame.
     pub rest_displacement_m: Option<[f64; 2]>,
     pub collisions_after_jump_start: usize,
     pub rejected_commands: usize,
@@ -171,6 +180,22 @@ pub fn target_turn(traj: &Trajectory) -> Rotation3<f64> {
         Some(a) => Rotation3::from_axis_angle(&a, traj.target().1),
         None => Rotation3::identity(),
     }
+}
+
+/// The jump's flight in `run`: the sample indices of its lift-off (the first with every foot
+/// unloaded) and of its touchdown (the first loaded again), for the first such interval that
+/// lasts at least [`MIN_FLIGHT_S`].
+fn flight(run: &[TruthSample]) -> Option<(usize, usize)> {
+    let mut from = 0;
+    while let Some(l) = run[from..].iter().position(|s| s.foot_load_n <= 0.0) {
+        let l = from + l;
+        let td = l + run[l..].iter().position(|s| s.foot_load_n > 0.0)?;
+        if run[td].t_s - run[l].t_s >= MIN_FLIGHT_S {
+            return Some((l, td));
+        }
+        from = td;
+    }
+    None
 }
 
 /// `value` is at most `limit`; a NaN is not.
@@ -228,26 +253,26 @@ pub fn judge(traj: &Trajectory, samples: &[TruthSample], facts: &RunFacts) -> Ve
     let run = &samples[j0..];
     let start = &run[0];
     v.jump_start_s = Some(start.t_s);
-    let axis = Vector3::from(traj.rotation_axis_world);
+    // The controller plays the plan turned to the heading it measures at the jump's start (a
+    // plan's x is the robot's forward), so the run is judged in that frame: the displacements
+    // turned back by the start's heading, the rotation axis turned with it.
+    let forward = start.rot_world_body * Vector3::x();
+    let heading = Rotation3::from_axis_angle(&Vector3::z_axis(), forward.y.atan2(forward.x));
+    let in_start_frame = |d: Vector3<f64>| heading.inverse() * d;
+    let axis = heading * Vector3::from(traj.rotation_axis_world);
     v.apex_m = run.iter().map(|s| s.pos_world_m.z).reduce(f64::max);
     v.rest_displacement_m = last.map(|s| {
-        let d = s.pos_world_m - start.pos_world_m;
+        let d = in_start_frame(s.pos_world_m - start.pos_world_m);
         [d.x, d.y]
     });
-    let lift = run.iter().position(|s| s.foot_load_n <= 0.0);
-    let touchdown = lift.and_then(|l| {
-        run[l..]
-            .iter()
-            .position(|s| s.foot_load_n > 0.0)
-            .map(|d| (l, l + d))
-    });
+    let touchdown = flight(run);
     match touchdown {
-        None => v
-            .problems
-            .push("the robot never left the ground and came down".into()),
+        None => v.problems.push(format!(
+            "the robot never left the ground for {MIN_FLIGHT_S} s and came down"
+        )),
         Some((l, td)) => {
             let s = &run[td];
-            let disp = s.pos_world_m - start.pos_world_m;
+            let disp = in_start_frame(s.pos_world_m - start.pos_world_m);
             let err =
                 ((disp[0] - planned_disp[0]).powi(2) + (disp[1] - planned_disp[1]).powi(2)).sqrt();
             let sim_turn = start.rot_world_body.inverse() * s.rot_world_body;

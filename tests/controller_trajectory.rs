@@ -344,8 +344,9 @@ fn a_held_feet_plan_names_its_stance_inertia_per_phase() {
 }
 
 /// While the stance feedback pushes through a stance leg, the leg's joint PD is
-/// `jump_stance_gains`; in the planned flight every leg keeps `jump_gains`, and a sideways plan
-/// keeps them in stance too. (The test's jumps push with all four feet to their takeoff.)
+/// `jump_stance_gains`, a front or back flip's `flip_stance_gains`; in the planned flight every
+/// leg keeps `jump_gains`, and a sideways plan keeps them in stance too. (Every plan of the test
+/// starts on all four feet; the flip lifts its first pair before the rest.)
 #[test]
 fn stance_legs_under_the_feedback_take_the_stance_gains() {
     use cheetah_jump::controller::{Gains, WireState};
@@ -353,44 +354,70 @@ fn stance_legs_under_the_feedback_take_the_stance_gains() {
     let cfg = ControllerConfig {
         jump_gains: Gains::uniform(10.0, 1.0),
         jump_stance_gains: Gains::uniform(7.0, 0.3),
+        flip_stance_gains: Gains::uniform(9.0, 0.6),
         ..ControllerConfig::default()
+    };
+    let planned = |task: &Task| {
+        let p = plan::plan(&robot(), task, &planner_de_settings(1)).unwrap();
+        assert!(p.result.feasible(), "{:?}", task.motion);
+        p.problem
+            .trajectory(&p.result.best_x, p.result.best_eval.energy_j)
+            .unwrap()
     };
     let mut left = Task::new(MotionKind::LeftJump);
     left.dy_m = Some(0.2);
-    let p = plan::plan(&robot(), &left, &planner_de_settings(1)).unwrap();
-    assert!(p.result.feasible());
-    let sideways = p
-        .problem
-        .trajectory(&p.result.best_x, p.result.best_eval.energy_j)
-        .unwrap();
-    for (traj, stance_gains) in [(front_jump().clone(), (7.0, 0.3)), (sideways, (10.0, 1.0))] {
+    let sideways = planned(&left);
+    let flip = planned(&Task::new(MotionKind::FrontFlip));
+    for (traj, stance_gains) in [
+        (front_jump().clone(), (7.0, 0.3)),
+        (sideways, (10.0, 1.0)),
+        (flip, (9.0, 0.6)),
+    ] {
         assert!(traj.frames[0].contact.iter().all(|&c| c));
-        let mut rig = Rig::new(cfg.clone(), Some(traj));
+        let mut rig = Rig::new(cfg.clone(), Some(traj.clone()));
         rig.run_until(StateId::Stand, 5.0);
         rig.request(1, RequestMotion::Loaded);
         rig.run_until(StateId::Jump, 3.0);
+        let entered_s = rig.input.t_s;
+        // Whether `leg` stands in the plan at `t_s` after the jump's start.
+        let stands = |leg: usize, t_s: f64| {
+            let mut s = PlaybackSample::default();
+            traj.sample(t_s, &mut s);
+            s.contact[leg]
+        };
         let (mut stance, mut flight) = (0, 0);
         while rig.state() == StateId::Jump {
             let cmd = rig.out.command;
-            let want = match rig.out.status.wire_state {
-                WireState::Flight => {
-                    flight += 1;
-                    (10.0, 1.0)
+            let t = rig.input.t_s - entered_s;
+            for leg in 0..4 {
+                let want = match rig.out.status.wire_state {
+                    WireState::Flight => {
+                        flight += 1;
+                        (10.0, 1.0)
+                    }
+                    // A leg that lifts before the others (a flip's first pair) swings on the
+                    // jump gains; the tick next to its lift-off is left out.
+                    _ if stands(leg, t - rig.dt_s) != stands(leg, t + rig.dt_s) => continue,
+                    _ if !stands(leg, t) => (10.0, 1.0),
+                    _ => {
+                        stance += 1;
+                        stance_gains
+                    }
+                };
+                for i in leg * 3..leg * 3 + 3 {
+                    let got = (cmd.kp_joint_n_m_rad[i], cmd.kd_joint_n_m_s_rad[i]);
+                    assert_eq!(
+                        got, want,
+                        "joint {i} at {t} s in {:?}",
+                        rig.out.status.wire_state
+                    );
                 }
-                _ => {
-                    stance += 1;
-                    stance_gains
-                }
-            };
-            for i in 0..12 {
-                let got = (cmd.kp_joint_n_m_rad[i], cmd.kd_joint_n_m_s_rad[i]);
-                assert_eq!(got, want, "joint {i} in {:?}", rig.out.status.wire_state);
             }
             rig.tick();
         }
         assert!(
-            stance > 50 && flight > 50,
-            "{stance} stance and {flight} flight ticks"
+            stance > 200 && flight > 200,
+            "{stance} stance and {flight} flight leg ticks"
         );
     }
 }

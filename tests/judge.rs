@@ -1,6 +1,7 @@
 //! The one judge of "landed" on synthetic runs whose answers are known: a hop that lands exactly on
-//! its target, one that lands long, one that does not turn although a flip was asked for, one that
-//! never jumps, one that is still moving at the end and one with a fault; and the wire margin of a proof.
+//! its target, one that lands long, one whose feet unload for a moment before the flight, one that
+//! does not turn although a flip was asked for, the same flip facing another way, one that never
+//! jumps, one that is still moving at the end and one with a fault; and the wire margin of a proof.
 use cheetah_jump::judge::{judge, RunFacts, TruthSample, LIMITS, WIRE_MARGIN};
 use cheetah_jump::planner::model::Phase;
 use cheetah_jump::planner::task::{MotionKind, Task};
@@ -156,6 +157,63 @@ fn a_hop_past_the_limit_does_not_land_and_says_why() {
         )
         .landed
     );
+}
+
+#[test]
+fn a_few_unloaded_milliseconds_in_the_push_are_not_the_flight() {
+    use cheetah_jump::judge::MIN_FLIGHT_S;
+    let p = plan(MotionKind::FrontJump, 0.3, 0.0);
+    // The feet unload for a moment early in the push (sample 60, 20 ms after the jump's start):
+    // the flight is still the 0.3 s one, and the touchdown its end.
+    let hop = |ticks: usize| {
+        let mut r = run(0.3, 0.0, 0.0);
+        for s in &mut r[60..60 + ticks] {
+            s.foot_load_n = 0.0;
+        }
+        judge(&p, &r, &facts())
+    };
+    let brief = ((MIN_FLIGHT_S / DT).round() as usize) - 1;
+    let v = hop(brief);
+    assert!(v.landed, "{:?}", v.problems);
+    assert!((v.flight_s.unwrap() - 0.298).abs() < 1e-9, "{v:?}");
+    // Unloaded for as long as the shortest flight, it is the flight: the robot came down where
+    // it started, 0.3 m short.
+    let v = hop(brief + 2);
+    assert!(!v.landed);
+    assert!((v.touchdown_error_m.unwrap() - 0.3).abs() < 1e-9, "{v:?}");
+}
+
+#[test]
+fn a_run_is_judged_in_its_start_heading_frame() {
+    // The same back flip run with the robot facing 1.2 rad left, and facing backwards: the
+    // controller plays the plan turned to the heading at the start, so the verdict is the same.
+    let two_pi = std::f64::consts::TAU;
+    let flip = plan(MotionKind::BackFlip, -0.2, -two_pi);
+    let straight = judge(&flip, &run(-0.2, -two_pi, 0.0), &facts());
+    assert!(straight.landed, "{:?}", straight.problems);
+    for yaw in [1.2, std::f64::consts::PI] {
+        let turn = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw);
+        let p0 = run(-0.2, -two_pi, 0.0)[50].pos_world_m;
+        let turned: Vec<TruthSample> = run(-0.2, -two_pi, 0.0)
+            .into_iter()
+            .map(|s| TruthSample {
+                pos_world_m: p0 + turn * (s.pos_world_m - p0),
+                vel_world_m_s: turn * s.vel_world_m_s,
+                rot_world_body: turn * s.rot_world_body,
+                omega_world_rad_s: turn * s.omega_world_rad_s,
+                ..s
+            })
+            .collect();
+        let v = judge(&flip, &turned, &facts());
+        assert!(v.landed, "yaw {yaw}: {:?}", v.problems);
+        let close = |a: Option<f64>, b: Option<f64>| (a.unwrap() - b.unwrap()).abs() < 1e-9;
+        assert!(
+            close(v.touchdown_error_m, straight.touchdown_error_m)
+                && close(v.rotation_error_rad, straight.rotation_error_rad)
+                && close(v.touchdown_rotation_rad, straight.touchdown_rotation_rad),
+            "yaw {yaw}: {v:?} against {straight:?}"
+        );
+    }
 }
 
 #[test]

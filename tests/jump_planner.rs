@@ -161,16 +161,15 @@ fn srb_replay_lands(problem: &JumpProblem, x: &[f64], robot: &RobotDescription) 
 // docs/benchmarks.md (the back flip is the hardest: it is not feasible for every seed).
 
 /// Ground friction of a floor whose planning cone is the paper's mu = 0.7 (rubber feet on a mat):
-/// the back flips, the window and the flip over the box are planned for it. On the default world's
-/// 0.5 (cone 0.4) the planner finds no back flip on seeds 1-10 of either robot, and those tasks
-/// are infeasible on the seeds below (`jump-library survey`, docs/controller.md); these tests keep
-/// the planner's reach on the paper's floor under test.
+/// a back flip, the window and the flip over the box are planned for it. On the default world's
+/// 0.5 (cone 0.4) the window and the box flip are infeasible on seeds 1-10 of both robots
+/// (`jump-library survey`, docs/controller.md); these tests keep the planner's reach on the
+/// paper's floor under test.
 const PAPER_FLOOR_FRICTION: f64 = 0.7 / cheetah_jump::planner::task::FRICTION_MARGIN;
 
 /// `name` planned with upstream's lumped inertia diag(0.07, 0.26, 0.242) instead of the multibody's
-/// composite one: on the composite model (0.073, 0.258, 0.297 for mini-cheetah) the mini-cheetah
-/// back flip and the flip over the box find no feasible design on seeds 1-10 (docs/formulation.md,
-/// section 9); these tests keep the machinery of those plans under test.
+/// composite one (0.073, 0.258, 0.297 for mini-cheetah): these tests keep the machinery of
+/// upstream's model under test.
 fn lumped_inertia(name: &str) -> RobotDescription {
     let mut r = RobotDescription::builtin(name).unwrap();
     r.srb.inertia_body_diag_kg_m2 = Some([0.07, 0.26, 0.242]);
@@ -240,6 +239,17 @@ fn back_flip() {
         &RobotDescription::builtin("mini-cheetah-paper").unwrap(),
         on_paper_floor(Task::new(MotionKind::BackFlip)),
         1..=10,
+    );
+}
+
+/// `mini-cheetah`'s back flip on the default floor: the hierarchy's first run stops at the
+/// knees' clearance on every seed, and the restart under Deb's rules finds it
+/// (`planner::plan::RESTART_FITNESS`).
+#[test]
+fn mini_cheetah_back_flip_on_the_default_floor() {
+    assert_eq!(
+        plan_and_check("mini-cheetah", Task::new(MotionKind::BackFlip), 1),
+        Takeoff::LastPair
     );
 }
 

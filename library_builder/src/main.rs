@@ -1242,7 +1242,12 @@ fn plan(a: PlanArgs) -> anyhow::Result<Exit> {
         proof,
         refinement,
     } = outcome;
-    let (problem, result, attempts) = (planned.problem, planned.result, planned.attempts);
+    let (problem, result, attempts, fitness) = (
+        planned.problem,
+        planned.result,
+        planned.attempts,
+        planned.fitness,
+    );
     let motion = problem.task.motion;
     let out = a
         .out
@@ -1286,7 +1291,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<Exit> {
         let attempts_json: Vec<_> = attempts
             .iter()
             .map(|t| {
-                serde_json::json!({"takeoff": t.takeoff.name(), "population": t.population, "feasible": t.feasible,
+                serde_json::json!({"takeoff": t.takeoff.name(), "population": t.population, "fitness": t.fitness.name(), "feasible": t.feasible,
                     "first_violated_level": t.first_violated,
                     "evaluations": t.evaluations, "wall_time_s": t.wall_time.as_secs_f64()})
             })
@@ -1299,7 +1304,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<Exit> {
             "seeds_tried": tried,
             "verify": proof,
             "refinement": refinement,
-            "fitness": settings.fitness.name(),
+            "fitness": fitness.name(),
             "highest_level_reached": first_bad.unwrap_or(N_LEVELS),
             "highest_level_name": first_bad.map(level_name).unwrap_or("all met"),
             "n_levels": N_LEVELS,

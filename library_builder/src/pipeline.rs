@@ -169,7 +169,9 @@ pub fn plan_task(
 }
 
 /// Checks and proves a planned run; `settings` are the DE settings it was planned with (the
-/// refinement's DE runs with them: the same seed, strategy and fitness).
+/// refinement's DE runs with them: the same seed, strategy and fitness, the first run's also for
+/// a design the restart found under `plan::RESTART_FITNESS`: the refinement starts next to a
+/// feasible design, where the hierarchy and Deb's rules rank alike).
 fn prove(
     robot: &RobotDescription,
     planned: Planned,

@@ -85,6 +85,13 @@ pub struct ControllerConfig {
     /// hip or knee rate error is the body's, which the feedback wrench corrects, and a rate gain
     /// turns it into a force against the push (docs/controller.md, "Stance feedback").
     pub jump_stance_gains: Gains,
+    /// The same for a front or back flip. Its ab/ad, a joint the plan holds still (out of the
+    /// flip's plane), is held stiff: the two legs of a pair splaying apart against each other is
+    /// an internal force the body feedback cannot see (no net force or moment), and at the soft
+    /// gain a back flip's rear legs splayed 0.14 rad near lift-off, their feet slid 3 cm outward
+    /// and the push left 7 % of the planned momentum behind (docs/controller.md, "Stance
+    /// feedback").
+    pub flip_stance_gains: Gains,
     /// Touchdown detection: feet needed, foot height above z = 0 (m), planned flight before it
     /// is armed (s).
     pub contact_min_feet: u8,
@@ -154,6 +161,10 @@ impl Default for ControllerConfig {
             dat_gains: Gains::uniform(10.0, 1.0),
             jump_stance_gains: Gains {
                 kp: [10.0; 3],
+                kd: [1.0, 0.0, 0.0],
+            },
+            flip_stance_gains: Gains {
+                kp: [80.0, 10.0, 10.0],
                 kd: [1.0, 0.0, 0.0],
             },
             contact_min_feet: 2,
@@ -277,6 +288,7 @@ impl ControllerConfig {
             ("jump_gains", &self.jump_gains),
             ("dat_gains", &self.dat_gains),
             ("jump_stance_gains", &self.jump_stance_gains),
+            ("flip_stance_gains", &self.flip_stance_gains),
             ("landing_gains", &self.landing_gains),
         ] {
             for v in g.kp.iter().chain(&g.kd) {

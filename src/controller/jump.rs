@@ -9,8 +9,9 @@
 //! `jump_stance_gains` then (by default no rate gain on the hip and knee: a stance leg's joints
 //! move with the body, and a rate gain on them pushed against the push: the paper robot's seed-1
 //! spin lost the load of a diagonal pair 14 ms before lift-off with the jump gains' 1 N m s/rad),
-//! except in a sideways plan, which keeps `jump_gains` (its side flips landed 1 of 36 without the
-//! rate gain, 8 with it: docs/controller.md). Leaves to landing at the
+//! `flip_stance_gains` in a front or back flip (its ab/ad held stiff: the splay of a pair's legs
+//! is a force the feedback wrench cannot see), and in a sideways plan `jump_gains` (its side
+//! flips landed 1 of 36 without the rate gain, 8 with it: docs/controller.md). Leaves to landing at the
 //! trajectory's end, or earlier on touchdown: after at least `min_flight_s` of planned flight (in
 //! all, so a late touchdown during the plan's landing phase counts), at least `contact_min_feet`
 //! feet down (`contact::feet_down`: near the landing ground and loaded). The safety checks stay on:
@@ -160,12 +161,11 @@ impl Jump {
             return;
         }
         // The stance legs push under force control from here on (module text); a sideways push
-        // keeps the jump gains.
-        let sideways = ctx.playable.is_some_and(|p| p.sideways());
-        let g = if sideways {
-            &ctx.cfg.jump_gains
-        } else {
-            &ctx.cfg.jump_stance_gains
+        // keeps the jump gains, a front or back flip holds its ab/ad stiff.
+        let g = match ctx.playable {
+            Some(p) if p.sideways() => &ctx.cfg.jump_gains,
+            Some(p) if p.sagittal_flip() => &ctx.cfg.flip_stance_gains,
+            _ => &ctx.cfg.jump_stance_gains,
         };
         for leg in (0..NUM_LEGS).filter(|&l| contact[l]) {
             for j in 0..3 {

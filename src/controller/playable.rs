@@ -80,6 +80,10 @@ pub trait Playable: Send {
     fn sideways(&self) -> bool {
         false
     }
+    /// The plan is a front or back flip (the sagittal plane, a whole turn).
+    fn sagittal_flip(&self) -> bool {
+        false
+    }
 }
 
 /// Fractional frame index: (lower frame, upper frame, weight of the upper).
@@ -291,6 +295,14 @@ impl Playable for Trajectory {
 
     fn sideways(&self) -> bool {
         self.task.motion.plane() == crate::planner::task::MotionPlane::Lateral
+    }
+
+    fn sagittal_flip(&self) -> bool {
+        use crate::planner::task::MotionKind;
+        matches!(
+            self.task.motion,
+            MotionKind::FrontFlip | MotionKind::BackFlip
+        )
     }
 
     fn landing_ground_m(&self) -> f64 {

@@ -256,8 +256,10 @@ pub fn judge(traj: &Trajectory, samples: &[TruthSample], facts: &RunFacts) -> Ve
     // The controller plays the plan turned to the heading it measures at the jump's start (a
     // plan's x is the robot's forward), so the run is judged in that frame: the displacements
     // turned back by the start's heading, the rotation axis turned with it.
-    let forward = start.rot_world_body * Vector3::x();
-    let heading = Rotation3::from_axis_angle(&Vector3::z_axis(), forward.y.atan2(forward.x));
+    let heading = Rotation3::from_axis_angle(
+        &Vector3::z_axis(),
+        crate::robot::heading_rad(&start.rot_world_body),
+    );
     let in_start_frame = |d: Vector3<f64>| heading.inverse() * d;
     let axis = heading * Vector3::from(traj.rotation_axis_world);
     v.apex_m = run.iter().map(|s| s.pos_world_m.z).reduce(f64::max);

@@ -681,8 +681,9 @@ fn a_library_node_answers_plays_and_refuses_a_sequence_over_udpm() {
     };
     for (n, v) in &verdicts {
         let name = played_name(&run, *n).to_string();
-        if name == BACK_FLIP && *n > 1 {
-            // A flip from the stance a landing leaves: known not to land (the module's text).
+        if name == BACK_FLIP {
+            // Played fourth, from the stance the three landings before it leave: known not to
+            // land (the module's text).
             println!(
                 "request {n}: {name}, a flip after {} landings (known: issue 10, landing not asserted here; see every_jump_of_the_sequence_lands): landed = {}, {:?}",
                 n - 1,

@@ -26,7 +26,7 @@ use super::playable::PlaybackSample;
 use super::safety::AttitudeRef;
 use super::{Detail, LegCommand, StateId, TickInput};
 use crate::robot::com::centroidal_body;
-use crate::robot::NUM_LEGS;
+use crate::robot::{heading_rad, NUM_LEGS};
 use nalgebra::{Rotation3, Vector3};
 
 #[derive(Clone, Copy, Debug)]
@@ -55,13 +55,9 @@ impl Jump {
         if let Some(p) = ctx.playable {
             p.sample(0.0, &mut sample);
         }
-        let yaw = |r: &Rotation3<f64>| {
-            let x = r * Vector3::x();
-            x.y.atan2(x.x)
-        };
         let heading = Rotation3::from_axis_angle(
             &Vector3::z_axis(),
-            yaw(&ctx.rot) - yaw(&sample.rot_world_body),
+            heading_rad(&ctx.rot) - heading_rad(&sample.rot_world_body),
         );
         let anchor_world_m = sample
             .body

@@ -111,7 +111,6 @@ impl Landing {
             );
             Vector3::from(ctx.pivots_body_m[leg]) + ctx.kin.foot_pos_hip(leg, &q)
         });
-        let x = ctx.rot * Vector3::x();
         Self {
             filter: LowPass::new(
                 ctx.bounds.clamp_q(&input.leg.q_rad),
@@ -126,7 +125,7 @@ impl Landing {
             by_contact,
             feet_down,
             ground_z_m,
-            yaw_rad: x.y.atan2(x.x),
+            yaw_rad: crate::robot::heading_rad(&ctx.rot),
             balance: true,
             landing_foot_body_m,
         }

@@ -102,6 +102,15 @@ pub fn foot_vel_hip_to_world(
     com_vel_world + rot_world_body * (foot_vel_hip + omega_body.cross(foot_pos_body))
 }
 
+/// The heading of `rot_world_body`: the angle of the trunk's x axis about the world's z from the
+/// world's x, rad, in (-pi, pi] (the ZYX yaw but at gimbal lock). The controller plays a plan
+/// turned to the heading at the jump's start, and the judge measures the run in that frame.
+#[inline]
+pub fn heading_rad(rot_world_body: &Rotation3<f64>) -> f64 {
+    let x = rot_world_body * Vector3::x();
+    x.y.atan2(x.x)
+}
+
 /// R_world_body = Rz(yaw) Ry(pitch) Rx(roll) from rpy = (roll, pitch, yaw), rad.
 #[inline]
 pub fn rot_world_body_from_rpy(rpy: &Vector3<f64>) -> Rotation3<f64> {
@@ -187,6 +196,17 @@ mod tests {
             let q = quat_wxyz_from_rot_world_body(&m);
             let back = rot_world_body_from_quat_wxyz(&q).unwrap();
             assert!((back.matrix() - m.matrix()).norm() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn heading_is_the_yaw_whatever_the_pitch_and_roll() {
+        for (roll, pitch, yaw) in [(0.3, -0.4, 2.5), (-0.2, 1.2, -3.0), (0.0, -1.5, 0.7)] {
+            let r = rot_world_body_from_rpy(&Vector3::new(roll, pitch, yaw));
+            assert!(
+                (heading_rad(&r) - yaw).abs() < 1e-12,
+                "{roll} {pitch} {yaw}"
+            );
         }
     }
 

@@ -111,8 +111,9 @@ pub struct RunFacts {
     pub final_state: String,
     pub faults: u32,
     pub first_fault: Option<String>,
-    /// Knee or trunk contacts (collision events) after the jump started.
-    pub collisions_after_jump_start: usize,
+    /// Knee or trunk contacts (collision events) from the jump's start to the end of its landing
+    /// (the recovery stand after it lays the knees and trunk down on purpose).
+    pub collisions_in_jump_and_landing: usize,
     /// Commands the plant refused (non-finite values; must be 0).
     pub rejected_commands: usize,
 }
@@ -152,7 +153,8 @@ pub struct Verdict {
     pub rate_at_end_rad_s: f64,
     /// Trunk displacement (x, y) from the jump's start at the end, m, in the start's heading frame.
     pub rest_displacement_m: Option<[f64; 2]>,
-    pub collisions_after_jump_start: usize,
+    /// Knee or trunk contacts in the jump and its landing (reported, not judged).
+    pub collisions_in_jump_and_landing: usize,
     pub rejected_commands: usize,
     /// Why `landed` is false, in words (empty when it landed).
     pub problems: Vec<String>,
@@ -239,7 +241,7 @@ pub fn judge(traj: &Trajectory, samples: &[TruthSample], facts: &RunFacts) -> Ve
         speed_at_end_m_s: last.map_or(f64::INFINITY, |s| s.vel_world_m_s.norm()),
         rate_at_end_rad_s: last.map_or(f64::INFINITY, |s| s.omega_world_rad_s.norm()),
         rest_displacement_m: None,
-        collisions_after_jump_start: facts.collisions_after_jump_start,
+        collisions_in_jump_and_landing: facts.collisions_in_jump_and_landing,
         rejected_commands: facts.rejected_commands,
         problems: Vec::new(),
     };

@@ -8,6 +8,7 @@
 //! inside the namespace of scripts/test or scripts/lcm-sandbox); without one it fails
 //! when CHEETAH_REQUIRE_LCM=1 and is skipped (with the reason printed) otherwise.
 mod controller_common;
+use cheetah_jump::controller::ControllerConfig;
 use cheetah_jump::robot::rot_world_body_from_quat_wxyz;
 use cheetah_lcm::{JumpRequestLcmt, JumpStatusLcmt, Lcm, SimulatorLcmt};
 use controller_common::{build_lcm_gen_client, is_reply, sim_binary, unavailable, upstream_data};
@@ -73,6 +74,18 @@ fn wait_node(
             panic!("cheetah-jump did not finish within {limit:?}");
         }
     }
+}
+
+/// The fold of the node's default stand-up (the ramp and its hold), s: every stand-up takes it
+/// before the rise.
+fn fold_s() -> f64 {
+    let c = ControllerConfig::default();
+    c.fold_s + c.fold_hold_s
+}
+
+/// The recovery stand after a landing (the fold and the rise), s.
+fn recovery_stand_s() -> f64 {
+    fold_s() + ControllerConfig::default().stand_up_s
 }
 
 fn run(url: &str, sim_s: f64, node_s: f64, node_args: &[&str]) -> Run {
@@ -209,10 +222,11 @@ fn stand_up_hold_and_stock_backflip_in_the_simulator() {
         return;
     }
     let dat = upstream_data().join("mc_flip.dat");
+    let extra = fold_s() + recovery_stand_s();
     let r = run(
         &url(0),
-        9.0,
-        8.0,
+        9.0 + extra,
+        8.0 + extra,
         &["--dat", dat.to_str().unwrap(), "--auto-jump"],
     );
     assert_flipped_and_landed(&r, 1);
@@ -226,7 +240,7 @@ fn assert_flipped_and_landed(r: &Run, request_number: i64) {
     }
     assert_eq!(
         states(r),
-        ["stand_up", "stand", "crouch", "jump", "landing", "stand"],
+        ["stand_up", "stand", "crouch", "jump", "landing", "stand_up", "stand"],
         "state sequence"
     );
     let end = r.events.iter().find(|e| e["event"] == "end").unwrap();
@@ -354,7 +368,12 @@ fn upstreams_control_mode_9_from_an_lcm_gen_client_starts_the_back_flip() {
     if unavailable().is_some() {
         return;
     }
-    let (r, out) = run_mode_client(3, "9", 9.0, 8.0);
+    let (r, out) = run_mode_client(
+        3,
+        "9",
+        9.0 + fold_s() + recovery_stand_s(),
+        8.0 + fold_s() + recovery_stand_s(),
+    );
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "no interface_response: {text}");
     assert_eq!(
@@ -375,7 +394,7 @@ fn a_control_mode_we_do_not_have_is_answered_and_refused_with_the_reason() {
     if unavailable().is_some() {
         return;
     }
-    let (r, out) = run_mode_client(4, "4", 5.0, 4.0);
+    let (r, out) = run_mode_client(4, "4", 5.0 + fold_s(), 4.0 + fold_s());
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "no interface_response: {text}");
     assert!(
@@ -406,7 +425,7 @@ fn the_watchdog_faults_when_the_simulator_stops() {
     if unavailable().is_some() {
         return;
     }
-    let r = run(&url(1), 3.0, 5.0, &[]);
+    let r = run(&url(1), 3.0 + fold_s(), 5.0 + fold_s(), &[]);
     let s = states(&r);
     assert_eq!(&s[..3], ["stand_up", "stand", "fault"], "{s:?}");
     let fault = r
@@ -459,8 +478,8 @@ fn bad_requests_over_lcm_get_fault_replies() {
     let dat = upstream_data().join("mc_flip.dat");
     let r = run_with_requests(
         &url(2),
-        11.0,
-        10.0,
+        11.0 + fold_s(),
+        10.0 + fold_s(),
         &["--dat", dat.to_str().unwrap()],
         &requests,
     );

@@ -136,9 +136,11 @@ fn play(robot: &str, motion: &str, task_args: &[&str], test: u32) {
     })
     .unwrap();
     let sim_log = dir.join("sim.lcmlog");
-    // Controller time: passive and stand-up ~2.1 s, auto-jump delay 1 s, crouch 1.3 s, the
-    // trajectory, landing 1 s, 1.5 s standing.
-    let node_s = 4.5 + traj.phase_times.end_s + 2.5;
+    // Controller time: passive and stand-up (the fold, the rise), auto-jump delay 1 s, crouch
+    // 1.3 s, the trajectory, landing 1 s, the recovery stand, 1.5 s standing.
+    let c = cheetah_jump::controller::ControllerConfig::default();
+    let stand_up_s = c.fold_s + c.fold_hold_s + c.stand_up_s;
+    let node_s = 3.0 + stand_up_s + traj.phase_times.end_s + c.landing_s + stand_up_s + 1.5;
     let mut sim = Command::new(sim_binary().unwrap())
         .args(["--lockstep", "--robot", robot, "--lcm-url", &url])
         .arg("--world")
@@ -233,14 +235,14 @@ fn play(robot: &str, motion: &str, task_args: &[&str], test: u32) {
             .iter()
             .find(|e| e["event"] == "state" && e["state"] == "fault")
             .map(|e| e["reason"].to_string()),
-        collisions_after_jump_start: 0,
+        collisions_in_jump_and_landing: 0,
         rejected_commands: 0,
     };
     let verdict = judge(&traj, &truth, &facts);
     println!("states {states:?}; end {end}\nverdict {verdict:?}");
     assert_eq!(
         states,
-        ["stand_up", "stand", "crouch", "jump", "landing", "stand"],
+        ["stand_up", "stand", "crouch", "jump", "landing", "stand_up", "stand"],
         "state sequence"
     );
     assert!(verdict.landed, "did not land: {:?}", verdict.problems);

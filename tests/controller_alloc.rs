@@ -18,7 +18,7 @@ fn the_tick_does_not_allocate() {
     let mut ticks = 0u64;
     let mut states = [false; 7];
     for k in 0..6000 {
-        rig.tick_with(if k == 1500 {
+        rig.tick_with(if k == 2000 {
             Some(cheetah_jump::controller::JumpRequest::new(
                 1,
                 RequestMotion::BackFlip,

@@ -36,7 +36,7 @@ fn full_sequence_with_the_stock_backflip() {
         assert!((rig.out.command.q_des_rad[i] - LYING_Q[i % 3]).abs() < 1e-3);
     }
     let t = rig.run_until(StateId::Stand, 5.0);
-    rig.assert_timed(t, cfg.stand_up_s, "stand up");
+    rig.assert_timed(t, cfg.fold_s + cfg.fold_hold_s + cfg.stand_up_s, "stand up");
     rig.run_for(cfg.stand_ramp_s + 0.2);
     for i in 0..12 {
         assert!((rig.out.command.q_des_rad[i] - rig.robot.stand_q_rad[i % 3]).abs() < 1e-9);
@@ -89,8 +89,15 @@ fn full_sequence_with_the_stock_backflip() {
     ));
     assert_eq!(rig.out.command.kp_joint_n_m_rad[2], cfg.landing_gains.kp[2]);
     assert_eq!(rig.out.command.tau_ff_n_m, [0.0; 12]);
-    let t = rig.run_until(StateId::Stand, 2.0);
+    // The recovery stand: fold and stand up again, then the stand says done.
+    let t = rig.run_until(StateId::StandUp, 2.0);
     rig.assert_timed(t, cfg.landing_s, "landing");
+    let t = rig.run_until(StateId::Stand, 5.0);
+    rig.assert_timed(
+        t,
+        cfg.fold_s + cfg.fold_hold_s + cfg.stand_up_s,
+        "recovery stand",
+    );
     assert_eq!(rig.out.status.wire_state, WireState::Done);
     assert_eq!(rig.out.status.faults, 0);
     let states: Vec<StateId> = rig.history.iter().map(|h| h.1).collect();
@@ -103,15 +110,122 @@ fn full_sequence_with_the_stock_backflip() {
             StateId::Crouch,
             StateId::Jump,
             StateId::Landing,
+            StateId::StandUp,
             StateId::Stand
         ]
     );
 }
 
+/// The stand-up's fold: from the measured angles to the fold posture (clamped to the robot's
+/// limits) over `fold_s`, held with a quarter of the stand kp, then the rise from the fold
+/// posture to the stand over `stand_up_s`, with no step at either seam.
+#[test]
+fn stand_up_folds_holds_softly_then_rises_from_the_fold() {
+    // A knee beyond the limit (2.8 rad) is clamped to it.
+    let cfg = ControllerConfig {
+        fold_q_rad: [0.05, -1.1, 3.5],
+        ..Default::default()
+    };
+    let mut rig = Rig::new(cfg.clone(), Some(DatPlayback::stock(mc_flip())));
+    rig.run_until(StateId::StandUp, 2.0);
+    let t0 = rig.input.t_s;
+    let fold: [f64; 3] = [0.05, -1.1, rig.robot.joints.q_max_rad[2]];
+    let mut last = rig.out.command.q_des_rad;
+    let (mut saw_hold, mut saw_rise) = (false, false);
+    while rig.state() == StateId::StandUp {
+        rig.tick();
+        let t = rig.input.t_s - t0;
+        let c = &rig.out.command;
+        // A cosine ramp moves a joint at most pi/2 (range / duration) a second.
+        for (i, (q, q_last)) in c.q_des_rad.iter().zip(&last).enumerate() {
+            assert!((q - q_last).abs() < 0.05, "a step at {t:.3} s, joint {i}");
+        }
+        last = c.q_des_rad;
+        if rig.state() != StateId::StandUp {
+            break;
+        }
+        if t > cfg.fold_s + 0.01 && t < cfg.fold_s + cfg.fold_hold_s - 0.01 {
+            saw_hold = true;
+            for i in 0..12 {
+                assert!(
+                    (c.q_des_rad[i] - fold[i % 3]).abs() < 1e-9,
+                    "hold joint {i}"
+                );
+                assert_eq!(c.kp_joint_n_m_rad[i], 0.25 * cfg.stand_gains.kp[i % 3]);
+            }
+            assert_eq!(c.tau_ff_n_m, [0.0; 12], "no weight on folded legs");
+        }
+        if t > cfg.fold_s + cfg.fold_hold_s + 0.01 {
+            saw_rise = true;
+            assert_eq!(c.kp_joint_n_m_rad[1], cfg.stand_gains.kp[1]);
+        }
+    }
+    assert!(saw_hold && saw_rise);
+    assert_eq!(rig.state(), StateId::Stand);
+    rig.assert_timed(
+        rig.input.t_s - t0,
+        cfg.fold_s + cfg.fold_hold_s + cfg.stand_up_s,
+        "stand up",
+    );
+}
+
+/// `fold_s: 0` rises straight from the measured angles; `recovery_stand_after_landing: false`
+/// goes from the landing straight to the stand, which says done.
+#[test]
+fn without_the_fold_the_stand_up_rises_from_where_the_legs_are_and_a_landing_goes_to_stand() {
+    let cfg = ControllerConfig {
+        fold_s: 0.0,
+        recovery_stand_after_landing: false,
+        ..Default::default()
+    };
+    let mut rig = Rig::new(cfg.clone(), Some(DatPlayback::stock(mc_flip())));
+    rig.run_until(StateId::StandUp, 2.0);
+    let t = rig.run_until(StateId::Stand, 5.0);
+    rig.assert_timed(t, cfg.stand_up_s, "stand up without a fold");
+    rig.run_for(cfg.stand_ramp_s + 0.2);
+    rig.request(1, RequestMotion::BackFlip);
+    rig.run_until(StateId::Landing, 5.0);
+    let t = rig.run_until(StateId::Stand, 2.0);
+    rig.assert_timed(t, cfg.landing_s, "landing");
+    assert_eq!(rig.out.status.wire_state, WireState::Done);
+    let states: Vec<StateId> = rig.history.iter().map(|h| h.1).collect();
+    assert_eq!(
+        &states[states.len() - 2..],
+        [StateId::Landing, StateId::Stand]
+    );
+}
+
+/// A request while the recovery stand folds and rises is refused as not ready, naming the state.
+#[test]
+fn a_request_during_the_recovery_stand_is_refused() {
+    let mut rig = Rig::flip();
+    rig.run_until(StateId::Stand, 5.0);
+    rig.run_for(0.6);
+    rig.request(1, RequestMotion::BackFlip);
+    rig.run_until(StateId::Landing, 5.0);
+    rig.run_until(StateId::StandUp, 2.0);
+    rig.run_for(0.5);
+    let out = *rig.request(2, RequestMotion::BackFlip);
+    let reply = out.reply.expect("a reply");
+    assert!(!reply.accepted);
+    assert_eq!(reply.code, FaultCode::Busy);
+    assert!(
+        matches!(
+            reply.detail,
+            Detail::NotReady {
+                state: StateId::StandUp
+            }
+        ),
+        "{}",
+        reply.detail
+    );
+    assert_eq!(out.status.state, StateId::StandUp);
+}
+
 #[test]
 fn touchdown_detection_switches_to_landing_early() {
     let mut rig = Rig::flip();
-    rig.run_until(StateId::Stand, 3.0);
+    rig.run_until(StateId::Stand, 5.0);
     rig.request(1, RequestMotion::Loaded);
     rig.run_until(StateId::Jump, 3.0);
     // Float through the planned flight, then put the feet on the ground 0.55 s into the jump.
@@ -161,7 +275,7 @@ fn landing_filter_matches_the_first_order_step_response() {
 fn landing_state_command_follows_the_analytic_response() {
     // A `.dat` plan lands by the filter alone (the balance controller needs the plan's body).
     let mut rig = Rig::flip();
-    rig.run_until(StateId::Stand, 3.0);
+    rig.run_until(StateId::Stand, 5.0);
     rig.request(1, RequestMotion::BackFlip);
     rig.run_until(StateId::Landing, 3.0);
     let cfg = ControllerConfig::default();
@@ -185,7 +299,7 @@ fn landing_state_command_follows_the_analytic_response() {
 #[test]
 fn nan_input_is_a_zero_torque_fault_that_times_out_to_passive() {
     let mut rig = Rig::flip();
-    rig.run_until(StateId::Stand, 3.0);
+    rig.run_until(StateId::Stand, 5.0);
     rig.input.leg.qd_rad_s[4] = f64::NAN;
     rig.track = false;
     rig.tick();
@@ -239,7 +353,7 @@ fn bad_quaternion_and_nan_time_are_faults_too() {
 #[test]
 fn stale_leg_data_in_stand_is_a_damping_fault() {
     let mut rig = Rig::flip();
-    rig.run_until(StateId::Stand, 3.0);
+    rig.run_until(StateId::Stand, 5.0);
     let cfg = ControllerConfig::default();
     rig.input.leg_age_s = cfg.leg_stale_s * 0.9;
     rig.tick();
@@ -270,7 +384,7 @@ fn stale_leg_data_in_stand_is_a_damping_fault() {
 #[test]
 fn stale_estimate_during_the_jump_is_a_fault() {
     let mut rig = Rig::flip();
-    rig.run_until(StateId::Stand, 3.0);
+    rig.run_until(StateId::Stand, 5.0);
     rig.request(1, RequestMotion::BackFlip);
     rig.run_until(StateId::Jump, 3.0);
     rig.run_for(0.1);
@@ -284,7 +398,7 @@ fn stale_estimate_during_the_jump_is_a_fault() {
 fn attitude_follows_the_planned_flip_but_trips_off_it() {
     // The rig feeds the planned attitude during the jump: a full back flip and no fault.
     let mut rig = Rig::flip();
-    rig.run_until(StateId::Stand, 3.0);
+    rig.run_until(StateId::Stand, 5.0);
     rig.request(1, RequestMotion::BackFlip);
     rig.run_until(StateId::Jump, 3.0);
     rig.run_for(0.55);
@@ -304,7 +418,7 @@ fn attitude_follows_the_planned_flip_but_trips_off_it() {
     }
     // Standing tilted beyond the limit is a fault; within it is not.
     let mut rig = Rig::flip();
-    rig.run_until(StateId::Stand, 3.0);
+    rig.run_until(StateId::Stand, 5.0);
     let lim = ControllerConfig::default().tilt_limit_rad;
     rig.attitude = Some(Rotation3::from_axis_angle(&Vector3::x_axis(), 0.9 * lim));
     rig.run_for(0.1);
@@ -322,7 +436,7 @@ fn attitude_follows_the_planned_flip_but_trips_off_it() {
 #[test]
 fn joint_far_outside_its_limits_is_a_fault() {
     let mut rig = Rig::flip();
-    rig.run_until(StateId::Stand, 3.0);
+    rig.run_until(StateId::Stand, 5.0);
     rig.track = false;
     let cfg = ControllerConfig::default();
     let hi = rig.robot.joints.q_max_rad[2];
@@ -367,7 +481,7 @@ fn requests_are_validated_and_acted_on_once() {
     let r = rig.request(1, RequestMotion::BackFlip).reply.unwrap();
     assert!(!r.accepted);
     assert_eq!(r.code, FaultCode::Busy);
-    rig.run_until(StateId::Stand, 3.0);
+    rig.run_until(StateId::Stand, 5.0);
     // The same number again is ignored (acted on once), even now that it could be accepted.
     assert!(rig.request(1, RequestMotion::BackFlip).reply.is_none());
     let r = rig.request(2, RequestMotion::Unknown(9)).reply.unwrap();
@@ -411,7 +525,7 @@ fn requests_are_validated_and_acted_on_once() {
     assert_eq!(rig.state(), StateId::Stand);
     // No trajectory loaded at all.
     let mut rig = Rig::new(ControllerConfig::default(), None::<DatPlayback>);
-    rig.run_until(StateId::Stand, 3.0);
+    rig.run_until(StateId::Stand, 5.0);
     let r = rig.request(1, RequestMotion::Loaded).reply.unwrap();
     assert_eq!(
         (r.code, r.detail),
@@ -671,7 +785,7 @@ fn stands_up_from_a_collapsed_pose_beyond_the_joint_limits() {
         (rig.out.command.q_des_rad[2] - 3.43).abs() < 1e-3,
         "no step at the start"
     );
-    rig.run_until(StateId::Stand, 3.0);
+    rig.run_until(StateId::Stand, 5.0);
     assert_eq!(rig.out.status.faults, 0);
     // Once standing, the limits hold again.
     rig.track = false;

@@ -70,8 +70,12 @@ impl Playable for Hop {
 
 /// A rig at the jump's first tick, the body in the air until `airborne_s` after the jump's start.
 fn jumping(airborne_s: f64) -> Rig {
-    let mut rig = Rig::new(ControllerConfig::default(), Some(Hop::new()));
-    rig.run_until(StateId::Stand, 3.0);
+    jumping_with(ControllerConfig::default(), airborne_s)
+}
+
+fn jumping_with(cfg: ControllerConfig, airborne_s: f64) -> Rig {
+    let mut rig = Rig::new(cfg, Some(Hop::new()));
+    rig.run_until(StateId::Stand, 5.0);
     rig.request(1, RequestMotion::Loaded);
     rig.run_until(StateId::Jump, 3.0);
     rig.airborne_until_s = Some(airborne_s);
@@ -138,9 +142,21 @@ fn a_body_that_lands_rolled_gets_the_feet_of_its_raised_side_down() {
     assert_eq!(feet_down, 4, "the raised side's feet did not come down");
 }
 
+/// What follows a landing starts at the measured angles, not at the landing's targets (the
+/// balance controller holds the feet down by force, so its joint targets are not where the legs
+/// are): the recovery stand's fold by default, the stand without it.
 #[test]
 fn the_stand_after_a_landing_ramps_from_the_measured_angles() {
-    let mut rig = jumping(0.4);
+    for (recovery, next) in [(true, StateId::StandUp), (false, StateId::Stand)] {
+        let cfg = ControllerConfig {
+            recovery_stand_after_landing: recovery,
+            ..Default::default()
+        };
+        starts_at_the_measured_angles(jumping_with(cfg, 0.4), next);
+    }
+}
+
+fn starts_at_the_measured_angles(mut rig: Rig, next: StateId) {
     play_jump(&mut rig, None);
     // The legs are not where the landing commands them: the knees 0.1 rad more bent.
     rig.track = false;
@@ -149,13 +165,13 @@ fn the_stand_after_a_landing_ramps_from_the_measured_angles() {
         rig.input.leg.q_rad = std::array::from_fn(|i| c[i] + if i % 3 == 2 { 0.1 } else { 0.0 });
         rig.tick();
     }
-    assert_eq!(rig.state(), StateId::Stand);
+    assert_eq!(rig.state(), next);
     let measured = rig.input.leg.q_rad;
     let first = rig.out.command.q_des_rad;
     for i in 0..12 {
         assert!(
             (first[i] - measured[i]).abs() < 1e-3,
-            "joint {i}: the stand starts at {} rad, the leg is at {} rad",
+            "joint {i}: {next:?} starts at {} rad, the leg is at {} rad",
             first[i],
             measured[i]
         );

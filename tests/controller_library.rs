@@ -62,7 +62,7 @@ fn a_request_at_an_entry_plays_it() {
     );
     rig.run_until(StateId::Jump, 3.0);
     rig.run_until(StateId::Landing, 3.0);
-    rig.run_until(StateId::Stand, 3.0);
+    rig.run_until(StateId::Stand, 5.0);
 }
 
 #[test]

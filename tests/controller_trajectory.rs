@@ -130,7 +130,7 @@ fn a_saved_trajectory_plays_in_the_controller() {
         Some(Box::new(t.clone())),
     )
     .unwrap();
-    rig.run_until(StateId::Stand, 3.0);
+    rig.run_until(StateId::Stand, 5.0);
     assert!(
         rig.request(1, RequestMotion::BackFlip)
             .reply

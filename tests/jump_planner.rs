@@ -516,6 +516,35 @@ fn checker_catches_corrupted_trajectories() {
     }
     assert!(t.validate("stepped").is_err());
     assert!(failing(&t).contains(&"joint angle steps between frames beyond their rates"));
+    // A swing foot 5 mm above the floor 40 ms after the takeoff (the trunk lowered in that frame
+    // alone): above the floor, but under the 1 cm a swing foot keeps by then (in the first half
+    // of its swing: the spin's flight is about 0.2 s).
+    let mut t = good.clone();
+    let k = t
+        .frames
+        .iter()
+        .position(|f| f.t_s >= t.phase_times.takeoff_s + 0.04)
+        .unwrap();
+    let kin = cheetah_jump::robot::LegKinematics::new(&robot);
+    let f = &t.frames[k];
+    assert!(f.contact.iter().all(|c| !c), "in flight at {} s", f.t_s);
+    let rot = cheetah_jump::robot::rot_world_body_from_quat_wxyz(&f.quat_wxyz).unwrap();
+    let lowest = (0..4)
+        .map(|leg| {
+            let q = Vector3::new(f.q_rad[leg * 3], f.q_rad[leg * 3 + 1], f.q_rad[leg * 3 + 2]);
+            let p = Vector3::from(robot.abad_pivot_body_m(leg)) + kin.foot_pos_hip(leg, &q);
+            f.com_pos_world_m[2] + (rot * p).z
+        })
+        .fold(f64::INFINITY, f64::min);
+    assert!(lowest > 0.01, "the plan's lowest foot at {lowest} m");
+    t.frames[k].com_pos_world_m[2] -= lowest - 0.005;
+    assert!(
+        failing(&t).iter().any(
+            |n| n.starts_with("joints >= 0.05 m above ground, feet in flight above it, 0.01 m")
+        ),
+        "{:?}",
+        failing(&t)
+    );
     // A knee motoring at 95 % of its no-load speed with 10 N m: inside the torque clamp and the
     // rate limit, beyond what the battery voltage leaves (about 4.8 N m there).
     let mut t = good.clone();

@@ -14,11 +14,9 @@
 //! (`cheetah_jump::judge`) in the jump's start frame: a jump whose entry `verify` proves, with the
 //! index's errors inside the wire margin (`judge::WIRE_MARGIN`), must land over udpm too, and so
 //! must the 0.37 m plan when the two entries it lies between do; the others are printed, and
-//! `every_jump_of_the_sequence_lands` (ignored, issue 10) asserts them all. Known not to hold,
-//! and printed here instead of asserted: the back flip, which `verify` proves from the stance the
-//! stand-up leaves (its feet 2.5 cm inside the stand posture's), touches down about 0.2-0.3 rad off
-//! from the stance the three landings before it leave (docs/controller.md, "A flip after a
-//! landing"). Needs a multicast
+//! `every_jump_of_the_sequence_lands` asserts them all. The back flip, played after three
+//! landings, starts from the stance its proof started from: every landing is followed by the
+//! recovery stand (fold, stand up; docs/controller.md, "A jump after a landing"). Needs a multicast
 //! route (scripts/test or scripts/lcm-sandbox); without one it fails when CHEETAH_REQUIRE_LCM=1
 //! and is skipped (with the reason) otherwise.
 mod controller_common;
@@ -681,16 +679,9 @@ fn a_library_node_answers_plays_and_refuses_a_sequence_over_udpm() {
     };
     for (n, v) in &verdicts {
         let name = played_name(&run, *n).to_string();
-        if name == BACK_FLIP {
-            // Played fourth, from the stance the three landings before it leave: known not to
-            // land (the module's text).
-            println!(
-                "request {n}: {name}, a flip after {} landings (known: issue 10, landing not asserted here; see every_jump_of_the_sequence_lands): landed = {}, {:?}",
-                n - 1,
-                v.landed,
-                v.problems
-            );
-        } else if proved_inside_margin(&name) {
+        // The back flip too, played fourth: every landing is followed by the recovery stand, so
+        // it starts from the stance its proof started from.
+        if proved_inside_margin(&name) {
             assert!(
                 v.landed,
                 "request {n}: entry {name} lands in `jump-library verify` but not over udpm: {:?}",
@@ -725,7 +716,7 @@ fn a_library_node_answers_plays_and_refuses_a_sequence_over_udpm() {
 }
 
 #[test]
-#[ignore = "known to fail: issue 10 (the back flip, proved from the stand-up's stance, does not land from the stance the sequence's three landings leave)"]
+#[ignore = "asserts the entries proved at the edge of a limit too, where the wire's f32 and the nodes' timing can move a touchdown across it (judge::WIRE_MARGIN): run with --include-ignored"]
 fn every_jump_of_the_sequence_lands() {
     let Some(run) = run_sequence() else { return };
     let verdicts = verdicts(&run);

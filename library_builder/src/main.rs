@@ -357,13 +357,21 @@ struct VerifyArgs {
     /// the angular momentum about the motion's axis and the whole-body CoM of the plan (its
     /// trunk twist and joint motion) and of the simulated robot (N m s), and the plan's CoM
     /// velocity and the simulated whole-body CoM and its velocity, moved as the trunk columns
-    /// are to start at the plan's first CoM (m, m/s).
+    /// are to start at the plan's first CoM (m, m/s), and the jump's number (with --jumps, each
+    /// jump's rows from its own start, its columns moved to its start).
     #[arg(long, value_name = "FILE", conflicts_with = "library")]
     trace: Option<PathBuf>,
     /// Write the run as an LCM log (simulator_state every tick, jump_status on every state
     /// change; timestamps are simulator time, us) for `jump-library plot --log`.
     #[arg(long, value_name = "FILE", conflicts_with = "library")]
     log: Option<PathBuf>,
+    /// Play the jump this many times, each again from where the one before landed (the stance a
+    /// landing leaves, as a node playing a sequence of requests starts from; the first starts
+    /// from the stand-up's), and judge each; exit 0 only when every one lands. Flat-ground
+    /// tasks without obstacles only.
+    #[arg(long, value_name = "N", default_value_t = 1,
+          value_parser = clap::value_parser!(u32).range(1..=10))]
+    jumps: u32,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -395,13 +403,17 @@ fn write_trace(
         "t_s,state,plan_x_m,plan_y_m,plan_z_m,plan_rotation_rad,sim_x_m,sim_y_m,sim_z_m,\
          sim_vx_m_s,sim_vy_m_s,sim_vz_m_s,sim_rotation_rad,foot_load_n,\
          plan_ang_momentum_n_m_s,sim_ang_momentum_n_m_s,plan_vx_m_s,plan_vy_m_s,plan_vz_m_s,\
-         sim_com_x_m,sim_com_y_m,sim_com_z_m,sim_com_vx_m_s,sim_com_vy_m_s,sim_com_vz_m_s\n",
+         sim_com_x_m,sim_com_y_m,sim_com_z_m,sim_com_vx_m_s,sim_com_vy_m_s,sim_com_vz_m_s,jump\n",
     );
-    if let Some(j0) = run.states.iter().position(|s| *s == StateId::Jump) {
-        let j0 = j0.saturating_sub(1);
+    for (jump, &j0) in run.jump_starts.iter().enumerate() {
+        let j1 = run
+            .jump_starts
+            .get(jump + 1)
+            .copied()
+            .unwrap_or(run.samples.len());
         let s0 = &run.samples[j0];
         let mut turned = 0.0;
-        for (k, s) in run.samples[j0..].iter().enumerate() {
+        for (k, s) in run.samples[j0..j1].iter().enumerate() {
             if k > 0 {
                 let a = &run.samples[j0 + k - 1];
                 turned +=
@@ -424,7 +436,7 @@ fn write_trace(
             writeln!(
                 csv,
                 "{t:.4},{},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.4},{:.4},{:.4},{:.5},{:.2},{:.4},{:.4},\
-                 {:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.4},{:.4},{:.4}",
+                 {:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.4},{:.4},{:.4},{}",
                 run.states[j0 + k].name(),
                 f.com_pos_world_m[0],
                 f.com_pos_world_m[1],
@@ -448,7 +460,8 @@ fn write_trace(
                 c.z,
                 com_vel.x,
                 com_vel.y,
-                com_vel.z
+                com_vel.z,
+                jump + 1
             )?;
         }
     }
@@ -555,26 +568,51 @@ fn verify_cmd(a: VerifyArgs) -> anyhow::Result<Exit> {
     let robot =
         RobotDescription::resolve(&robot_name).with_context(|| format!("--robot {robot_name}"))?;
     let world = load_world(a.world.as_deref(), Some(&traj.task))?;
-    let run = verify::verify(
+    let run = verify::verify_jumps(
         &traj,
         &robot,
         &world,
         config,
         !a.no_ff_compensation,
         a.log.as_deref(),
-    )?;
+        a.jumps as usize,
+    )
+    .context("--jumps")?;
     if let Some(path) = &a.trace {
         write_trace(path, &traj, &robot, &run)?;
     }
     let [p50, p99, max] = run.tick_percentiles_us(&[]);
     let [j50, j99, jmax] = run.tick_percentiles_us(&[StateId::Jump, StateId::Landing]);
-    let r = run.verdict;
+    let all_landed = run.all_landed();
     if a.json {
-        let mut v = serde_json::to_value(&r)?;
+        let mut v = serde_json::to_value(&run.verdict)?;
         v["tick_compute_us"] = serde_json::json!({"p50": p50, "p99": p99, "max": max,
             "jump_and_landing": {"p50": j50, "p99": j99, "max": jmax}});
+        v["repeats"] = serde_json::to_value(&run.repeats)?;
+        v["all_landed"] = all_landed.into();
         writeln!(std::io::stdout().lock(), "{v}")?;
-    } else {
+        return Ok(if all_landed {
+            Exit::Success
+        } else {
+            Exit::NotLanded
+        });
+    }
+    if a.jumps > 1 && run.repeats.len() + 1 < a.jumps as usize {
+        println!(
+            "played {} of {} jumps: a jump that does not end standing is not played again",
+            run.repeats.len() + 1,
+            a.jumps
+        );
+    }
+    for (i, r) in std::iter::once(&run.verdict)
+        .chain(&run.repeats)
+        .enumerate()
+    {
+        let label = if a.jumps > 1 {
+            format!("{} (jump {})", path.display(), i + 1)
+        } else {
+            path.display().to_string()
+        };
         let f2 =
             |v: Option<[f64; 2]>| v.map_or("-".into(), |v| format!("({:+.3}, {:+.3})", v[0], v[1]));
         let f1 = |v: Option<f64>, u: &str| v.map_or("-".into(), |v| format!("{v:.3} {u}"));
@@ -582,7 +620,7 @@ fn verify_cmd(a: VerifyArgs) -> anyhow::Result<Exit> {
             "{}: touchdown {} m against the planned ({:+.3}, {:+.3}) m: error {}, rotation error {}; \
              rotation {} (target {:+.3} rad); flight {} (planned {:.3} s); ended in {}, {} fault(s), \
              tilt {:.3} rad, {:.3} m/s at the end; {}",
-            path.display(),
+            label,
             f2(r.touchdown_displacement_m),
             r.planned_displacement_m[0],
             r.planned_displacement_m[1],
@@ -603,7 +641,7 @@ fn verify_cmd(a: VerifyArgs) -> anyhow::Result<Exit> {
             }
         );
     }
-    Ok(if r.landed {
+    Ok(if all_landed {
         Exit::Success
     } else {
         Exit::NotLanded

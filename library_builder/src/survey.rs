@@ -56,6 +56,9 @@ pub struct Row {
     pub feasible: bool,
     pub checker_passed: Option<bool>,
     pub landed: bool,
+    /// A landed plan on flat ground played again from where it landed (`verify --jumps 2`):
+    /// landed both times. None: not landed, or a task with a platform or obstacles.
+    pub landed_again: Option<bool>,
     pub takeoff: String,
     pub energy_j: Option<f64>,
     /// Planning, proof and refinement, s.
@@ -73,6 +76,8 @@ pub struct Count {
     pub seeds: usize,
     pub feasible: usize,
     pub landed: usize,
+    /// Landed plans that landed again when played a second time from their landing (flat tasks).
+    pub landed_again: Option<usize>,
     pub median_touchdown_error_m: Option<f64>,
     pub median_rotation_error_rad: Option<f64>,
     pub median_plan_wall_time_s: Option<f64>,
@@ -138,6 +143,7 @@ pub fn survey(
                     seeds: 0,
                     feasible: 0,
                     landed: 0,
+                    landed_again: None,
                     median_touchdown_error_m: None,
                     median_rotation_error_rad: None,
                     median_plan_wall_time_s: None,
@@ -145,6 +151,10 @@ pub fn survey(
                 });
                 continue;
             }
+            // A task on flat ground is played twice too: a node plays a sequence of requests.
+            let flat = task.dz_m.unwrap_or(0.0) == 0.0
+                && task.ground_obstacles.is_empty()
+                && task.aerial_obstacles.is_empty();
             let proof = Proof {
                 world: &world,
                 config,
@@ -161,6 +171,22 @@ pub fn survey(
                 Some(&proof),
                 |run| {
                     let (seed, o, wall) = (run.seed, &run.outcome, run.wall_time_s);
+                    let landed = o.accepted() && o.proof.is_some();
+                    let landed_again = match &o.checked {
+                        Some((traj, _)) if landed && flat => Some(
+                            crate::verify::verify_jumps(
+                                traj,
+                                robot,
+                                &world,
+                                config.clone(),
+                                true,
+                                None,
+                                2,
+                            )?
+                            .all_landed(),
+                        ),
+                        _ => None,
+                    };
                     let row = Row {
                         robot: robot.name.clone(),
                         task: name.clone(),
@@ -168,7 +194,8 @@ pub fn survey(
                         seed,
                         feasible: o.feasible(),
                         checker_passed: o.checked.as_ref().map(|(_, r)| r.passed()),
-                        landed: o.accepted() && o.proof.is_some(),
+                        landed,
+                        landed_again,
                         takeoff: o.planned.problem.task.takeoff.name().to_string(),
                         energy_j: o.feasible().then_some(o.planned.result.best_eval.energy_j),
                         plan_wall_time_s: wall,
@@ -181,7 +208,11 @@ pub fn survey(
                             robot.name,
                             match (row.feasible, row.landed) {
                                 (false, _) => "no feasible plan".to_string(),
-                                (true, true) => "landed".to_string(),
+                                (true, true) => match row.landed_again {
+                                    Some(true) => "landed, and again from its landing".to_string(),
+                                    Some(false) => "landed, NOT again from its landing".to_string(),
+                                    None => "landed".to_string(),
+                                },
                                 (true, false) => format!(
                                     "NOT LANDED: {}",
                                     row.verdict
@@ -207,6 +238,12 @@ pub fn survey(
                 seeds: these.len(),
                 feasible: these.iter().filter(|r| r.feasible).count(),
                 landed: these.iter().filter(|r| r.landed).count(),
+                landed_again: flat.then(|| {
+                    these
+                        .iter()
+                        .filter(|r| r.landed_again == Some(true))
+                        .count()
+                }),
                 median_touchdown_error_m: median(
                     verdicts().filter_map(|v| v.touchdown_error_m).collect(),
                 ),
@@ -221,11 +258,18 @@ pub fn survey(
     }
     let feasible: usize = counts.iter().map(|c| c.feasible).sum();
     let landed: usize = counts.iter().map(|c| c.landed).sum();
+    let landed_again: usize = counts.iter().filter_map(|c| c.landed_again).sum();
+    let flat_landed: usize = counts
+        .iter()
+        .filter(|c| c.landed_again.is_some())
+        .map(|c| c.landed)
+        .sum();
     let mut out = std::io::stdout().lock();
     if json {
         let obj = serde_json::json!({
             "limits": cheetah_jump::judge::LIMITS,
             "runs": rows.len(), "feasible": feasible, "landed": landed,
+            "landed_again": landed_again, "flat_landed": flat_landed,
             "counts": counts, "rows": rows,
         });
         writeln!(out, "{obj}")?;
@@ -233,11 +277,12 @@ pub fn survey(
         let f = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |v| format!("{v:.p$}"));
         writeln!(
             out,
-            "{:<20} {:<18} {:>8} {:>7} {:>14} {:>16} {:>12}",
+            "{:<20} {:<18} {:>8} {:>7} {:>7} {:>14} {:>16} {:>12}",
             "robot",
             "task",
             "feasible",
             "landed",
+            "again",
             "median err m",
             "median rot rad",
             "median plan s"
@@ -245,13 +290,15 @@ pub fn survey(
         for c in &counts {
             writeln!(
                 out,
-                "{:<20} {:<18} {:>5}/{:<2} {:>4}/{:<2} {:>14} {:>16} {:>12}",
+                "{:<20} {:<18} {:>5}/{:<2} {:>4}/{:<2} {:>7} {:>14} {:>16} {:>12}",
                 c.robot,
                 c.task,
                 c.feasible,
                 c.seeds,
                 c.landed,
                 c.feasible,
+                c.landed_again
+                    .map_or("-".to_string(), |n| format!("{n}/{}", c.landed)),
                 f(c.median_touchdown_error_m, 3),
                 f(c.median_rotation_error_rad, 3),
                 f(c.median_plan_wall_time_s, 2)
@@ -263,6 +310,10 @@ pub fn survey(
             rows.len(),
             cheetah_jump::judge::LIMITS.position_m,
             cheetah_jump::judge::LIMITS.attitude_rad
+        )?;
+        writeln!(
+            out,
+            "{landed_again} of the {flat_landed} landed on flat ground landed again, played a second time from their landing (again)"
         )?;
     }
     Ok(crate::exit::Exit::Success)

@@ -33,9 +33,16 @@ pub const CROUCH_LIMIT_S: f64 = 5.0;
 
 /// One closed-loop run: the judge's verdict and the ground truth it rests on.
 pub struct VerifyRun {
+    /// The first jump's verdict.
     pub verdict: Verdict,
+    /// The verdicts of the jumps played again, each from where the one before it landed
+    /// (`jumps - 1` of them; fewer when a jump before did not end standing).
+    pub repeats: Vec<Verdict>,
     /// One sample per control tick from the start of the run.
     pub samples: Vec<TruthSample>,
+    /// Per jump played, the index of the sample the controller saw when it entered the jump (the
+    /// start the judge measures from).
+    pub jump_starts: Vec<usize>,
     /// The controller's state at each sample.
     pub states: Vec<StateId>,
     /// Compute time of each control tick (`Controller::tick` alone), us.
@@ -51,6 +58,11 @@ pub struct VerifyRun {
 }
 
 impl VerifyRun {
+    /// Every jump of the run landed (the first and each one played again).
+    pub fn all_landed(&self) -> bool {
+        self.verdict.landed && self.repeats.iter().all(|v| v.landed)
+    }
+
     /// Median, 99th percentile and largest tick compute time, us, of the ticks the controller
     /// ended in one of `states` (all ticks when empty).
     pub fn tick_percentiles_us(&self, states: &[StateId]) -> [f64; 3] {
@@ -78,15 +90,48 @@ pub fn verify(
     traj: &Trajectory,
     robot: &RobotDescription,
     world: &World,
+    config: ControllerConfig,
+    compensate: bool,
+    log: Option<&std::path::Path>,
+) -> anyhow::Result<VerifyRun> {
+    verify_jumps(traj, robot, world, config, compensate, log, 1)
+}
+
+/// [`verify`], with the jump requested `jumps` times: each again from where the one before landed,
+/// once the robot has stood for [`STAND_BEFORE_JUMP_S`] and [`SETTLE_S`] have passed since that
+/// trajectory's end. The first jump starts from the stance the stand-up leaves, every later one
+/// from the stance a landing leaves, as a node playing a sequence of requests does. Only for a
+/// task on flat ground without obstacles (a second jump onto a desk has no desk).
+pub fn verify_jumps(
+    traj: &Trajectory,
+    robot: &RobotDescription,
+    world: &World,
     mut config: ControllerConfig,
     compensate: bool,
     log: Option<&std::path::Path>,
+    jumps: usize,
 ) -> anyhow::Result<VerifyRun> {
     if traj.robot != robot.name {
         bail!(
             "the trajectory was planned for `{}`, not for `{}`",
             traj.robot,
             robot.name
+        );
+    }
+    if jumps == 0 {
+        bail!("jumps: 0; give at least 1");
+    }
+    let task = &traj.task;
+    if jumps > 1
+        && (task.dz_m != 0.0
+            || !task.ground_obstacles.is_empty()
+            || !task.aerial_obstacles.is_empty())
+    {
+        bail!(
+            "jumps: {jumps}; a jump played again needs a task on flat ground without obstacles \
+             (this one lands {} m up with {} obstacle(s))",
+            task.dz_m,
+            task.ground_obstacles.len() + task.aerial_obstacles.len()
         );
     }
     let period_s = traj.dt_s;
@@ -107,11 +152,9 @@ pub fn verify(
         .transpose()?;
     let mut status_msg = JumpStatusLcmt::default();
     // One sample a tick, for at most the whole run: no reallocation inside the loop.
-    let max_ticks =
-        ((STAND_UP_LIMIT_S + STAND_BEFORE_JUMP_S + CROUCH_LIMIT_S + duration_s + SETTLE_S)
-            / period_s)
-            .ceil() as usize
-            + 1;
+    let per_jump_s =
+        STAND_BEFORE_JUMP_S + CROUCH_LIMIT_S + duration_s + SETTLE_S + STAND_UP_LIMIT_S;
+    let max_ticks = ((STAND_UP_LIMIT_S + jumps as f64 * per_jump_s) / period_s).ceil() as usize + 1;
     let mut truth = Vec::with_capacity(max_ticks);
     let mut states = Vec::with_capacity(max_ticks);
     let mut tick_compute_us = Vec::with_capacity(max_ticks);
@@ -121,12 +164,16 @@ pub fn verify(
     let mut rejected = 0;
     let mut t_s = 0.0;
     let mut stand_since: Option<f64> = None;
-    let mut requested = false;
-    let mut jump_tick: Option<usize> = None;
+    // Per jump: the tick it was requested at and the tick the controller entered the jump.
+    let mut request_ticks: Vec<usize> = Vec::with_capacity(jumps);
+    let mut jump_ticks: Vec<usize> = Vec::with_capacity(jumps);
+    // Collisions counted when each jump started, so that each jump is judged on its own.
+    let mut collisions_at_jump: Vec<usize> = Vec::with_capacity(jumps);
     let mut first_fault = None;
-    let mut end_s = f64::INFINITY;
-    // From start to the jump at most: stand-up, the stand before the request, a crouch.
-    let max_wait_s = STAND_UP_LIMIT_S + STAND_BEFORE_JUMP_S + CROUCH_LIMIT_S;
+    // No request before this time: the last trajectory's end plus the settling time.
+    let mut next_request_s = 0.0;
+    // From the last request to its jump at most: what a crouch takes.
+    let mut request_deadline_s = STAND_UP_LIMIT_S + STAND_BEFORE_JUMP_S + CROUCH_LIMIT_S;
     for k in 0.. {
         let data = messages::leg_data(&mut sim, &mut noise);
         let est = messages::state_estimator(&sim, &mut noise);
@@ -141,14 +188,26 @@ pub fn verify(
             est_age_s: 0.0,
             request: None,
         };
+        // Ready for the next jump (or, after the last, done): standing for STAND_BEFORE_JUMP_S,
+        // and SETTLE_S past the last trajectory's end.
+        let mut ready = false;
         if ctrl.state() == StateId::Stand {
             let since = *stand_since.get_or_insert(t_s);
-            if !requested && t_s - since >= STAND_BEFORE_JUMP_S {
-                requested = true;
-                input.request = Some(JumpRequest::new(1, RequestMotion::Loaded));
-            }
+            ready = request_ticks.len() == jump_ticks.len()
+                && first_fault.is_none()
+                && t_s - since >= STAND_BEFORE_JUMP_S
+                && t_s >= next_request_s;
         } else {
             stand_since = None;
+        }
+        if ready && request_ticks.len() == jumps {
+            break;
+        }
+        if ready {
+            request_ticks.push(k);
+            request_deadline_s = t_s + CROUCH_LIMIT_S;
+            let id = request_ticks.len() as i64;
+            input.request = Some(JumpRequest::new(id, RequestMotion::Loaded));
         }
         let utime_us = (t_s * 1e6).round() as i64;
         if let Some(w) = log.as_mut() {
@@ -170,9 +229,10 @@ pub fn verify(
         if first_fault.is_none() && state == StateId::Fault {
             first_fault = Some(output.status.detail.to_string());
         }
-        if jump_tick.is_none() && state == StateId::Jump {
-            jump_tick = Some(k);
-            end_s = t_s + duration_s + SETTLE_S;
+        if jump_ticks.len() < request_ticks.len() && state == StateId::Jump {
+            jump_ticks.push(k);
+            collisions_at_jump.push(collisions.len());
+            next_request_s = t_s + duration_s + SETTLE_S;
         }
         truth.push(
             TruthSample::from_simulator_state(&gt)
@@ -183,36 +243,61 @@ pub fn verify(
         if sim.set_command(&leg_command_from_lcm(&msg)).is_err() {
             rejected += 1;
         }
-        let jumped = jump_tick.is_some();
+        // The jump's own knee and trunk contacts: a recovery stand's fold lays the trunk down.
+        let jumping = matches!(state, StateId::Jump | StateId::Landing);
         sim.advance(period_s, |e| {
-            if jumped {
+            if jumping {
                 collisions.push(*e)
             }
         });
         t_s += period_s;
-        let gave_up = !requested && t_s > STAND_UP_LIMIT_S + STAND_BEFORE_JUMP_S;
+        let gave_up = request_ticks.is_empty() && t_s > STAND_UP_LIMIT_S + STAND_BEFORE_JUMP_S;
         // A request the controller refuses leaves it standing: stop after what a crouch takes.
-        let refused = requested && jump_tick.is_none() && t_s > max_wait_s;
-        if t_s >= end_s || gave_up || refused || (jump_tick.is_none() && state == StateId::Fault) {
+        let pending = jump_ticks.len() < request_ticks.len();
+        let refused = pending && t_s > request_deadline_s;
+        // A jump that did not end standing (a fault, a fall) is not played again.
+        let stopped = !jump_ticks.is_empty()
+            && request_ticks.len() == jump_ticks.len()
+            && t_s >= next_request_s + STAND_UP_LIMIT_S + STAND_BEFORE_JUMP_S;
+        if gave_up || refused || stopped || (jump_ticks.is_empty() && state == StateId::Fault) {
             break;
         }
     }
     if let Some(w) = log {
         w.finish()?;
     }
-    let final_state = states.last().context("the run produced no sample")?;
-    let facts = RunFacts {
-        // The state the controller saw when it started the jump is the sample before.
-        jump_start: jump_tick.map(|j| j.saturating_sub(1)),
-        final_state: final_state.name().to_string(),
-        faults: output.status.faults,
-        first_fault,
-        collisions_after_jump_start: collisions.len(),
-        rejected_commands: rejected,
-    };
+    if states.is_empty() {
+        bail!("the run produced no sample");
+    }
+    // Jump i is judged on the samples up to the next jump's request (the whole run for the last),
+    // its collisions from its start to there.
+    let mut verdicts = Vec::with_capacity(jumps);
+    for i in 0..jump_ticks.len().max(1) {
+        let end = request_ticks.get(i + 1).copied().unwrap_or(states.len());
+        let first = collisions_at_jump.get(i).copied().unwrap_or(0);
+        let last = collisions_at_jump
+            .get(i + 1)
+            .copied()
+            .unwrap_or(collisions.len());
+        // A fault stops the requests, so every jump but the last had none.
+        let last_jump = i + 1 >= jump_ticks.len();
+        let facts = RunFacts {
+            // The state the controller saw when it started the jump is the sample before.
+            jump_start: jump_ticks.get(i).map(|j| j.saturating_sub(1)),
+            final_state: states[end - 1].name().to_string(),
+            faults: if last_jump { output.status.faults } else { 0 },
+            first_fault: if last_jump { first_fault.clone() } else { None },
+            collisions_in_jump_and_landing: last - first,
+            rejected_commands: rejected,
+        };
+        verdicts.push(judge(traj, &truth[..end], &facts));
+    }
+    let verdict = verdicts.remove(0);
     Ok(VerifyRun {
-        verdict: judge(traj, &truth, &facts),
+        verdict,
+        repeats: verdicts,
         samples: truth,
+        jump_starts: jump_ticks.iter().map(|j| j.saturating_sub(1)).collect(),
         states,
         tick_compute_us,
         centroidal_ang_momentum_world: centroidal,

@@ -29,6 +29,28 @@ fn verify_json(path: &Path, extra: &[&str]) -> (i32, serde_json::Value) {
     (o.status.code().unwrap(), v)
 }
 
+/// The `mini-cheetah` front flip of seed 1 as `jump-library plan` writes it into `dir`: refined
+/// against the closed loop, or (`refine` false) as DE found it.
+fn planned_front_flip(dir: &Path, refine: bool) -> PathBuf {
+    let path = dir.join("flip.traj.json");
+    let mut cmd = bin();
+    cmd.args([
+        "plan",
+        "--robot",
+        "mini-cheetah",
+        "--motion",
+        "front-flip",
+        "--seed",
+        "1",
+    ]);
+    if !refine {
+        cmd.arg("--no-refine");
+    }
+    let o = cmd.arg("--out").arg(&path).output().unwrap();
+    assert!(path.exists(), "{}", String::from_utf8_lossy(&o.stderr));
+    path
+}
+
 fn planned_front_jump(dir: &Path) -> PathBuf {
     let robot = RobotDescription::builtin("mini-cheetah").unwrap();
     let mut task = Task::new(MotionKind::FrontJump);
@@ -281,23 +303,7 @@ fn flight_rows(rows: &[Vec<f64>], states: &[String], load: usize) -> std::ops::R
 #[test]
 fn a_planned_flips_flight_turns_as_the_whole_robot_over_its_swing() {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("flip.traj.json");
-    let o = bin()
-        .args([
-            "plan",
-            "--robot",
-            "mini-cheetah",
-            "--motion",
-            "front-flip",
-            "--seed",
-            "1",
-            "--no-refine",
-            "--out",
-        ])
-        .arg(&path)
-        .output()
-        .unwrap();
-    assert!(path.exists(), "{}", String::from_utf8_lossy(&o.stderr));
+    let path = planned_front_flip(dir.path(), false);
     let trace = dir.path().join("run.csv");
     let (_, v) = verify_json(&path, &["--trace", trace.to_str().unwrap()]);
     let traj = cheetah_jump::trajectory::Trajectory::load(&path).unwrap();
@@ -336,5 +342,76 @@ fn a_planned_flips_flight_turns_as_the_whole_robot_over_its_swing() {
     assert!(
         (sim - whole).abs() < 0.3 * (sim - rigid).abs() && (sim - whole).abs() < limit,
         "flight turn {sim} rad: the whole robot's model {whole}, the rigid body's {rigid}"
+    );
+}
+
+/// `verify --jumps 2`: the plan played again from where it landed, as a node plays a sequence of
+/// requests. The `mini-cheetah` front flip of seed 1, refined as `plan` writes it, lands both
+/// times, and the two touchdowns agree: every stand-up folds first (the recovery stand after a
+/// landing), so the second jump starts from the stance the first did (docs/controller.md, "A
+/// jump after a landing: the recovery stand"). Without the fold a flip's two jumps touched down
+/// a median 0.25 rad and 10 cm apart. Each jump is judged from its own start, the second after the
+/// first's recovery stand.
+#[test]
+fn a_flip_played_again_from_its_landing_lands_again_where_the_first_did() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = planned_front_flip(dir.path(), true);
+    let trace = dir.path().join("run.csv");
+    let (code, v) = verify_json(&path, &["--jumps", "2", "--trace", trace.to_str().unwrap()]);
+    assert_eq!(code, 0, "{v}");
+    assert_eq!(v["landed"], true, "{v}");
+    assert_eq!(v["all_landed"], true, "{v}");
+    let again = &v["repeats"][0];
+    assert_eq!(v["repeats"].as_array().map(Vec::len), Some(1), "{v}");
+    assert_eq!(again["landed"], true, "{again}");
+    let f = |x: &serde_json::Value, k: &str| x[k].as_f64().unwrap_or_else(|| panic!("{k}: {x}"));
+    // After the first jump's flight, landing and recovery stand (at least 4 s of it).
+    assert!(
+        f(again, "jump_start_s") > f(&v, "jump_start_s") + f(&v, "planned_flight_s") + 4.0,
+        "{v}"
+    );
+    assert!(
+        (f(again, "rotation_error_rad") - f(&v, "rotation_error_rad")).abs() < 0.05,
+        "{v}"
+    );
+    assert!(
+        (f(again, "touchdown_error_m") - f(&v, "touchdown_error_m")).abs() < 0.02,
+        "{v}"
+    );
+    // The trace holds both jumps, each from its own start.
+    let (header, rows, _) = read_trace(&trace);
+    let (jump, t) = (
+        header.iter().position(|h| h == "jump").unwrap(),
+        header.iter().position(|h| h == "t_s").unwrap(),
+    );
+    for n in [1.0, 2.0] {
+        let first = rows
+            .iter()
+            .find(|r| r[jump] == n)
+            .expect("rows of each jump");
+        assert_eq!(first[t], 0.0, "jump {n} starts at its own time 0");
+    }
+}
+
+/// `--jumps` above 1 needs a task on flat ground without obstacles: a jump onto a desk played
+/// again would have no desk to land on. Refused before anything runs, naming the flag.
+#[test]
+fn jumps_again_onto_a_platform_are_refused_naming_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = planned_front_jump(dir.path());
+    let mut traj = cheetah_jump::trajectory::Trajectory::load(&path).unwrap();
+    traj.task.dz_m = 0.27;
+    traj.task.platform_edge_m = 0.2;
+    traj.save(&path).unwrap();
+    let o = bin()
+        .args(["verify", "--jumps", "2", "--trajectory"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--jumps") && err.contains("flat ground"),
+        "{err}"
     );
 }

@@ -61,8 +61,21 @@ pub struct ControllerConfig {
     pub passive_settle_s: f64,
     /// Faults after which passive no longer stands up by itself.
     pub max_faults: u32,
-    /// Stand-up ramp, s.
+    /// Stand-up: first the fold, a ramp from the measured angles to `fold_q_rad` over `fold_s`
+    /// (0: no fold), held for `fold_hold_s` with a quarter of the stand gains' kp, so that the
+    /// trunk rests on the ground and the feet come off it; then the rise to the stand posture
+    /// over `stand_up_s`. The fold is what puts the feet where every plan starts from, whatever
+    /// the robot stood or lay on before (upstream's recovery stand folds its legs first too).
+    pub fold_s: f64,
+    pub fold_hold_s: f64,
+    /// Fold posture of every leg (ab/ad, hip, knee), rad; clamped to the robot's joint limits.
+    pub fold_q_rad: [f64; 3],
+    /// Stand-up ramp from the fold (or the measured angles without one) to the stand, s.
     pub stand_up_s: f64,
+    /// After a landing, fold and stand up again (the recovery stand) before the stand: the next
+    /// jump then starts from the feet the proofs start from. Off: straight to the stand, on the
+    /// feet where the landing left them (a flip played from there lands 3 in 40; docs/controller.md).
+    pub recovery_stand_after_landing: bool,
     /// Stand: ramp from the previous posture to the stand posture, s.
     pub stand_ramp_s: f64,
     pub stand_gains: Gains,
@@ -150,7 +163,11 @@ impl Default for ControllerConfig {
             dt_s: 0.002,
             passive_settle_s: 0.5,
             max_faults: 3,
+            fold_s: 1.0,
+            fold_hold_s: 0.5,
+            fold_q_rad: [0.0, -1.2, 2.7],
             stand_up_s: 1.5,
+            recovery_stand_after_landing: true,
             stand_ramp_s: 0.5,
             stand_gains: Gains::uniform(40.0, 1.5),
             gravity_feed_forward: true,
@@ -267,6 +284,16 @@ impl ControllerConfig {
         };
         pos("dt_s", self.dt_s)?;
         nonneg("passive_settle_s", self.passive_settle_s)?;
+        nonneg("fold_s", self.fold_s)?;
+        nonneg("fold_hold_s", self.fold_hold_s)?;
+        for v in &self.fold_q_rad {
+            if !v.is_finite() {
+                return Err(ControllerError::Config {
+                    field: "fold_q_rad",
+                    reason: format!("must be finite, got {v}"),
+                });
+            }
+        }
         pos("stand_up_s", self.stand_up_s)?;
         nonneg("stand_ramp_s", self.stand_ramp_s)?;
         nonneg("crouch_s", self.crouch_s)?;
@@ -856,14 +883,18 @@ impl Controller {
         let ctx = self.ctx(rot, true);
         let new = match (next, &self.state) {
             (StateId::Passive, _) => State::Passive(Passive::enter()),
-            (StateId::StandUp, _) => State::StandUp(StandUp::enter(&ctx, inp)),
+            (StateId::StandUp, prev) => {
+                let after_jump = matches!(prev, State::Landing(_));
+                State::StandUp(StandUp::enter(&ctx, inp, after_jump))
+            }
             (StateId::Stand, prev) => {
                 // After a landing the ramp starts from the measured angles: the balance
                 // controller held the feet that were down by force with soft joint gains, so its
                 // joint targets (reached for the ground, below it) are not where the legs are,
                 // and the stand gains on them would kick the body off its feet.
-                let after_jump = matches!(prev, State::Landing(_));
-                let from = if after_jump {
+                let from_landing = matches!(prev, State::Landing(_));
+                let after_jump = from_landing || matches!(prev, State::StandUp(s) if s.after_jump);
+                let from = if from_landing {
                     &inp.leg.q_rad
                 } else {
                     &cmd.q_des_rad

@@ -7,7 +7,8 @@
 //! reach for the ground (`reach_for_the_ground`). The filter is the exact discretisation of tau y' + y = x,
 //! `y_k = x + (y_{k-1} - x) exp(-dt / tau)` with the measured dt, so its step response is
 //! `x + (y_0 - x) exp(-t / tau)` at every tick whatever the rate; qd_des is its derivative
-//! `(x - y) / tau`. Leaves to stand after `landing_s`. The attitude must stay near the plan's
+//! `(x - y) / tau`. Leaves after `landing_s`: to the recovery stand (fold and stand up,
+//! `recovery_stand_after_landing`), else to stand. The attitude must stay near the plan's
 //! (continued past the playback, the body may still be turning in the air) or near upright.
 use super::body_control::{
     add_foot_force_torques, distribute, feedback_wrench, BodyState, BodyTarget,
@@ -158,7 +159,11 @@ impl Landing {
             self.balance(ctx, input, cmd, qp);
         }
         if input.t_s - self.t0_s >= ctx.cfg.landing_s {
-            return Step::go(StateId::Stand);
+            return Step::go(if ctx.cfg.recovery_stand_after_landing {
+                StateId::StandUp
+            } else {
+                StateId::Stand
+            });
         }
         Step::stay(Detail::Landing {
             by_contact: self.by_contact,

@@ -1,7 +1,8 @@
 //! Stand: hold the robot's stand posture with joint PD and gravity feed-forward (each foot pushes
-//! the ground with a quarter of the weight). Entered from stand-up, from a cancelled crouch and
-//! after a landing, it first ramps from the last commanded posture to the stand posture over
-//! `stand_ramp_s` (after a landing from the measured angles). It is the rest state: it leaves on an accepted jump request (to crouch) or on a
+//! the ground with a quarter of the weight). Entered from stand-up (after a landing too: the
+//! recovery stand), from a cancelled crouch, and straight after a landing when
+//! `recovery_stand_after_landing` is off, it first ramps from the last commanded posture to the
+//! stand posture over `stand_ramp_s` (straight after a landing from the measured angles). It is the rest state: it leaves on an accepted jump request (to crouch) or on a
 //! fault (watchdog, limits, attitude).
 use super::fsm::{Ctx, Step};
 use super::safety::AttitudeRef;

@@ -13,6 +13,11 @@ use serde::Serialize;
 const G: f64 = crate::robot::GRAVITY_M_S2;
 const FZ_MIN: f64 = 1.0;
 const Z_MIN: f64 = 0.05;
+/// A swing foot's clearance above the floor it left, m, required in the first half of its swing
+/// at a rise of `SWING_RISE_M_S` from its lift-off (the planner's rule, re-checked here from the
+/// file's frames).
+const SWING_CLEARANCE_M: f64 = 0.01;
+const SWING_RISE_M_S: f64 = 0.5;
 
 /// One re-derived constraint or consistency check.
 #[derive(Clone, Debug, Serialize)]
@@ -235,7 +240,7 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
     let mut voltage = Tracker::new("drive voltage R i + back EMF <= battery", "V", 1e-9);
     let motor = &robot.motor;
     let mut clear = Tracker::new(
-        "joints >= 0.05 m above ground, feet in flight above ground",
+        "joints >= 0.05 m above ground, feet in flight above it, 0.01 m above the floor in their swing's first half",
         "m",
         1e-9,
     );
@@ -276,6 +281,8 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
     }
 
     let mut anchor: [Option<Vector3<f64>>; 4] = [None; 4];
+    // The first frame each foot is off the ground (the frames sample the lift-off at or after it).
+    let mut lifted_s: [Option<f64>; 4] = [None; 4];
     let mut energy = 0.0;
     let mut last_flight = None;
     let body_size = robot.body_size_m;
@@ -333,6 +340,7 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
             let f_foot_hip = -(rmat.inverse() * grf);
             tau_jt.see((jac.transpose() * f_foot_hip - tau).amax(), t);
             if f.contact[leg] {
+                lifted_s[leg] = None;
                 contact.see(FZ_MIN - grf[2], t);
                 friction.see(grf[0].hypot(grf[1]) - mu * grf[2].max(0.0), t);
                 if !landing {
@@ -347,9 +355,17 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
                 }
             } else {
                 anchor[leg] = None;
+                let lift = *lifted_s[leg].get_or_insert(t);
                 // A foot reaching the floor in the last 20 ms before touchdown has landed early.
                 if !landing && t < traj.phase_times.touchdown_s - 0.02 {
-                    clear.see(ground_at(task, &world[2]) - world[2][2], t);
+                    let ground = ground_at(task, &world[2]);
+                    let rising = ground == 0.0 && t < 0.5 * (lift + traj.phase_times.touchdown_s);
+                    let margin = if rising {
+                        SWING_CLEARANCE_M.min(SWING_RISE_M_S * (t - lift))
+                    } else {
+                        0.0
+                    };
+                    clear.see(margin - (world[2][2] - ground), t);
                 }
             }
             if !landing {

@@ -235,7 +235,17 @@ impl JumpProblem {
                 }
                 if !s.body.contact[leg] && t < scratch.plan.t3 - LANDING_WINDOW_S {
                     let p = &s.foot_world[leg];
-                    clear.add(self.ground_height(self.travel_coord(p)) - p[2]);
+                    let sw = &scratch.walker.swing[leg];
+                    let ground = self.ground_height(self.travel_coord(p));
+                    // Over the floor it left, in the first half of its swing.
+                    let rising =
+                        sw.started && ground == 0.0 && t < 0.5 * (sw.t_lift + scratch.plan.t3);
+                    let margin = if rising {
+                        SWING_FOOT_CLEARANCE_M.min(SWING_FOOT_RISE_M_S * (t - sw.t_lift))
+                    } else {
+                        0.0
+                    };
+                    clear.add(margin - (p[2] - ground));
                 }
             }
             if !(task.ground_obstacles.is_empty() && task.aerial_obstacles.is_empty()) {

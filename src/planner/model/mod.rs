@@ -30,6 +30,16 @@ pub const JOINT_Z_MIN_M: f64 = 0.05;
 pub const LANDING_ANGLE_TOL_RAD: f64 = 1.0 * std::f64::consts::PI / 180.0;
 /// Sample period of the fitness and of the trajectory file, s (500 Hz, the controller tick).
 pub const SAMPLE_DT_S: f64 = 0.002;
+/// Height a swing foot keeps above the floor it left in the first half of its swing (from its
+/// lift-off to half way to touchdown), m, reached at [`SWING_FOOT_RISE_M_S`] from the lift-off: a
+/// foot planned to skim the floor after lift-off stubs it in the closed loop, where the trunk is a
+/// few millimetres off the plan (a front jump planned between library entries touched the floor
+/// with 16 N 40 ms after lift-off, and the judge read that as its touchdown, 10 cm short). In the
+/// second half the feet come down to land, and over a platform's top (a desk jump's feet pass
+/// within a millimetre of it) they only have to stay above it.
+pub const SWING_FOOT_CLEARANCE_M: f64 = 0.01;
+/// Rate at which the swing foot's required clearance grows from lift-off, m/s (1 cm in 20 ms).
+pub const SWING_FOOT_RISE_M_S: f64 = 0.5;
 /// Window before touchdown in which a swing foot reaching the floor counts as landing early (the
 /// body still turns, so one side lands first), not as a collision, s (10 control ticks).
 pub const LANDING_WINDOW_S: f64 = 0.02;

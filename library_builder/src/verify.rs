@@ -100,8 +100,9 @@ pub fn verify(
 /// [`verify`], with the jump requested `jumps` times: each again from where the one before landed,
 /// once the robot has stood for [`STAND_BEFORE_JUMP_S`] and [`SETTLE_S`] have passed since that
 /// trajectory's end. The first jump starts from the stance the stand-up leaves, every later one
-/// from the stance a landing leaves, as a node playing a sequence of requests does. Only for a
-/// task on flat ground without obstacles (a second jump onto a desk has no desk).
+/// from where the one before landed (after the recovery stand, with the controller's defaults), as
+/// a node playing a sequence of requests does. Only for a task on flat ground without obstacles (a
+/// second jump onto a desk has no desk).
 pub fn verify_jumps(
     traj: &Trajectory,
     robot: &RobotDescription,

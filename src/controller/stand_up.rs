@@ -115,6 +115,8 @@ impl StandUp {
     }
 }
 
+/// q_des, qd_des of a cosine ramp from `from` to `to` at fraction `s` of a `duration_s` ramp; the
+/// other fields are zeroed.
 pub(crate) fn ramp_command(
     from: &[f64; NUM_JOINTS],
     to: &[f64; NUM_JOINTS],

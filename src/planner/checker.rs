@@ -281,7 +281,9 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
     }
 
     let mut anchor: [Option<Vector3<f64>>; 4] = [None; 4];
-    // The first frame each foot is off the ground (the frames sample the lift-off at or after it).
+    // The last frame each foot was on the ground and the first it was off it: the lift-off lies
+    // between them, and the swing rule below takes whichever of the two is the more lenient.
+    let mut on_ground_s: [f64; 4] = [0.0; 4];
     let mut lifted_s: [Option<f64>; 4] = [None; 4];
     let mut energy = 0.0;
     let mut last_flight = None;
@@ -341,6 +343,7 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
             tau_jt.see((jac.transpose() * f_foot_hip - tau).amax(), t);
             if f.contact[leg] {
                 lifted_s[leg] = None;
+                on_ground_s[leg] = t;
                 contact.see(FZ_MIN - grf[2], t);
                 friction.see(grf[0].hypot(grf[1]) - mu * grf[2].max(0.0), t);
                 if !landing {
@@ -359,7 +362,8 @@ pub fn check(traj: &Trajectory, robot: &RobotDescription) -> CheckReport {
                 // A foot reaching the floor in the last 20 ms before touchdown has landed early.
                 if !landing && t < traj.phase_times.touchdown_s - 0.02 {
                     let ground = ground_at(task, &world[2]);
-                    let rising = ground == 0.0 && t < 0.5 * (lift + traj.phase_times.touchdown_s);
+                    let rising = ground == 0.0
+                        && t < 0.5 * (on_ground_s[leg] + traj.phase_times.touchdown_s);
                     let margin = if rising {
                         SWING_CLEARANCE_M.min(SWING_RISE_M_S * (t - lift))
                     } else {

@@ -132,7 +132,8 @@ pub fn survey(
             task.ground_friction = Some(world.ground_friction);
             // A task this robot cannot have (a platform edge its feet overlap, say) is counted as
             // refused, with the reason, and the survey goes on.
-            if let Err(e) = cheetah_jump::planner::model::JumpProblem::new(robot, &task) {
+            let problem = cheetah_jump::planner::model::JumpProblem::new(robot, &task);
+            if let Err(e) = &problem {
                 if !json {
                     eprintln!("{} {name}: task refused: {e}", robot.name);
                 }
@@ -152,9 +153,7 @@ pub fn survey(
                 continue;
             }
             // A task on flat ground is played twice too: a node plays a sequence of requests.
-            let flat = task.dz_m.unwrap_or(0.0) == 0.0
-                && task.ground_obstacles.is_empty()
-                && task.aerial_obstacles.is_empty();
+            let flat = problem.is_ok_and(|p| p.task.on_flat_ground());
             let proof = Proof {
                 world: &world,
                 config,

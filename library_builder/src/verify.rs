@@ -123,11 +123,7 @@ pub fn verify_jumps(
         bail!("jumps: 0; give at least 1");
     }
     let task = &traj.task;
-    if jumps > 1
-        && (task.dz_m != 0.0
-            || !task.ground_obstacles.is_empty()
-            || !task.aerial_obstacles.is_empty())
-    {
+    if jumps > 1 && !task.on_flat_ground() {
         bail!(
             "jumps: {jumps}; a jump played again needs a task on flat ground without obstacles \
              (this one lands {} m up with {} obstacle(s))",

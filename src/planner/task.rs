@@ -396,6 +396,12 @@ pub struct ResolvedTask {
 }
 
 impl ResolvedTask {
+    /// Lands on the ground it starts from with no obstacle: a task that can be played again from
+    /// its landing (`verify --jumps`, the survey's second play).
+    pub fn on_flat_ground(&self) -> bool {
+        self.dz_m == 0.0 && self.ground_obstacles.is_empty() && self.aerial_obstacles.is_empty()
+    }
+
     /// Displacement along the motion's travel axis, m (x for sagittal, y for lateral, 0 for the spin).
     pub fn travel_m(&self) -> f64 {
         match self.motion.plane() {

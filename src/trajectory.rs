@@ -342,6 +342,11 @@ impl Trajectory {
                     .into(),
             ));
         }
+        if let Some(aim) = &self.aim {
+            if !(aim.travel_m.is_finite() && aim.rotation_rad.is_finite()) {
+                return Err(bad("aim", "holds a non-finite number".into()));
+            }
+        }
         Ok(())
     }
 }

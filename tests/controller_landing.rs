@@ -24,6 +24,10 @@ struct Hop {
     /// The trunk height at the stand posture, m (the rig's trunk stands on its lowest foot).
     stand_height_m: f64,
     weight_n: f64,
+    /// The plan's roll from its touchdown on, rad, and whether that roll is its aim (a refined
+    /// plan turned further than the robot is expected to).
+    landing_roll_rad: f64,
+    aimed: bool,
 }
 
 impl Hop {
@@ -34,6 +38,16 @@ impl Hop {
         Self {
             stand_height_m: -(robot.abad_pivot_body_m(0)[2] + foot.z),
             weight_n: robot.srb.mass_kg * 9.81,
+            landing_roll_rad: 0.0,
+            aimed: false,
+        }
+    }
+
+    fn landing_rolled(roll_rad: f64, aimed: bool) -> Self {
+        Self {
+            landing_roll_rad: roll_rad,
+            aimed,
+            ..Self::new()
         }
     }
 }
@@ -49,7 +63,11 @@ impl Playable for Hop {
             qd_rad_s: [0.0; 12],
             tau_n_m: [0.0; 12],
         };
-        out.rot_world_body = Rotation3::identity();
+        out.rot_world_body = if t_s >= TOUCHDOWN_S {
+            Rotation3::from_axis_angle(&Vector3::x_axis(), self.landing_roll_rad)
+        } else {
+            Rotation3::identity()
+        };
         out.contact = [down; 4];
         let share = if down { self.weight_n / 4.0 } else { 0.0 };
         out.body = Some(PlannedBody {
@@ -66,6 +84,13 @@ impl Playable for Hop {
     fn landing_q_rad(&self) -> [f64; 12] {
         std::array::from_fn(|i| STAND_Q[i % 3])
     }
+    fn aim_turn(&self) -> Rotation3<f64> {
+        if self.aimed {
+            Rotation3::from_axis_angle(&Vector3::x_axis(), self.landing_roll_rad)
+        } else {
+            Rotation3::identity()
+        }
+    }
 }
 
 /// A rig at the jump's first tick, the body in the air until `airborne_s` after the jump's start.
@@ -74,7 +99,11 @@ fn jumping(airborne_s: f64) -> Rig {
 }
 
 fn jumping_with(cfg: ControllerConfig, airborne_s: f64) -> Rig {
-    let mut rig = Rig::new(cfg, Some(Hop::new()));
+    jumping_hop(cfg, Hop::new(), airborne_s)
+}
+
+fn jumping_hop(cfg: ControllerConfig, hop: Hop, airborne_s: f64) -> Rig {
+    let mut rig = Rig::new(cfg, Some(hop));
     rig.run_until(StateId::Stand, 5.0);
     rig.request(1, RequestMotion::Loaded);
     rig.run_until(StateId::Jump, 3.0);
@@ -140,6 +169,33 @@ fn a_body_that_lands_rolled_gets_the_feet_of_its_raised_side_down() {
         panic!("{}", rig.out.status.detail)
     };
     assert_eq!(feet_down, 4, "the raised side's feet did not come down");
+}
+
+/// An aimed plan lands as the plan without its aim: the legs that reach for the ground set their
+/// feet for the attitude the robot is expected at (the plan's turned back by its aim), not for a
+/// trunk turned by the aim. A plan rolled 0.3 rad at touchdown as its aim gives the raised side's
+/// legs the targets of a level plan; the same roll planned as the target gives other ones.
+#[test]
+fn an_aimed_plan_reaches_for_the_ground_as_the_plan_without_its_aim() {
+    let raised_side_targets = |hop: Hop| {
+        let mut rig = jumping_hop(ControllerConfig::default(), hop, 0.5);
+        play_jump(&mut rig, Some((0.45, 0.2)));
+        assert_eq!(rig.state(), StateId::Landing);
+        rig.run_for(0.02);
+        assert_eq!(rig.state(), StateId::Landing);
+        rig.out.command.q_des_rad
+    };
+    let level = raised_side_targets(Hop::new());
+    let aimed = raised_side_targets(Hop::landing_rolled(0.3, true));
+    let rolled = raised_side_targets(Hop::landing_rolled(0.3, false));
+    let diff = |a: &[f64; 12], b: &[f64; 12]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    assert!(diff(&level, &aimed) < 1e-9, "{level:?} vs {aimed:?}");
+    assert!(diff(&level, &rolled) > 1e-2, "{level:?} vs {rolled:?}");
 }
 
 /// What follows a landing starts at the measured angles, not at the landing's targets (the

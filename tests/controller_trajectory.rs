@@ -115,46 +115,103 @@ fn samples_interpolate_joints_and_attitude() {
     assert_eq!(s.joints.q_rad, t.frames[10].q_rad);
 }
 
+/// A saved trajectory loads into a controller and plays; the rig's attitude stays upright while
+/// the plan turns by -pi, so the envelope check trips once the plan is more than
+/// `attitude_tol_rad` away, plus the plan's aim when it has one (an aimed plan turns further than
+/// the robot is expected to, by its aim, either sign).
 #[test]
 fn a_saved_trajectory_plays_in_the_controller() {
+    use cheetah_jump::planner::model::Aim;
     let dir = std::env::temp_dir().join(format!("ctrl-traj-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("flip.traj.json");
-    synthetic(MotionKind::BackFlip, 50).save(&path).unwrap();
-    let t = Trajectory::load(&path).unwrap();
     let robot = robot();
-    let mut rig = Rig::new(ControllerConfig::default(), None::<Trajectory>);
-    rig.ctrl = Controller::new(
-        &robot,
-        ControllerConfig::default(),
-        Some(Box::new(t.clone())),
-    )
-    .unwrap();
-    rig.run_until(StateId::Stand, 5.0);
-    assert!(
-        rig.request(1, RequestMotion::BackFlip)
-            .reply
-            .unwrap()
-            .accepted
-    );
-    rig.run_until(StateId::Jump, 3.0);
-    assert!((rig.out.command.q_des_rad[1] - t.frames[0].q_rad[1]).abs() < 1e-9);
-    // The rig's attitude stays upright: this plan turns by -pi, so the envelope check trips
-    // once the plan is more than attitude_tol_rad away.
     let tol = ControllerConfig::default().attitude_tol_rad;
-    let t0 = rig.input.t_s;
-    while rig.state() == StateId::Jump {
-        rig.tick();
+    for aim_rad in [None, Some(0.3), Some(-0.3)] {
+        let mut plan = synthetic(MotionKind::BackFlip, 50);
+        plan.aim = aim_rad.map(|rotation_rad| Aim {
+            travel_m: 0.0,
+            rotation_rad,
+        });
+        plan.save(&path).unwrap();
+        let t = Trajectory::load(&path).unwrap();
+        assert_eq!(t.aim, plan.aim);
+        let mut rig = Rig::new(ControllerConfig::default(), None::<Trajectory>);
+        rig.ctrl = Controller::new(
+            &robot,
+            ControllerConfig::default(),
+            Some(Box::new(t.clone())),
+        )
+        .unwrap();
+        rig.run_until(StateId::Stand, 5.0);
+        assert!(
+            rig.request(1, RequestMotion::BackFlip)
+                .reply
+                .unwrap()
+                .accepted
+        );
+        rig.run_until(StateId::Jump, 3.0);
+        assert!((rig.out.command.q_des_rad[1] - t.frames[0].q_rad[1]).abs() < 1e-9);
+        let t0 = rig.input.t_s;
+        while rig.state() == StateId::Jump {
+            rig.tick();
+        }
+        let t_trip = rig.input.t_s - t0;
+        assert_eq!(rig.state(), StateId::Fault);
+        // The plan's pitch reaches -limit at t = limit / pi * 0.5 s.
+        let limit = tol + aim_rad.map_or(0.0, f64::abs);
+        let expect = limit / std::f64::consts::PI * 0.5;
+        assert!(
+            (t_trip - expect).abs() < 0.01,
+            "aim {aim_rad:?}: tripped at {t_trip} s, expected {expect} s"
+        );
     }
-    let t_trip = rig.input.t_s - t0;
-    assert_eq!(rig.state(), StateId::Fault);
-    // The plan's pitch reaches -tol at t = tol / pi * 0.5 s.
-    let expect = tol / std::f64::consts::PI * 0.5;
-    assert!(
-        (t_trip - expect).abs() < 0.01,
-        "tripped at {t_trip} s, expected {expect} s"
-    );
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The aim's turn takes the task's target attitude (the judge's) to the plan's landing attitude:
+/// turned back by it, an aimed plan lands where the judge expects the robot.
+#[test]
+fn the_aim_turn_is_the_plans_landing_attitude_past_the_target() {
+    use cheetah_jump::planner::model::Aim;
+    let mut t = synthetic(MotionKind::BackFlip, 10);
+    assert_eq!(t.aim_turn(), nalgebra::Rotation3::identity());
+    let axis = nalgebra::Unit::new_normalize(Vector3::from(t.rotation_axis_world));
+    for aim_rad in [0.3, -0.45] {
+        t.aim = Some(Aim {
+            travel_m: 0.02,
+            rotation_rad: aim_rad,
+        });
+        let landing = nalgebra::Rotation3::from_axis_angle(&axis, t.landing_rotation_rad);
+        let target = cheetah_jump::judge::target_turn(&t);
+        assert!((t.aim_turn() * target).angle_to(&landing) < 1e-12);
+        assert!((t.aim_turn().angle() - aim_rad.abs()).abs() < 1e-12);
+        assert!(target.angle_to(&landing) > 0.29);
+    }
+}
+
+/// An aim that is not a number is refused by the file's check, which names the field (the
+/// envelope above widens by it).
+#[test]
+fn a_trajectory_with_a_non_finite_aim_is_refused() {
+    use cheetah_jump::planner::model::Aim;
+    for aim in [
+        Aim {
+            travel_m: 0.0,
+            rotation_rad: f64::NAN,
+        },
+        Aim {
+            travel_m: f64::INFINITY,
+            rotation_rad: 0.1,
+        },
+    ] {
+        let mut t = synthetic(MotionKind::BackFlip, 10);
+        assert!(t.validate("flip.traj.json").is_ok());
+        t.aim = Some(aim);
+        let e = t.validate("flip.traj.json").expect_err("refused");
+        assert!(e.to_string().contains("aim"), "{e}");
+        assert!(e.to_string().contains("flip.traj.json"), "{e}");
+    }
 }
 
 #[test]

@@ -12,8 +12,11 @@ use crate::robot::{LegKinematics, NUM_LEGS};
 use nalgebra::{Matrix3, Rotation3, Vector3, Vector6};
 
 /// Gains of one body controller and the weights of its QP. Gains are accelerations per error
-/// (1/s^2 on position and angle, 1/s on velocity and rate), per world axis, so that they do not
-/// depend on the robot's mass and inertia.
+/// (1/s^2 on position and angle, 1/s on velocity and rate), so that they do not depend on the
+/// robot's mass and inertia, per axis of the frame the controller's motion is defined in: the
+/// plan's axes turned to the heading the jump started at (x the plan's forward, y its left, z up),
+/// the landing's heading in landing. A gain per world axis would act about another axis of the
+/// motion once the robot faces elsewhere.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BodyControl {
@@ -116,8 +119,9 @@ impl BodyState {
     }
 }
 
-/// The PD wrench (force, moment about the trunk origin; world) that pulls `state` to `target`.
-/// With `ang_momentum_error_world` (target minus measured whole-body angular momentum about the
+/// The PD wrench (force, moment about the trunk origin; world) that pulls `state` to `target`,
+/// the gains per axis of `gain_axes` (world from the frame they are given in, a turn about z: see
+/// [`BodyControl`]). With `ang_momentum_error_world` (target minus measured whole-body angular momentum about the
 /// CoM, N m s) the moment's rate term acts on it, `Kd e_L`, instead of on the trunk's rate,
 /// `I Kd e_w`: with its feet on the ground the robot's legs do not turn with the trunk, so a trunk
 /// that follows the planned rate carries less momentum than the rigid body it was planned as.
@@ -128,12 +132,16 @@ pub fn feedback_wrench(
     target: &BodyTarget,
     state: &BodyState,
     ang_momentum_error_world: Option<&Vector3<f64>>,
+    gain_axes: &Rotation3<f64>,
 ) -> Vector6<f64> {
     let e_p = target.pos_world_m - state.pos_world_m;
     let e_v = target.vel_world_m_s - state.vel_world_m_s;
     let e_r = (target.rot_world_body * state.rot_world_body.inverse()).scaled_axis();
     let e_w = target.omega_world_rad_s - state.omega_world_rad_s;
-    let gain = |k: &[f64; 3], e: &Vector3<f64>| Vector3::new(k[0] * e.x, k[1] * e.y, k[2] * e.z);
+    let gain = |k: &[f64; 3], e: &Vector3<f64>| {
+        let e = gain_axes.inverse_transform_vector(e);
+        gain_axes * Vector3::new(k[0] * e.x, k[1] * e.y, k[2] * e.z)
+    };
     let force = mass_kg * (gain(&gains.kp_pos_1_s2, &e_p) + gain(&gains.kd_vel_1_s, &e_v));
     let r = state.rot_world_body.matrix();
     let inertia_world = r * inertia_body_kg_m2 * r.transpose();
@@ -305,6 +313,21 @@ mod tests {
         );
     }
 
+    /// The composite inertia at posture `q`, a tilted robot standing at it, and a target off it
+    /// in every component.
+    fn off_target(r: &RobotDescription, q: &[f64; 12]) -> (Matrix3<f64>, BodyState, BodyTarget) {
+        let (_, _, inertia) = composite_inertia_body(r, q);
+        let rot = Rotation3::from_euler_angles(0.1, 0.2, -0.4);
+        let state = state_at(r, &rot, q);
+        let target = BodyTarget {
+            pos_world_m: state.pos_world_m + Vector3::new(0.01, -0.02, 0.03),
+            vel_world_m_s: Vector3::new(0.2, 0.1, 0.4),
+            rot_world_body: Rotation3::from_euler_angles(0.15, 0.1, -0.35),
+            omega_world_rad_s: Vector3::new(-0.5, 2.0, 0.7),
+        };
+        (inertia, state, target)
+    }
+
     /// With the momentum error the moment's rate term is `Kd e_L`; for a robot whose joints are
     /// still and whose planned inertia is its composite inertia at the posture, the measured
     /// momentum is `I w`, so that form gives the moment of the rate form, `I Kd e_w`.
@@ -312,15 +335,7 @@ mod tests {
     fn the_momentum_form_is_the_rate_form_for_a_robot_with_still_joints() {
         let r = robot();
         let (q, _) = posture();
-        let (_, _, inertia) = composite_inertia_body(&r, &q);
-        let rot = Rotation3::from_euler_angles(0.1, 0.2, -0.4);
-        let state = state_at(&r, &rot, &q);
-        let target = BodyTarget {
-            pos_world_m: state.pos_world_m + Vector3::new(0.01, -0.02, 0.03),
-            vel_world_m_s: Vector3::new(0.2, 0.1, 0.4),
-            rot_world_body: Rotation3::from_euler_angles(0.15, 0.1, -0.35),
-            omega_world_rad_s: Vector3::new(-0.5, 2.0, 0.7),
-        };
+        let (inertia, state, target) = off_target(&r, &q);
         // The stance gains, different per axis on the attitude.
         let gains = BodyControl {
             kp_rot_1_s2: [80.0, 60.0, 40.0],
@@ -335,9 +350,20 @@ mod tests {
         );
         assert!((measured_l - inertia_world * state.omega_world_rad_s).norm() < 1e-12);
         let e_l = inertia_world * target.omega_world_rad_s - measured_l;
+        let wrench = |g: &BodyControl, e_l: Option<&Vector3<f64>>| {
+            feedback_wrench(
+                g,
+                8.9,
+                &inertia,
+                &target,
+                &state,
+                e_l,
+                &Rotation3::identity(),
+            )
+        };
         // The rate form with the same world inertia is the momentum form here.
-        let rate = feedback_wrench(&gains, 8.9, &inertia, &target, &state, None);
-        let momentum = feedback_wrench(&gains, 8.9, &inertia, &target, &state, Some(&e_l));
+        let rate = wrench(&gains, None);
+        let momentum = wrench(&gains, Some(&e_l));
         for i in 0..3 {
             assert_eq!(rate[i], momentum[i], "force {i}");
         }
@@ -347,11 +373,84 @@ mod tests {
             kd_omega_1_s: [12.0; 3],
             ..gains
         };
-        let rate = feedback_wrench(&uniform, 8.9, &inertia, &target, &state, None);
-        let momentum = feedback_wrench(&uniform, 8.9, &inertia, &target, &state, Some(&e_l));
+        let rate = wrench(&uniform, None);
+        let momentum = wrench(&uniform, Some(&e_l));
         assert!(
             (rate.fixed_rows::<3>(3) - momentum.fixed_rows::<3>(3)).norm() < 1e-9,
             "{rate:?} vs {momentum:?}"
         );
+    }
+
+    /// The gains act per axis of the frame they are given in: a robot turned about z by the
+    /// heading, with its target, errors and the gains' frame turned alike, gets the same wrench
+    /// turned alike; with the gains left on the world's axes it gets another one (the gains differ
+    /// per axis, so the test can tell the frames apart).
+    #[test]
+    fn the_gains_act_per_axis_of_their_frame_and_turn_with_it() {
+        let r = robot();
+        let (q, _) = posture();
+        let (inertia, state, target) = off_target(&r, &q);
+        let gains = BodyControl {
+            kp_pos_1_s2: [100.0, 140.0, 120.0],
+            kd_vel_1_s: [15.0, 25.0, 20.0],
+            kp_rot_1_s2: [200.0, 300.0, 250.0],
+            kd_omega_1_s: [25.0, 100.0, 25.0],
+            ..crate::controller::ControllerConfig::default().stance_control
+        };
+        let e_l = Vector3::new(0.05, -0.3, 0.1);
+        let yaw = Rotation3::from_axis_angle(&Vector3::z_axis(), 1.1);
+        let turned_state = BodyState {
+            pos_world_m: yaw * state.pos_world_m,
+            vel_world_m_s: yaw * state.vel_world_m_s,
+            rot_world_body: yaw * state.rot_world_body,
+            omega_world_rad_s: yaw * state.omega_world_rad_s,
+            foot_rel_world_m: state.foot_rel_world_m.map(|f| yaw * f),
+        };
+        let turned_target = BodyTarget {
+            pos_world_m: yaw * target.pos_world_m,
+            vel_world_m_s: yaw * target.vel_world_m_s,
+            rot_world_body: yaw * target.rot_world_body,
+            omega_world_rad_s: yaw * target.omega_world_rad_s,
+        };
+        let turned_e_l = yaw * e_l;
+        for momentum in [None, Some(&e_l)] {
+            let turned_momentum = momentum.map(|_| &turned_e_l);
+            let w = feedback_wrench(
+                &gains,
+                8.9,
+                &inertia,
+                &target,
+                &state,
+                momentum,
+                &Rotation3::identity(),
+            );
+            let want = Vector6::from_iterator(
+                (yaw * w.fixed_rows::<3>(0))
+                    .iter()
+                    .chain((yaw * w.fixed_rows::<3>(3)).iter())
+                    .copied(),
+            );
+            let turned = |axes: &Rotation3<f64>| {
+                feedback_wrench(
+                    &gains,
+                    8.9,
+                    &inertia,
+                    &turned_target,
+                    &turned_state,
+                    turned_momentum,
+                    axes,
+                )
+            };
+            let in_its_frame = turned(&yaw);
+            assert!(
+                (in_its_frame - want).norm() < 1e-9 * want.norm(),
+                "{in_its_frame:?} vs {want:?}"
+            );
+            let on_world_axes = turned(&Rotation3::identity());
+            assert!(
+                (on_world_axes - want).norm() > 1e-3 * want.norm(),
+                "{on_world_axes:?} vs {want:?}"
+            );
+        }
     }
 }

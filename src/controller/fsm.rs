@@ -204,13 +204,16 @@ impl Default for ControllerConfig {
             // On the one pair of feet of the two-feet phase the CoM drifts from its plan with
             // lower position gains (survey --seeds 5: 32 of 72 feasible plans land against 27 of
             // 72 at kp 60, kd 12); the attitude's and momentum's gains are a flip's (its push
-            // speeds the trunk up at about 36 rad/s^2; docs/controller.md).
+            // speeds the trunk up at about 36 rad/s^2; docs/controller.md). The momentum's about
+            // the plan's y (pitch) is 100: a side flip's push left the whole robot's momentum
+            // tilted 0.07 rad about it, a pitch its flight carried to touchdown (side flips land
+            // 39 of 40 against 34 of 40 at 25, every other motion as before).
             stance_control: BodyControl {
                 enabled: true,
                 kp_pos_1_s2: [120.0, 120.0, 120.0],
                 kd_vel_1_s: [20.0, 20.0, 20.0],
                 kp_rot_1_s2: [250.0, 250.0, 250.0],
-                kd_omega_1_s: [25.0, 25.0, 25.0],
+                kd_omega_1_s: [25.0, 100.0, 25.0],
                 fz_max_n: 300.0,
                 weights: QpWeights::default(),
             },

@@ -15,7 +15,8 @@
 //! trajectory's end, or earlier on touchdown: after at least `min_flight_s` of planned flight (in
 //! all, so a late touchdown during the plan's landing phase counts), at least `contact_min_feet`
 //! feet down (`contact::feet_down`: near the landing ground and loaded). The safety checks stay on:
-//! the body attitude is compared with the planned one, turned to the heading measured at entry.
+//! the body attitude is compared with the planned one, turned to the heading measured at entry,
+//! within `attitude_tol_rad` plus the plan's aim.
 use super::body_control::{
     add_foot_force_torques, distribute, feedback_wrench, wrench_of, BodyState, BodyTarget,
 };
@@ -210,6 +211,7 @@ impl Jump {
                 &target,
                 &state,
                 momentum_error.as_ref(),
+                &self.heading,
             );
         let mut forces = [Vector3::zeros(); NUM_LEGS];
         // A QP that does not solve keeps the plan's forces (the feed-forward as it is).
@@ -225,10 +227,15 @@ impl Jump {
         self.heading * self.sample.rot_world_body
     }
 
+    /// The attitude envelope: the planned attitude within `attitude_tol_rad`, widened by the
+    /// plan's aim (an aimed plan turns further than the robot is expected to: a side flip aimed
+    /// 0.63 rad past its turn trailed it by 1.004 rad just before touchdown, and the envelope's
+    /// fault put a robot that would have landed within 0.11 rad into damping in mid-air).
     pub(crate) fn attitude_reference(&self, ctx: &Ctx) -> AttitudeRef {
         AttitudeRef::Planned {
             rot: self.planned_rot(),
-            limit_rad: ctx.cfg.attitude_tol_rad,
+            limit_rad: ctx.cfg.attitude_tol_rad
+                + ctx.playable.map_or(0.0, |p| p.aim_turn().angle()),
         }
     }
 

@@ -246,6 +246,7 @@ impl Landing {
                 &target,
                 &state,
                 None,
+                &target.rot_world_body,
             );
         let mut forces = [Vector3::zeros(); NUM_LEGS];
         if !distribute(
@@ -281,9 +282,12 @@ impl Landing {
     }
 }
 
-/// The plan's attitude `t_since_jump_s` after the jump's start, turned to the run's heading (None
-/// without a trajectory).
+/// The plan's attitude `t_since_jump_s` after the jump's start without its aim (the attitude the
+/// robot is expected to land at, as the planner's landing posture is for the pose without the
+/// aim), turned to the run's heading (None without a trajectory). With the aim, the legs reaching
+/// for the ground set their feet for a trunk turned by it: a left flip aimed 0.28 rad past its
+/// turn came to rest rolled 0.40 rad on its second play and fell in the recovery stand's fold.
 fn planned_now(ctx: &Ctx, heading: Rotation3<f64>, t_since_jump_s: f64) -> Option<Rotation3<f64>> {
     ctx.playable
-        .map(|p| heading * p.planned_attitude(t_since_jump_s))
+        .map(|p| heading * p.aim_turn().inverse() * p.planned_attitude(t_since_jump_s))
 }

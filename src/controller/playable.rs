@@ -6,7 +6,7 @@ use crate::dat::{DatPlan, DAT_FRAME_DT_S, STOCK_TAU_SCALE};
 use crate::planner::task::MotionKind;
 use crate::robot::NUM_LEGS;
 use crate::trajectory::Trajectory;
-use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Quaternion, Rotation3, Unit, UnitQuaternion, Vector3};
 
 /// The planned motion of the body at one instant, in the trajectory's start frame: what the stance
 /// feedback tracks.
@@ -83,6 +83,13 @@ pub trait Playable: Send {
     /// The plan is a front or back flip (the sagittal plane, a whole turn).
     fn sagittal_flip(&self) -> bool {
         false
+    }
+    /// The turn by which the plan's attitude is aimed past the task's target (the start frame,
+    /// about the plan's rotation axis; applied on the left of `planned_attitude`): a plan refined
+    /// against the closed loop turns further than the robot is expected to, by its aim, and the
+    /// robot trails the planned attitude by up to that turn at touchdown. Default: none.
+    fn aim_turn(&self) -> Rotation3<f64> {
+        Rotation3::identity()
     }
 }
 
@@ -307,6 +314,16 @@ impl Playable for Trajectory {
 
     fn landing_ground_m(&self) -> f64 {
         self.task.dz_m
+    }
+
+    fn aim_turn(&self) -> Rotation3<f64> {
+        match (
+            self.aim,
+            Unit::try_new(Vector3::from(self.rotation_axis_world), 1e-9),
+        ) {
+            (Some(aim), Some(axis)) => Rotation3::from_axis_angle(&axis, aim.rotation_rad),
+            _ => Rotation3::identity(),
+        }
     }
 
     fn landing_q_rad(&self) -> [f64; NUM_JOINTS] {

@@ -123,7 +123,8 @@ pub struct ControllerConfig {
     pub est_stale_s: f64,
     /// Tilt from upright allowed in stand-up, stand, crouch (and to leave passive), rad.
     pub tilt_limit_rad: f64,
-    /// Tilt from the planned attitude allowed during the jump, rad.
+    /// Tilt from the planned attitude allowed during the jump, rad, plus the plan's aim when it
+    /// has one (`Playable::aim_turn`).
     pub attitude_tol_rad: f64,
     /// Landing: tilt from the planned end attitude or upright (the smaller counts), rad.
     pub landing_tilt_limit_rad: f64,
@@ -133,6 +134,11 @@ pub struct ControllerConfig {
     /// and attitude with a feedback wrench added to the planned forces, distributed over the
     /// stance feet by the force QP (plans with a body only; `.dat` files play open loop).
     pub stance_control: BodyControl,
+    /// The stance feedback's momentum gains (`stance_control.kd_omega_1_s`'s) of a sideways plan
+    /// (a left or right jump or flip), per axis of the plan's heading frame, 1/s: the pitch a side
+    /// flip's push leaves is off the motion's axis, and its flight carries it to touchdown. A
+    /// front jump, whose pitch is its motion's, keeps `stance_control`'s.
+    pub sideways_kd_omega_1_s: [f64; 3],
     /// The stance feedback's rate term acts on the whole robot's angular momentum about its CoM
     /// (from the trunk's rate and the joints' motion) against the plan's rigid body's, instead of
     /// on the trunk's rate against the plan's.
@@ -204,19 +210,21 @@ impl Default for ControllerConfig {
             // On the one pair of feet of the two-feet phase the CoM drifts from its plan with
             // lower position gains (survey --seeds 5: 32 of 72 feasible plans land against 27 of
             // 72 at kp 60, kd 12); the attitude's and momentum's gains are a flip's (its push
-            // speeds the trunk up at about 36 rad/s^2; docs/controller.md). The momentum's about
-            // the plan's y (pitch) is 100: a side flip's push left the whole robot's momentum
-            // tilted 0.07 rad about it, a pitch its flight carried to touchdown (side flips land
-            // 39 of 40 against 34 of 40 at 25, every other motion as before).
+            // speeds the trunk up at about 36 rad/s^2; docs/controller.md).
             stance_control: BodyControl {
                 enabled: true,
                 kp_pos_1_s2: [120.0, 120.0, 120.0],
                 kd_vel_1_s: [20.0, 20.0, 20.0],
                 kp_rot_1_s2: [250.0, 250.0, 250.0],
-                kd_omega_1_s: [25.0, 100.0, 25.0],
+                kd_omega_1_s: [25.0, 25.0, 25.0],
                 fz_max_n: 300.0,
                 weights: QpWeights::default(),
             },
+            // A side flip's push left the whole robot's momentum tilted 0.07 rad about the
+            // plan's y, a pitch its flight carried to touchdown: 100 there lands 39 of 40 side
+            // flips against 34 of 40 at 25. On a front jump pushed by the feedback alone (its
+            // feed-forward taken away) the same gain about its own pitch tipped it over.
+            sideways_kd_omega_1_s: [25.0, 100.0, 25.0],
             stance_tracks_momentum: true,
             stance_about_com: true,
             landing_control: BodyControl {
@@ -327,6 +335,9 @@ impl ControllerConfig {
         }
         for v in &self.fault_kd {
             nonneg("fault_kd", *v)?;
+        }
+        for v in &self.sideways_kd_omega_1_s {
+            nonneg("sideways_kd_omega_1_s", *v)?;
         }
         for (name, c) in [
             ("stance_control", &self.stance_control),

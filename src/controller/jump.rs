@@ -18,7 +18,8 @@
 //! the body attitude is compared with the planned one, turned to the heading measured at entry,
 //! within `attitude_tol_rad` plus the plan's aim.
 use super::body_control::{
-    add_foot_force_torques, distribute, feedback_wrench, wrench_of, BodyState, BodyTarget,
+    add_foot_force_torques, distribute, feedback_wrench, wrench_of, BodyControl, BodyState,
+    BodyTarget,
 };
 use super::contact;
 use super::force_qp::ForceQp;
@@ -149,7 +150,16 @@ impl Jump {
         cmd: &mut LegCommand,
         qp: &mut ForceQp,
     ) {
-        let gains = &ctx.cfg.stance_control;
+        // A sideways plan's pitch is off its motion's axis: its own momentum gains.
+        let sideways = ctx.playable.is_some_and(|p| p.sideways());
+        let gains = &BodyControl {
+            kd_omega_1_s: if sideways {
+                ctx.cfg.sideways_kd_omega_1_s
+            } else {
+                ctx.cfg.stance_control.kd_omega_1_s
+            },
+            ..ctx.cfg.stance_control
+        };
         let contact = self.sample.contact;
         let (Some(body), Some(anchor)) = (self.sample.body, self.anchor_world_m) else {
             return;

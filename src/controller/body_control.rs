@@ -121,10 +121,11 @@ impl BodyState {
 
 /// The PD wrench (force, moment about the trunk origin; world) that pulls `state` to `target`,
 /// the gains per axis of `gain_axes` (world from the frame they are given in, a turn about z: see
-/// [`BodyControl`]). With `ang_momentum_error_world` (target minus measured whole-body angular momentum about the
-/// CoM, N m s) the moment's rate term acts on it, `Kd e_L`, instead of on the trunk's rate,
-/// `I Kd e_w`: with its feet on the ground the robot's legs do not turn with the trunk, so a trunk
-/// that follows the planned rate carries less momentum than the rigid body it was planned as.
+/// [`BodyControl`]). With `ang_momentum_error_world` (target minus measured whole-body angular
+/// momentum about the CoM, N m s) the moment's rate term acts on it, `Kd e_L`, instead of on the
+/// trunk's rate, `I Kd e_w`: with its feet on the ground the robot's legs do not turn with the
+/// trunk, so a trunk that follows the planned rate carries less momentum than the rigid body it
+/// was planned as.
 pub fn feedback_wrench(
     gains: &BodyControl,
     mass_kg: f64,

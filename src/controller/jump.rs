@@ -239,8 +239,8 @@ impl Jump {
 
     /// The attitude envelope: the planned attitude within `attitude_tol_rad`, widened by the
     /// plan's aim (an aimed plan turns further than the robot is expected to: a side flip aimed
-    /// 0.63 rad past its turn trailed it by 1.004 rad just before touchdown, and the envelope's
-    /// fault put a robot that would have landed within 0.11 rad into damping in mid-air).
+    /// 0.63 rad past its turn trailed it by 1.004 rad 4 ms before touchdown, and the envelope's
+    /// fault put it into damping in mid-air; with the aim counted it lands 0.078 rad off).
     pub(crate) fn attitude_reference(&self, ctx: &Ctx) -> AttitudeRef {
         AttitudeRef::Planned {
             rot: self.planned_rot(),

@@ -74,7 +74,8 @@ pub struct Landing {
     /// legs and the attitude check both use it; None for no trajectory (upright).
     rot_plan: Option<Rotation3<f64>>,
     /// The plan's attitude continues past the playback (see `Playable::planned_attitude`): the
-    /// jump's start time and heading turn it into this run's frame.
+    /// jump's start time, and the heading turned back by the plan's aim, turn it into this run's
+    /// frame without the aim (see `planned_now`).
     plan_t0_s: f64,
     heading: Rotation3<f64>,
     by_contact: bool,
@@ -112,6 +113,11 @@ impl Landing {
             );
             Vector3::from(ctx.pivots_body_m[leg]) + ctx.kin.foot_pos_hip(leg, &q)
         });
+        // The run's heading with the plan's aim turned back: the frame of `planned_now`.
+        let heading = heading
+            * ctx
+                .playable
+                .map_or(Rotation3::identity(), |p| p.aim_turn().inverse());
         Self {
             filter: LowPass::new(
                 ctx.bounds.clamp_q(&input.leg.q_rad),
@@ -282,12 +288,17 @@ impl Landing {
     }
 }
 
-/// The plan's attitude `t_since_jump_s` after the jump's start without its aim (the attitude the
-/// robot is expected to land at, as the planner's landing posture is for the pose without the
-/// aim), turned to the run's heading (None without a trajectory). With the aim, the legs reaching
-/// for the ground set their feet for a trunk turned by it: a left flip aimed 0.28 rad past its
-/// turn came to rest rolled 0.40 rad on its second play and fell in the recovery stand's fold.
-fn planned_now(ctx: &Ctx, heading: Rotation3<f64>, t_since_jump_s: f64) -> Option<Rotation3<f64>> {
+/// The plan's attitude `t_since_jump_s` after the jump's start in the frame `heading_unaimed`
+/// (the run's heading times the plan's aim turned back, `Landing::enter`): without its aim, the
+/// attitude the robot is expected to land at, as the planner's landing posture is for the pose
+/// without the aim (None without a trajectory). With the aim, the legs reaching for the ground set
+/// their feet for a trunk turned by it: a left flip aimed 0.28 rad past its turn came to rest
+/// rolled 0.40 rad on its second play and fell in the recovery stand's fold.
+fn planned_now(
+    ctx: &Ctx,
+    heading_unaimed: Rotation3<f64>,
+    t_since_jump_s: f64,
+) -> Option<Rotation3<f64>> {
     ctx.playable
-        .map(|p| heading * p.aim_turn().inverse() * p.planned_attitude(t_since_jump_s))
+        .map(|p| heading_unaimed * p.planned_attitude(t_since_jump_s))
 }

@@ -23,6 +23,8 @@ use super::{smooth_ramp, Detail, LegCommand, StateId, TickInput, NUM_JOINTS};
 pub struct StandUp {
     q_start_rad: [f64; NUM_JOINTS],
     t0_s: f64,
+    /// The fold posture of every leg, inside the robot's limits (once, at entry).
+    fold_rad: [f64; NUM_JOINTS],
     /// Entered after a landing (the recovery stand): the stand after it says done.
     pub after_jump: bool,
 }
@@ -39,14 +41,11 @@ impl StandUp {
                 }
             }),
             t0_s: input.t_s,
+            fold_rad: ctx
+                .bounds
+                .clamp_q(&std::array::from_fn(|i| ctx.cfg.fold_q_rad[i % 3])),
             after_jump,
         }
-    }
-
-    /// The fold posture of every leg, inside the robot's limits.
-    fn fold_q_rad(ctx: &Ctx) -> [f64; NUM_JOINTS] {
-        ctx.bounds
-            .clamp_q(&std::array::from_fn(|i| ctx.cfg.fold_q_rad[i % 3]))
     }
 
     pub(crate) fn run(&mut self, ctx: &Ctx, input: &TickInput, cmd: &mut LegCommand) -> Step {
@@ -60,24 +59,12 @@ impl StandUp {
         let total = fold_s + hold_s + cfg.stand_up_s;
         let fraction = (t / total).clamp(0.0, 1.0);
         if t < fold_s {
-            ramp_command(
-                &self.q_start_rad,
-                &Self::fold_q_rad(ctx),
-                t / fold_s,
-                fold_s,
-                cmd,
-            );
+            ramp_command(&self.q_start_rad, &self.fold_rad, t / fold_s, fold_s, cmd);
             cfg.stand_gains.apply(cmd);
             return Step::stay(Detail::StandingUp { fraction });
         }
         if t < fold_s + hold_s {
-            ramp_command(
-                &Self::fold_q_rad(ctx),
-                &Self::fold_q_rad(ctx),
-                1.0,
-                hold_s,
-                cmd,
-            );
+            ramp_command(&self.fold_rad, &self.fold_rad, 1.0, hold_s, cmd);
             cfg.stand_gains.apply(cmd);
             // Soft, so that the feet settle where the unloaded legs put them.
             for kp in &mut cmd.kp_joint_n_m_rad {
@@ -86,7 +73,7 @@ impl StandUp {
             return Step::stay(Detail::StandingUp { fraction });
         }
         let from = if fold_s > 0.0 {
-            Self::fold_q_rad(ctx)
+            self.fold_rad
         } else {
             self.q_start_rad
         };

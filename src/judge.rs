@@ -167,6 +167,17 @@ impl Verdict {
             .worst_fraction(self.touchdown_error_m, self.rotation_error_rad)
     }
 
+    /// The touchdown is outside the limits (by the same comparisons as `landed`): the jump has not
+    /// landed, whatever the run does after it. False without a touchdown.
+    pub fn missed_touchdown(&self) -> bool {
+        match (self.touchdown_error_m, self.rotation_error_rad) {
+            (Some(e), Some(r)) => {
+                !within(e, self.limits.position_m) || !within(r, self.limits.attitude_rad)
+            }
+            _ => false,
+        }
+    }
+
     /// Landed with both touchdown errors inside [`WIRE_MARGIN`] of the limits: a proof in process
     /// that also holds over the network.
     pub fn settled(&self) -> bool {

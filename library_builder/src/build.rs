@@ -14,7 +14,6 @@
 //! depend on the thread count or on what runs beside it; a task killed half way is planned again
 //! from the start, to the same result. The index is written (atomically) when the build ends.
 use crate::pipeline::{self, Proof};
-use crate::verify;
 use anyhow::Context;
 use cheetah_jump::controller::ControllerConfig;
 use cheetah_jump::library::index::{
@@ -206,11 +205,7 @@ pub fn build_task(
             }))
         }
     };
-    let proof = Proof {
-        world: &world,
-        config,
-        refine: true,
-    };
+    let proof = Proof::new(&world, config, true);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
@@ -299,7 +294,7 @@ pub fn build_task(
         let verdict = if &read == traj {
             verdict.clone()
         } else {
-            verify::verify(&read, robot, &world, config.clone(), true, None)?.verdict
+            proof.run(&read, robot, false)?.verdict
         };
         if !verdict.landed {
             std::fs::remove_file(&candidate).with_context(|| format!("{}", candidate.display()))?;

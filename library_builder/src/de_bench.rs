@@ -378,6 +378,7 @@ pub fn run_problem(p: Problem, a: &DeBenchArgs) -> Result<ProblemRow> {
         max_generations: generations,
         time_budget: None,
         energy_tol_j: None,
+        energy_settle_window: cheetah_jump::planner::de::ENERGY_SETTLE_WINDOW,
         seed,
         latin_hypercube: true,
         fitness: a.fitness,

@@ -1181,13 +1181,13 @@ struct PlanArgs {
     #[arg(long)]
     fitness: Option<FitnessKind>,
     /// DE strategy: rand1bin, best1bin, current-to-best1bin, jde.
-    #[arg(long, default_value = "jde")]
+    #[arg(long, default_value_t = planner_de_settings(1).strategy)]
     strategy: Strategy,
     /// DE population size, 4 to 10000.
-    #[arg(long, value_name = "N", default_value_t = 112, value_parser = int_in(POPULATION))]
+    #[arg(long, value_name = "N", default_value_t = planner_de_settings(1).population, value_parser = int_in(POPULATION))]
     population: usize,
     /// Generation limit, 0 to 1000000.
-    #[arg(long, value_name = "N", default_value_t = 500, value_parser = int_in(GENERATIONS))]
+    #[arg(long, value_name = "N", default_value_t = planner_de_settings(1).max_generations, value_parser = int_in(GENERATIONS))]
     generations: usize,
     /// Wall-clock budget, s, above 0 up to 86400 (none by default).
     #[arg(long, value_name = "S", value_parser = TIME_BUDGET_S, allow_negative_numbers = true)]
@@ -1235,11 +1235,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<Exit> {
         ..defaults
     };
     let config = cheetah_jump::controller::ControllerConfig::default();
-    let proof = pipeline::Proof {
-        world: &world,
-        config: &config,
-        refine: !a.no_refine,
-    };
+    let proof = pipeline::Proof::new(&world, &config, !a.no_refine);
     // Refinement needs the closed loop: a plan is proved unless neither is asked for.
     let prove = a.verify || !a.no_refine;
     // Without --verify a plan that does not land is still written (refined as far as it went).

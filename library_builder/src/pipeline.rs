@@ -11,10 +11,15 @@
 //! when that DE finds no design), re-checked and proved again;
 //! at most [`MAX_REFINE_ITERATIONS`] times. The plan kept is the best proved one (landed first,
 //! then the smallest error), and the report says whether it converged.
+//!
+//! A task's proofs resume from one stand-up (`verify::StandUpStart`), and while refining, a proof
+//! stops at a touchdown outside the limits (all the refinement reads of it); a kept plan whose
+//! proof stopped there is proved in full before it is reported. Both leave every verdict, and so
+//! every plan, as the whole runs give them (`scripts/plans-unchanged`).
 use crate::verify;
 use anyhow::Context;
 use cheetah_jump::controller::ControllerConfig;
-use cheetah_jump::judge::Verdict;
+use cheetah_jump::judge::{Verdict, WIRE_MARGIN};
 use cheetah_jump::planner::checker::{self, CheckReport};
 use cheetah_jump::planner::constraints::JumpScratch;
 use cheetah_jump::planner::de::{optimize, DeSettings, Evaluation, Objective, WarmStart};
@@ -34,6 +39,13 @@ pub const MAX_REFINE_ITERATIONS: usize = 6;
 const REFINE_POPULATION: usize = 40;
 const REFINE_GENERATIONS: usize = 80;
 const REFINE_SPREAD: f64 = 0.05;
+/// The refinement's DE stops once its best feasible objective (energy and anchor) gained less than
+/// this fraction of the last design's energy over `REFINE_SETTLE_WINDOW` generations: it looks
+/// for a feasible design near the last one, which the closed loop judges next, not for the last
+/// joule. With the plan's own rule (0.01 J over 30 generations) every one of a paper robot's side
+/// flip's six ran all 80 generations, feasible from generation 10-64 on, 0.07-0.14 s each.
+const REFINE_ENERGY_TOL: f64 = 1e-3;
+const REFINE_SETTLE_WINDOW: usize = 10;
 /// The cost of moving a refined design away from the last one: a move of `REFINE_SPREAD` of
 /// every variable's range costs this fraction of the last design's energy per variable.
 const REFINE_ANCHOR_WEIGHT: f64 = 1.0;
@@ -45,6 +57,35 @@ pub struct Proof<'a> {
     pub world: &'a World,
     pub config: &'a ControllerConfig,
     pub refine: bool,
+    /// The stand-up the proofs resume from (simulated by the first).
+    pub stand_up: verify::StandUpStart,
+}
+
+impl<'a> Proof<'a> {
+    pub fn new(world: &'a World, config: &'a ControllerConfig, refine: bool) -> Self {
+        Self {
+            world,
+            config,
+            refine,
+            stand_up: verify::StandUpStart::default(),
+        }
+    }
+
+    /// Proves `traj`; `refining`: stop at a touchdown outside half the limits
+    /// (`judge::WIRE_MARGIN`): what the refinement reads of such a proof (its touchdown) is then
+    /// final, and only the plan it keeps needs the rest ([`keep_best`]).
+    pub fn run(
+        &self,
+        traj: &Trajectory,
+        robot: &RobotDescription,
+        refining: bool,
+    ) -> anyhow::Result<verify::VerifyRun> {
+        let shortcuts = verify::Shortcuts {
+            stand_up: Some(&self.stand_up),
+            stop_at_touchdown_beyond: refining.then_some(WIRE_MARGIN),
+        };
+        verify::prove(traj, robot, self.world, self.config.clone(), shortcuts)
+    }
 }
 
 /// One proof of a refinement.
@@ -53,7 +94,9 @@ pub struct RefineStep {
     pub aim: Aim,
     /// The aimed design met every level (after a warm-started DE where the last one did not).
     pub feasible: bool,
-    pub landed: bool,
+    /// None: not proved, or its proof stopped at a touchdown inside the limits but outside half
+    /// of them (`Proof::run`), and the plan was not the one kept.
+    pub landed: Option<bool>,
     pub touchdown_error_m: Option<f64>,
     pub rotation_error_rad: Option<f64>,
 }
@@ -199,7 +242,10 @@ fn prove(
             refinement: None,
         });
     };
-    let verdict = verify::verify(&traj, robot, p.world, p.config.clone(), true, None)?.verdict;
+    // A refined plan's proofs need only the touchdown until one lands: the kept plan is proved
+    // in full at the end.
+    let run = p.run(&traj, robot, p.refine)?;
+    let verdict = run.verdict;
     // Refinement goes on until the plan lands inside the wire margin (`Verdict::settled`), so
     // that a plan proved in process also lands over the network.
     if verdict.settled() || !p.refine {
@@ -210,15 +256,26 @@ fn prove(
             refinement: None,
         });
     }
+    let first = Proved {
+        traj,
+        report,
+        verdict,
+        cut_short: run.cut_short,
+    };
     let (kept, refinement) = refine(
         robot,
         &planned.problem,
         &planned.result.best_x,
-        (traj, report, verdict),
+        first,
         p,
         settings,
     )?;
-    let (traj, report, verdict) = kept;
+    let Proved {
+        traj,
+        report,
+        verdict,
+        ..
+    } = kept;
     Ok(Outcome {
         planned,
         checked: Some((traj, report)),
@@ -227,13 +284,68 @@ fn prove(
     })
 }
 
-/// A proved plan: its trajectory, the checker's report, the closed loop's verdict.
-type Proved = (Trajectory, CheckReport, Verdict);
+/// A proved plan: its trajectory, the checker's report, the closed loop's verdict, and whether the
+/// run stopped at a touchdown outside the limits (the verdict's end is then the touchdown's).
+#[derive(Clone)]
+struct Proved {
+    traj: Trajectory,
+    report: CheckReport,
+    verdict: Verdict,
+    cut_short: bool,
+}
 
 /// How far a verdict is from landing, for keeping the best plan: landed first, then the larger of
 /// the position error over its limit and the rotation error over its limit.
 pub fn miss(v: &Verdict) -> (bool, f64) {
     (!v.landed, v.worst_fraction())
+}
+
+impl Proved {
+    /// Landed, when the proof says (it does unless it stopped at a touchdown inside the limits).
+    fn landed(&self) -> Option<bool> {
+        (!self.cut_short || self.verdict.missed_touchdown()).then_some(self.verdict.landed)
+    }
+}
+
+/// The plan a refinement keeps, proved in full: of `proofs` (in the order they were made), the
+/// first of those that landed with the smallest larger error over its limit
+/// (`Verdict::worst_fraction`), else the first with the smallest. Proofs stopped at a touchdown
+/// inside the limits are played in full here, in that order, until one lands: the plan and its
+/// verdict are the ones whole runs of every proof would give. Returns the kept plan's index.
+fn keep_best(
+    proofs: &mut [Proved],
+    proof: &Proof,
+    robot: &RobotDescription,
+) -> anyhow::Result<usize> {
+    let mut order: Vec<usize> = (0..proofs.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (fa, fb) = (
+            proofs[a].verdict.worst_fraction(),
+            proofs[b].verdict.worst_fraction(),
+        );
+        fa.total_cmp(&fb).then(a.cmp(&b))
+    });
+    let play_in_full = |p: &mut Proved| -> anyhow::Result<()> {
+        if p.cut_short {
+            p.verdict = proof.run(&p.traj, robot, false)?.verdict;
+            p.cut_short = false;
+        }
+        Ok(())
+    };
+    for &i in &order {
+        if proofs[i].landed() == Some(false) {
+            continue;
+        }
+        play_in_full(&mut proofs[i])?;
+        if proofs[i].verdict.landed {
+            return Ok(i);
+        }
+    }
+    let Some(&first) = order.first() else {
+        anyhow::bail!("a refinement without a proof");
+    };
+    play_in_full(&mut proofs[first])?;
+    Ok(first)
 }
 
 /// The touchdown's signed errors: along the travel axis (m) and about the rotation axis (rad).
@@ -336,32 +448,32 @@ fn refine(
     proof: &Proof,
     settings: &DeSettings,
 ) -> anyhow::Result<(Proved, Refinement)> {
-    let step = |aim: Aim, feasible: bool, v: Option<&Verdict>| RefineStep {
+    let step = |aim: Aim, feasible: bool, p: Option<&Proved>| RefineStep {
         aim,
         feasible,
-        landed: v.is_some_and(|v| v.landed),
-        touchdown_error_m: v.and_then(|v| v.touchdown_error_m),
-        rotation_error_rad: v.and_then(|v| v.rotation_error_rad),
+        landed: p.and_then(|p| p.landed()),
+        touchdown_error_m: p.and_then(|p| p.verdict.touchdown_error_m),
+        rotation_error_rad: p.and_then(|p| p.verdict.rotation_error_rad),
     };
-    let mut steps = vec![step(Aim::default(), true, Some(&first.2))];
+    let mut steps = vec![step(Aim::default(), true, Some(&first))];
+    // Every proof, and the step that reports it.
+    let mut proofs = vec![first];
+    let mut proof_steps = vec![0];
     let mut aim = Aim::default();
     // The aim and the signed errors of the proof before the last.
     let mut previous: Option<(Aim, f64, f64)> = None;
     let mut x = x0.to_vec();
-    let mut last = first;
-    let mut best: Option<Proved> = None;
     let mut stopped = "iteration limit";
     let mut scratch = JumpScratch::default();
     let mut eval = Evaluation::default();
     let mut worst = [0.0; N_LEVELS];
     for _ in 0..MAX_REFINE_ITERATIONS {
-        let Some((along, turn)) = signed_errors(&last.0, &last.2) else {
+        let last = proofs.last().expect("the first proof");
+        let Some((along, turn)) = signed_errors(&last.traj, &last.verdict) else {
             stopped = "no touchdown to correct from";
             break;
         };
-        if best.as_ref().is_none_or(|b| miss(&last.2) < miss(&b.2)) {
-            best = Some(last.clone());
-        }
+        let last_energy_j = last.traj.energy_j;
         // Per component: the secant through the last two proofs where they bracket a usable
         // slope, else the error turned back (a unit slope, what the first step assumes).
         let next = Aim {
@@ -394,6 +506,8 @@ fn refine(
             let settings = DeSettings {
                 population: REFINE_POPULATION,
                 max_generations: REFINE_GENERATIONS,
+                energy_tol_j: Some(REFINE_ENERGY_TOL * last_energy_j),
+                energy_settle_window: REFINE_SETTLE_WINDOW,
                 time_budget: None,
                 warm_start: Some(WarmStart {
                     centre: x.clone(),
@@ -404,7 +518,7 @@ fn refine(
             let anchored = Anchored {
                 problem: &aimed,
                 anchor: &x,
-                weight_j: REFINE_ANCHOR_WEIGHT * last.0.energy_j,
+                weight_j: REFINE_ANCHOR_WEIGHT * last_energy_j,
             };
             let r = optimize(&anchored, &settings);
             if r.feasible() {
@@ -429,20 +543,29 @@ fn refine(
             stopped = "the checker refused the aimed plan";
             break;
         }
-        let v =
-            verify::verify(&traj, robot, proof.world, proof.config.clone(), true, None)?.verdict;
-        steps.push(step(aim, true, Some(&v)));
-        last = (traj, report, v);
-        if last.2.settled() {
+        let run = proof.run(&traj, robot, true)?;
+        let proved = Proved {
+            traj,
+            report,
+            verdict: run.verdict,
+            cut_short: run.cut_short,
+        };
+        let settled = proved.verdict.settled();
+        proof_steps.push(steps.len());
+        steps.push(step(aim, true, Some(&proved)));
+        proofs.push(proved);
+        if settled {
             stopped = "landed within half the limits";
             break;
         }
     }
-    let kept = match best {
-        Some(b) if miss(&b.2) <= miss(&last.2) => b,
-        _ => last,
-    };
-    let converged = kept.2.landed;
+    let k = keep_best(&mut proofs, proof, robot)?;
+    // The proofs `keep_best` played in full now say whether they landed.
+    for (p, &s) in proofs.iter().zip(&proof_steps) {
+        steps[s].landed = p.landed();
+    }
+    let kept = proofs.swap_remove(k);
+    let converged = kept.verdict.landed;
     Ok((
         kept,
         Refinement {

@@ -154,11 +154,7 @@ pub fn survey(
             }
             // A task on flat ground is played twice too: a node plays a sequence of requests.
             let flat = problem.is_ok_and(|p| p.task.on_flat_ground());
-            let proof = Proof {
-                world: &world,
-                config,
-                refine,
-            };
+            let proof = Proof::new(&world, config, refine);
             // Every seed is a run of its own: none is accepted, so that all are tried; each is
             // counted and reported as it ends.
             let mut these = Vec::new();

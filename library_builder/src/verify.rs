@@ -12,7 +12,8 @@ use cheetah_jump::controller::wire::{
     command_to_lcm, est_from_lcm, leg_command_from_lcm, leg_from_lcm, status_to_lcm,
 };
 use cheetah_jump::controller::{
-    Controller, ControllerConfig, JumpRequest, RequestMotion, StateId, TickInput, TickOutput,
+    BeforeRequest, Controller, ControllerConfig, JumpRequest, RequestMotion, StateId, TickInput,
+    TickOutput,
 };
 use cheetah_jump::judge::{judge, RunFacts, TruthSample, Verdict};
 use cheetah_jump::robot::RobotDescription;
@@ -55,6 +56,62 @@ pub struct VerifyRun {
     /// world, m and m/s: what the plan's CoM stands for (the trunk origin is not it once the legs
     /// move).
     pub com_world: Vec<(nalgebra::Vector3<f64>, nalgebra::Vector3<f64>)>,
+    /// The run stopped at its touchdown ([`Shortcuts::stop_at_touchdown_beyond`]): the verdict's
+    /// touchdown figures are the whole run's, its end (state, rest, and so `landed`) the
+    /// touchdown's. Beyond the limits ([`Verdict::missed_touchdown`]) the whole run would not
+    /// have landed either; inside them, whether it would have is not known.
+    pub cut_short: bool,
+}
+
+/// What a proof may leave out without changing what the judge says of the touchdown.
+#[derive(Clone, Copy, Default)]
+pub struct Shortcuts<'a> {
+    /// Resume from the stand-up kept here when it was simulated for the same robot, world and
+    /// controller configuration, and keep this run's stand-up here when none is.
+    pub stand_up: Option<&'a StandUpStart>,
+    /// Stop at a touchdown whose larger error over its limit ([`Verdict::worst_fraction`]) is
+    /// above this fraction: its touchdown figures are final ([`VerifyRun::cut_short`]); above 1
+    /// the jump has not landed whatever follows. A single jump only.
+    pub stop_at_touchdown_beyond: Option<f64>,
+}
+
+/// The stand-up that every run of one robot, world and controller configuration begins with, up to
+/// the tick its jump is requested at: simulated by the first run given this, resumed by every later
+/// one. The controller reads no trajectory before a request (`Controller::before_request`), so a
+/// resumed run is tick for tick the run from the start (`a_run_resumed_from_the_stand_up_is_the_run_from_the_start`);
+/// a proof's stand-up is a third of its simulated time.
+#[derive(Default)]
+pub struct StandUpStart {
+    kept: std::sync::Mutex<Option<std::sync::Arc<Standing>>>,
+}
+
+/// A run's state at the top of the tick its first jump is requested at.
+struct Standing {
+    world: World,
+    k: usize,
+    t_s: f64,
+    stand_since: Option<f64>,
+    sim: Simulator,
+    noise: Noise,
+    ctrl: BeforeRequest,
+    truth: Vec<TruthSample>,
+    states: Vec<StateId>,
+    tick_compute_us: Vec<f64>,
+    centroidal: Vec<nalgebra::Vector3<f64>>,
+    com: Vec<(nalgebra::Vector3<f64>, nalgebra::Vector3<f64>)>,
+}
+
+impl StandUpStart {
+    fn get(&self) -> Option<std::sync::Arc<Standing>> {
+        self.kept.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    fn keep(&self, standing: Standing) {
+        let mut kept = self.kept.lock().unwrap_or_else(|e| e.into_inner());
+        if kept.is_none() {
+            *kept = Some(std::sync::Arc::new(standing));
+        }
+    }
 }
 
 impl VerifyRun {
@@ -97,6 +154,17 @@ pub fn verify(
     verify_jumps(traj, robot, world, config, compensate, log, 1)
 }
 
+/// A plan's proof: [`verify`] with the node's feed-forward compensation, no log, and `shortcuts`.
+pub fn prove(
+    traj: &Trajectory,
+    robot: &RobotDescription,
+    world: &World,
+    config: ControllerConfig,
+    shortcuts: Shortcuts,
+) -> anyhow::Result<VerifyRun> {
+    run(traj, robot, world, config, true, None, 1, shortcuts)
+}
+
 /// [`verify`], with the jump requested `jumps` times: each again from where the one before landed,
 /// once the robot has stood for [`STAND_BEFORE_JUMP_S`] and [`SETTLE_S`] have passed since that
 /// trajectory's end. The first jump starts from the stance the stand-up leaves, every later one
@@ -107,10 +175,49 @@ pub fn verify_jumps(
     traj: &Trajectory,
     robot: &RobotDescription,
     world: &World,
+    config: ControllerConfig,
+    compensate: bool,
+    log: Option<&std::path::Path>,
+    jumps: usize,
+) -> anyhow::Result<VerifyRun> {
+    run(
+        traj,
+        robot,
+        world,
+        config,
+        compensate,
+        log,
+        jumps,
+        Shortcuts::default(),
+    )
+}
+
+/// Whether a run asks for its next jump at a tick the controller starts in `state`: standing for
+/// [`STAND_BEFORE_JUMP_S`] (`stand_since`: since when, when it stood at the tick before), no fault,
+/// no request pending, and the settling time after the last trajectory past.
+fn ready_for_request(
+    state: StateId,
+    stand_since: Option<f64>,
+    t_s: f64,
+    next_request_s: f64,
+    nothing_pending: bool,
+) -> bool {
+    state == StateId::Stand
+        && nothing_pending
+        && t_s - stand_since.unwrap_or(t_s) >= STAND_BEFORE_JUMP_S
+        && t_s >= next_request_s
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run(
+    traj: &Trajectory,
+    robot: &RobotDescription,
+    world: &World,
     mut config: ControllerConfig,
     compensate: bool,
     log: Option<&std::path::Path>,
     jumps: usize,
+    shortcuts: Shortcuts,
 ) -> anyhow::Result<VerifyRun> {
     if traj.robot != robot.name {
         bail!(
@@ -171,7 +278,57 @@ pub fn verify_jumps(
     let mut next_request_s = 0.0;
     // From the last request to its jump at most: what a crouch takes.
     let mut request_deadline_s = STAND_UP_LIMIT_S + STAND_BEFORE_JUMP_S + CROUCH_LIMIT_S;
-    for k in 0.. {
+    // A log needs the stand-up's messages: such a run simulates its own.
+    let stand_up = shortcuts.stand_up.filter(|_| log.is_none());
+    let kept = stand_up.and_then(|s| s.get());
+    // The first run given the cache keeps its stand-up there.
+    let keep_into = stand_up.filter(|_| kept.is_none());
+    let mut first_k = 0;
+    if let Some(standing) = kept.filter(|s| s.world == *world) {
+        if ctrl.resume(&standing.ctrl).is_ok() {
+            sim = standing.sim.clone();
+            noise = standing.noise.clone();
+            truth.extend_from_slice(&standing.truth);
+            states.extend_from_slice(&standing.states);
+            tick_compute_us.extend_from_slice(&standing.tick_compute_us);
+            centroidal.extend_from_slice(&standing.centroidal);
+            com.extend_from_slice(&standing.com);
+            t_s = standing.t_s;
+            stand_since = standing.stand_since;
+            first_k = standing.k;
+        }
+    }
+    let mut cut_short = false;
+    for k in first_k.. {
+        // The tick the first jump is requested at: where a later run can resume.
+        if let (Some(keep), 0) = (keep_into, request_ticks.len()) {
+            let since = if ctrl.state() == StateId::Stand {
+                stand_since
+            } else {
+                None
+            };
+            // Nothing a resumed run would not start with: no fault, no refused command (the
+            // run's counts, not kept), no collision (counted in the jump only).
+            let clean = first_fault.is_none() && rejected == 0 && collisions.is_empty();
+            if ready_for_request(ctrl.state(), since, t_s, next_request_s, clean) {
+                if let Some(saved) = ctrl.before_request() {
+                    keep.keep(Standing {
+                        world: world.clone(),
+                        k,
+                        t_s,
+                        stand_since,
+                        sim: sim.clone(),
+                        noise: noise.clone(),
+                        ctrl: saved,
+                        truth: truth.clone(),
+                        states: states.clone(),
+                        tick_compute_us: tick_compute_us.clone(),
+                        centroidal: centroidal.clone(),
+                        com: com.clone(),
+                    });
+                }
+            }
+        }
         let data = messages::leg_data(&mut sim, &mut noise);
         let est = messages::state_estimator(&sim, &mut noise);
         let gt = messages::simulator_state(&mut sim, k as i64);
@@ -187,16 +344,18 @@ pub fn verify_jumps(
         };
         // Ready for the next jump (or, after the last, done): standing for STAND_BEFORE_JUMP_S,
         // and SETTLE_S past the last trajectory's end.
-        let mut ready = false;
         if ctrl.state() == StateId::Stand {
-            let since = *stand_since.get_or_insert(t_s);
-            ready = request_ticks.len() == jump_ticks.len()
-                && first_fault.is_none()
-                && t_s - since >= STAND_BEFORE_JUMP_S
-                && t_s >= next_request_s;
+            stand_since.get_or_insert(t_s);
         } else {
             stand_since = None;
         }
+        let ready = ready_for_request(
+            ctrl.state(),
+            stand_since,
+            t_s,
+            next_request_s,
+            request_ticks.len() == jump_ticks.len() && first_fault.is_none(),
+        );
         if ready && request_ticks.len() == jumps {
             break;
         }
@@ -236,6 +395,25 @@ pub fn verify_jumps(
                 .map_err(|e| anyhow::anyhow!("simulator_state.quat at {t_s:.3} s: {e}"))?,
         );
         states.push(state);
+        // A touchdown (the feet loaded again after the jump's start): its figures are final.
+        if let (Some(beyond), 1, Some(&j), Some(&[before, now])) = (
+            shortcuts.stop_at_touchdown_beyond,
+            jumps,
+            jump_ticks.first(),
+            truth.last_chunk::<2>(),
+        ) {
+            if k > j && before.foot_load_n <= 0.0 && now.foot_load_n > 0.0 {
+                let facts = RunFacts {
+                    jump_start: Some(j.saturating_sub(1)),
+                    ..RunFacts::default()
+                };
+                let v = judge(traj, &truth, &facts);
+                if v.touchdown_error_m.is_some() && v.worst_fraction() > beyond {
+                    cut_short = true;
+                    break;
+                }
+            }
+        }
         command_to_lcm(&output, &mut msg);
         if sim.set_command(&leg_command_from_lcm(&msg)).is_err() {
             rejected += 1;
@@ -299,6 +477,7 @@ pub fn verify_jumps(
         tick_compute_us,
         centroidal_ang_momentum_world: centroidal,
         com_world: com,
+        cut_short,
     })
 }
 
@@ -321,4 +500,126 @@ fn centroidal_ang_momentum_world(sim: &Simulator) -> nalgebra::Vector3<f64> {
     let ang = nalgebra::Vector3::new(h[0], h[1], h[2]);
     let lin = nalgebra::Vector3::new(h[3], h[4], h[5]);
     ang - com.cross(&lin)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cheetah_jump::planner::constraints::planner_de_settings;
+    use cheetah_jump::planner::plan::plan;
+    use cheetah_jump::planner::task::{MotionKind, Task};
+
+    /// The seed-1 plan of `motion` on `mini-cheetah`, as DE found it (no refinement).
+    fn planned(robot: &RobotDescription, motion: MotionKind) -> Trajectory {
+        let p = plan(robot, &Task::new(motion), &planner_de_settings(1)).unwrap();
+        assert!(p.result.feasible(), "{motion}");
+        p.problem
+            .trajectory(&p.result.best_x, p.result.best_eval.energy_j)
+            .unwrap()
+    }
+
+    /// Everything a run reports but the tick compute times (wall clock).
+    fn assert_same_run(a: &VerifyRun, b: &VerifyRun, what: &str) {
+        assert_eq!(a.verdict, b.verdict, "{what}");
+        assert_eq!(a.samples, b.samples, "{what}");
+        assert_eq!(a.states, b.states, "{what}");
+        assert_eq!(a.jump_starts, b.jump_starts, "{what}");
+        assert_eq!(
+            a.centroidal_ang_momentum_world, b.centroidal_ang_momentum_world,
+            "{what}"
+        );
+        assert_eq!(a.com_world, b.com_world, "{what}");
+        assert_eq!(a.cut_short, b.cut_short, "{what}");
+    }
+
+    /// A proof that keeps its stand-up, and a proof of another plan that resumes from it, are
+    /// tick for tick the runs from the start; a world other than the kept one simulates its own.
+    #[test]
+    fn a_run_resumed_from_the_stand_up_is_the_run_from_the_start() {
+        let robot = RobotDescription::builtin("mini-cheetah").unwrap();
+        let world = World::flat();
+        let config = ControllerConfig::default();
+        let jump = planned(&robot, MotionKind::FrontJump);
+        let spin = planned(&robot, MotionKind::YawSpin);
+        let start = StandUpStart::default();
+        let shortcuts = Shortcuts {
+            stand_up: Some(&start),
+            stop_at_touchdown_beyond: None,
+        };
+        let keeping = prove(&jump, &robot, &world, config.clone(), shortcuts).unwrap();
+        let kept = start.get().expect("the first proof keeps its stand-up");
+        assert!(kept.k > 0 && kept.states.last() == Some(&StateId::Stand));
+        let fresh = verify(&jump, &robot, &world, config.clone(), true, None).unwrap();
+        assert_same_run(&keeping, &fresh, "the run that kept the stand-up");
+        let resumed = prove(&spin, &robot, &world, config.clone(), shortcuts).unwrap();
+        let fresh = verify(&spin, &robot, &world, config.clone(), true, None).unwrap();
+        assert_same_run(&resumed, &fresh, "another plan resumed from it");
+        // The resumed run did not simulate the stand-up again: its first samples are the kept
+        // ones, bit for bit, and the kept stand-up is still the first run's.
+        assert_eq!(resumed.samples[..kept.k], kept.truth[..]);
+        assert!(std::sync::Arc::ptr_eq(&kept, &start.get().unwrap()));
+        let mut slippery = world.clone();
+        slippery.ground_friction *= 0.8;
+        let own = prove(&spin, &robot, &slippery, config.clone(), shortcuts).unwrap();
+        let fresh = verify(&spin, &robot, &slippery, config, true, None).unwrap();
+        assert_same_run(&own, &fresh, "another world");
+    }
+
+    /// A proof stopped at a missed touchdown has the whole run's touchdown (position, rotation,
+    /// flight) and its samples up to there; a plan that touches down inside the limits is not
+    /// stopped, and its run is the whole one.
+    #[test]
+    fn a_run_cut_short_at_its_touchdown_has_the_whole_runs_touchdown() {
+        let robot = RobotDescription::builtin("mini-cheetah").unwrap();
+        let world = World::flat();
+        let config = ControllerConfig::default();
+        let stop = Shortcuts {
+            stand_up: None,
+            stop_at_touchdown_beyond: Some(1.0),
+        };
+        let flip = planned(&robot, MotionKind::LeftFlip);
+        let whole = verify(&flip, &robot, &world, config.clone(), true, None).unwrap();
+        assert!(
+            whole.verdict.missed_touchdown(),
+            "the unrefined left flip misses its touchdown: {:?}",
+            whole.verdict.problems
+        );
+        let cut = prove(&flip, &robot, &world, config.clone(), stop).unwrap();
+        assert!(cut.cut_short && !whole.cut_short);
+        let (c, w) = (&cut.verdict, &whole.verdict);
+        assert!(!c.landed && c.missed_touchdown());
+        assert_eq!(c.touchdown_displacement_m, w.touchdown_displacement_m);
+        assert_eq!(c.touchdown_error_m, w.touchdown_error_m);
+        assert_eq!(c.touchdown_rotation_rad, w.touchdown_rotation_rad);
+        assert_eq!(c.rotation_error_rad, w.rotation_error_rad);
+        assert_eq!(c.flight_s, w.flight_s);
+        assert_eq!(c.touchdown_height_m, w.touchdown_height_m);
+        assert_eq!(c.worst_fraction(), w.worst_fraction());
+        // It ends at the touchdown: the feet loaded again after its flight, the landing (and
+        // the stand after it) not simulated.
+        let n = cut.samples.len();
+        assert!(cut.samples[n - 2].foot_load_n <= 0.0 && cut.samples[n - 1].foot_load_n > 0.0);
+        assert!(matches!(
+            cut.states.last(),
+            Some(StateId::Jump | StateId::Landing)
+        ));
+        assert!(whole.states[n..].contains(&StateId::Stand));
+        assert_eq!(cut.samples[..], whole.samples[..n]);
+        let jump = planned(&robot, MotionKind::FrontJump);
+        let whole = verify(&jump, &robot, &world, config.clone(), true, None).unwrap();
+        assert!(!whole.verdict.missed_touchdown(), "{:?}", whole.verdict);
+        let not_cut = prove(&jump, &robot, &world, config.clone(), stop).unwrap();
+        assert_same_run(&not_cut, &whole, "a touchdown inside the limits");
+        // Stopped at any touchdown: the figures of the same touchdown, landed not known.
+        let any = Shortcuts {
+            stand_up: None,
+            stop_at_touchdown_beyond: Some(0.0),
+        };
+        let cut = prove(&jump, &robot, &world, config, any).unwrap();
+        let (c, w) = (&cut.verdict, &whole.verdict);
+        assert!(cut.cut_short && w.landed && !c.missed_touchdown());
+        assert_eq!(c.touchdown_displacement_m, w.touchdown_displacement_m);
+        assert_eq!(c.rotation_error_rad, w.rotation_error_rad);
+        assert_eq!(cut.samples[..], whole.samples[..cut.samples.len()]);
+    }
 }

@@ -244,9 +244,11 @@ impl Default for ControllerConfig {
     }
 }
 
-/// The controller could not be built.
+/// The controller could not be built (or could not take on a saved state).
 #[derive(Debug, thiserror::Error)]
 pub enum ControllerError {
+    #[error("cannot resume a controller's state: {0}")]
+    Resume(&'static str),
     #[error("controller config field `{field}`: {reason}")]
     Config { field: &'static str, reason: String },
     #[error("trajectory: {0}")]
@@ -530,6 +532,21 @@ impl Fixed {
     }
 }
 
+/// A controller's state before its first jump request ([`Controller::before_request`]), with the
+/// robot and configuration it holds for.
+#[derive(Clone, Debug)]
+pub struct BeforeRequest {
+    cfg: ControllerConfig,
+    robot: RobotDescription,
+    state: State,
+    t_prev_s: Option<f64>,
+    last_q_des_rad: [f64; NUM_JOINTS],
+    last_good_q_rad: [f64; NUM_JOINTS],
+    active_request: i64,
+    faults: u32,
+    torque_clamps: u64,
+}
+
 /// The jump controller. Build once (this allocates), then call [`Controller::tick`] every control
 /// period (this does not).
 pub struct Controller {
@@ -675,6 +692,60 @@ impl Controller {
             active: TrajectoryRef::None,
             active_distance: None,
         })
+    }
+
+    /// What this controller carries from one tick to the next, while it has not yet seen a jump
+    /// request: `None` once it has (or while a library worker or a plan of its own is part of
+    /// it). A controller built with the same robot and configuration that [`Self::resume`]s it
+    /// ticks on exactly as this one would, whatever trajectory it was built with: before a
+    /// request the states (passive, stand-up, stand, fault) read no trajectory, and the force QP,
+    /// warm-started from tick to tick, is first solved in the jump. The closed-loop proof
+    /// simulates the stand-up once for many plans (`jump-library`'s `verify::StandUpStart`).
+    pub fn before_request(&self) -> Option<BeforeRequest> {
+        let quiet = self.last_request_number.is_none()
+            && self.worker.is_none()
+            && self.pending.is_none()
+            && self.planned.is_none()
+            && self.kept.is_none();
+        let state_reads_no_plan = matches!(
+            self.state,
+            State::Passive(_) | State::StandUp(_) | State::Stand(_) | State::Fault(_)
+        );
+        (quiet && state_reads_no_plan).then(|| BeforeRequest {
+            cfg: self.fixed.cfg.clone(),
+            robot: self.fixed.robot.clone(),
+            state: self.state,
+            t_prev_s: self.t_prev_s,
+            last_q_des_rad: self.last_q_des_rad,
+            last_good_q_rad: self.last_good_q_rad,
+            active_request: self.active_request,
+            faults: self.faults,
+            torque_clamps: self.torque_clamps,
+        })
+    }
+
+    /// Takes on the state of another controller [`Self::before_request`] saved. Refused (and this
+    /// controller left as it was) unless both have the same robot and configuration and this one
+    /// has not seen a request either.
+    pub fn resume(&mut self, saved: &BeforeRequest) -> Result<(), ControllerError> {
+        let refuse = |reason| Err(ControllerError::Resume(reason));
+        if saved.cfg != self.fixed.cfg {
+            return refuse("it was saved with another configuration");
+        }
+        if saved.robot != self.fixed.robot {
+            return refuse("it was saved for another robot");
+        }
+        if self.before_request().is_none() {
+            return refuse("this controller has seen a request");
+        }
+        self.state = saved.state;
+        self.t_prev_s = saved.t_prev_s;
+        self.last_q_des_rad = saved.last_q_des_rad;
+        self.last_good_q_rad = saved.last_good_q_rad;
+        self.active_request = saved.active_request;
+        self.faults = saved.faults;
+        self.torque_clamps = saved.torque_clamps;
+        Ok(())
     }
 
     pub fn config(&self) -> &ControllerConfig {

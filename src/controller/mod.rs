@@ -20,7 +20,7 @@ pub mod stand;
 pub mod stand_up;
 pub mod wire;
 
-pub use fsm::{Controller, ControllerConfig, ControllerError, Gains};
+pub use fsm::{BeforeRequest, Controller, ControllerConfig, ControllerError, Gains};
 pub use playable::{DatPlayback, Playable, PlaybackSample};
 
 use crate::planner::task::MotionKind;

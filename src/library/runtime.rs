@@ -14,7 +14,7 @@ use crate::controller::compensation::compensate_feed_forward;
 use crate::controller::safety::JointBounds;
 use crate::controller::{Detail, FaultCode, JumpRequest, RequestMotion, MAX_REQUEST_OBSTACLES};
 use crate::planner::constraints::planner_de_settings;
-use crate::planner::de::{optimize, DeSettings, WarmStart};
+use crate::planner::de::{optimize, DeSettings, Strategy, WarmStart};
 use crate::planner::model::{Aim, JumpProblem};
 use crate::planner::task::{
     MotionKind, MotionPlane, Obstacle, Task, DEFAULT_FLIP_TRAVEL_M, DEFAULT_OBSTACLE_MARGIN_M,
@@ -60,6 +60,10 @@ impl Default for PlayOptions {
 /// `library/quick.yaml`; docs/benchmarks.md, "Planning between library entries").
 #[derive(Clone, Debug, PartialEq)]
 pub struct ReplanSettings {
+    /// jDE, what these settings were measured with: the cold planner's best/1/bin
+    /// (`planner_de_settings`) was chosen on populations of 112, and a population of 8 that
+    /// follows its best member alone may close on it before the warm start's box is searched.
+    pub strategy: Strategy,
     pub population: usize,
     pub max_generations: usize,
     /// Half-width of the initial box around the warm start, fraction of each variable's range.
@@ -72,6 +76,7 @@ pub struct ReplanSettings {
 impl Default for ReplanSettings {
     fn default() -> Self {
         Self {
+            strategy: Strategy::JDE,
             population: 8,
             max_generations: 30,
             spread: 0.02,
@@ -85,6 +90,7 @@ impl ReplanSettings {
     /// The DE settings of a replan warm-started at `centre`.
     pub fn de_settings(&self, centre: Vec<f64>) -> DeSettings {
         DeSettings {
+            strategy: self.strategy,
             population: self.population,
             max_generations: self.max_generations,
             warm_start: Some(WarmStart {

@@ -332,12 +332,15 @@ impl Objective for JumpProblem {
     }
 }
 
-/// The DE settings `jump-library plan` uses by default: jDE (self-adaptive F and CR), which on
-/// this problem reached a feasible design where rand/1/bin stalled (docs/benchmarks.md), with the
-/// other settings at the optimizer's defaults.
+/// The DE settings `jump-library plan` uses by default: best/1/bin, with the other settings at
+/// the optimizer's defaults. On the nine motions of both robots (seeds 1-3) it found a feasible
+/// design in all 54 runs, jDE in 46 (no back flip at this population), at an equal or lower
+/// energy in most and about half jDE's time for the jumps and the spin: jDE's rand/1 base keeps
+/// exploring long after the design is feasible, and the energy settles slowly
+/// (docs/benchmarks.md, "DE strategy: best/1/bin against jDE").
 pub fn planner_de_settings(seed: u64) -> super::de::DeSettings {
     super::de::DeSettings {
-        strategy: super::de::Strategy::JDE,
+        strategy: super::de::Strategy::BestOneBin,
         seed,
         ..super::de::DeSettings::default()
     }

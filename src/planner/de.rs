@@ -143,8 +143,13 @@ impl FromStr for Strategy {
 }
 
 /// Number of generations over which the best feasible energy must improve by more than
-/// `DeSettings::energy_tol_j` for the run to go on.
+/// `DeSettings::energy_tol_j` for the run to go on (the default of
+/// `DeSettings::energy_settle_window`).
 pub const ENERGY_SETTLE_WINDOW: usize = 30;
+
+fn default_energy_settle_window() -> usize {
+    ENERGY_SETTLE_WINDOW
+}
 
 /// jDE constants (Brest et al. 2006).
 const JDE_TAU_F: f64 = 0.1;
@@ -170,6 +175,9 @@ pub struct DeSettings {
     /// `ENERGY_SETTLE_WINDOW` generations. An absolute tolerance on purpose: the tiered fitness
     /// jumps by powers of ten, which breaks rules based on the relative spread of the population.
     pub energy_tol_j: Option<f64>,
+    /// The generations the settling rule of `energy_tol_j` looks back over (at least 1).
+    #[serde(default = "default_energy_settle_window")]
+    pub energy_settle_window: usize,
     pub seed: u64,
     /// Latin-hypercube initial population instead of independent uniform samples.
     pub latin_hypercube: bool,
@@ -198,6 +206,7 @@ impl Default for DeSettings {
             max_generations: 500,
             time_budget: None,
             energy_tol_j: Some(0.01),
+            energy_settle_window: ENERGY_SETTLE_WINDOW,
             seed: 1,
             latin_hypercube: true,
             fitness: FitnessKind::PriorityCumulative,
@@ -473,8 +482,9 @@ pub fn optimize<O: Objective>(obj: &O, settings: &DeSettings) -> DeResult {
         history.push(record(generation, best, &pop_fit, &pop_eval, evaluations));
         best_feasible_energy.push(best_feasible(&pop_eval));
         if let Some(tol) = settings.energy_tol_j {
-            if generation >= ENERGY_SETTLE_WINDOW {
-                let then = best_feasible_energy[generation - ENERGY_SETTLE_WINDOW];
+            let window = settings.energy_settle_window.max(1);
+            if generation >= window {
+                let then = best_feasible_energy[generation - window];
                 let now = best_feasible_energy[generation];
                 if let (Some(then), Some(now)) = (then, now) {
                     if then - now < tol {

@@ -13,8 +13,8 @@
 //! then the smallest error), and the report says whether it converged.
 //!
 //! A task's proofs resume from one stand-up (`verify::StandUpStart`), and while refining, a proof
-//! stops at a touchdown outside the limits (all the refinement reads of it); a kept plan whose
-//! proof stopped there is proved in full before it is reported. Both leave every verdict, and so
+//! stops at a touchdown outside half the limits (all the refinement reads of it); a kept plan
+//! whose proof stopped there is proved in full before it is reported ([`keep_best`]). Both leave every verdict, and so
 //! every plan, as the whole runs give them (`scripts/plans-unchanged`).
 use crate::verify;
 use anyhow::Context;
@@ -242,8 +242,8 @@ fn prove(
             refinement: None,
         });
     };
-    // A refined plan's proofs need only the touchdown until one lands: the kept plan is proved
-    // in full at the end.
+    // While refining, a proof that does not land within half the limits needs only its
+    // touchdown: the plan kept is proved in full at the end (`keep_best`).
     let run = p.run(&traj, robot, p.refine)?;
     let verdict = run.verdict;
     // Refinement goes on until the plan lands inside the wire margin (`Verdict::settled`), so
@@ -285,7 +285,7 @@ fn prove(
 }
 
 /// A proved plan: its trajectory, the checker's report, the closed loop's verdict, and whether the
-/// run stopped at a touchdown outside the limits (the verdict's end is then the touchdown's).
+/// run stopped at its touchdown (`Proof::run`; the verdict's end is then the touchdown's).
 #[derive(Clone)]
 struct Proved {
     traj: Trajectory,

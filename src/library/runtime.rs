@@ -61,8 +61,7 @@ impl Default for PlayOptions {
 #[derive(Clone, Debug, PartialEq)]
 pub struct ReplanSettings {
     /// jDE, what these settings were measured with: the cold planner's best/1/bin
-    /// (`planner_de_settings`) was chosen on populations of 112, and a population of 8 that
-    /// follows its best member alone may close on it before the warm start's box is searched.
+    /// (`planner_de_settings`) was measured on populations of 112 only, not on this one of 8.
     pub strategy: Strategy,
     pub population: usize,
     pub max_generations: usize,

@@ -172,7 +172,7 @@ pub struct DeSettings {
     /// Wall-clock budget, checked after each generation.
     pub time_budget: Option<Duration>,
     /// Stop when the best feasible energy improved by less than this (J) over the last
-    /// `ENERGY_SETTLE_WINDOW` generations. An absolute tolerance on purpose: the tiered fitness
+    /// `energy_settle_window` generations. An absolute tolerance on purpose: the tiered fitness
     /// jumps by powers of ten, which breaks rules based on the relative spread of the population.
     pub energy_tol_j: Option<f64>,
     /// The generations the settling rule of `energy_tol_j` looks back over (at least 1).
@@ -971,26 +971,34 @@ mod tests {
         }
     }
 
+    /// At the default window and at a shorter one: the run stops at the first generation whose
+    /// best feasible energy gained less than the tolerance over the window, and the shorter
+    /// window stops no later.
     #[test]
     fn stops_when_the_feasible_energy_settles() {
         let sphere = Unconstrained::new(-5.0, 5.0, 4, sphere);
-        let s = DeSettings {
-            energy_tol_j: Some(1e-6),
-            ..settings(Strategy::RandOneBin, FitnessKind::Deb, 30, 5000)
-        };
-        let r = optimize(&sphere, &s);
-        assert_eq!(r.stop_reason, StopReason::EnergySettled);
-        assert!(r.generations < 5000 && r.generations >= ENERGY_SETTLE_WINDOW);
-        let h = &r.history;
-        let drop =
-            h[r.generations - ENERGY_SETTLE_WINDOW].best_energy_j - h[r.generations].best_energy_j;
-        assert!(drop < 1e-6, "{drop}");
-        let drop_before = h[r.generations - 1 - ENERGY_SETTLE_WINDOW].best_energy_j
-            - h[r.generations - 1].best_energy_j;
-        assert!(
-            drop_before >= 1e-6,
-            "should have stopped a generation earlier: {drop_before}"
-        );
+        let mut stopped_at = Vec::new();
+        for window in [ENERGY_SETTLE_WINDOW, 10] {
+            let s = DeSettings {
+                energy_tol_j: Some(1e-6),
+                energy_settle_window: window,
+                ..settings(Strategy::RandOneBin, FitnessKind::Deb, 30, 5000)
+            };
+            let r = optimize(&sphere, &s);
+            assert_eq!(r.stop_reason, StopReason::EnergySettled, "window {window}");
+            assert!(r.generations < 5000 && r.generations >= window);
+            let h = &r.history;
+            let drop = h[r.generations - window].best_energy_j - h[r.generations].best_energy_j;
+            assert!(drop < 1e-6, "window {window}: {drop}");
+            let drop_before =
+                h[r.generations - 1 - window].best_energy_j - h[r.generations - 1].best_energy_j;
+            assert!(
+                drop_before >= 1e-6,
+                "window {window}: should have stopped a generation earlier: {drop_before}"
+            );
+            stopped_at.push(r.generations);
+        }
+        assert!(stopped_at[1] <= stopped_at[0], "{stopped_at:?}");
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The planner's own trajectories in the closed loop: a 0.3 m front jump and a half-turn yaw spin
-//! for `mini-cheetah`, the paper robot's front flip, and its jump onto the 27 cm desk in the world
-//! the task makes (`jump-library world`), are planned by `jump-library plan` (seed 1, its defaults, refinement
+//! for `mini-cheetah`, the paper robot's front flip, its jump onto the 27 cm desk and
+//! `mini-cheetah`'s jump through the window over the 30 cm bar, each in the world the task makes
+//! (`jump-library world`), are planned by `jump-library plan` (seed 1, its defaults, refinement
 //! included; no seed is picked to pass), and each is played by `cheetah-jump --trajectory FILE
 //! --auto-jump` against `cheetah-sim --lockstep`, as separate processes over udpm. The
 //! simulator's ground truth is read from its `--log` and handed with the node's own account
@@ -63,6 +64,31 @@ fn planned_jump_onto_the_27_cm_desk_lands_on_it_in_the_simulator() {
         "front-jump",
         &["--dx", "0.5", "--dz", "0.27", "--platform-edge", "0.3"],
         2,
+    );
+}
+
+/// The window of the paper's figure (a 30 cm ground bar and a top bar at 0.8 m, both 2 cm thick,
+/// 0.4 m ahead; the CoM lands 0.9 m ahead), for `mini-cheetah` (the paper robot's needs more
+/// knee torque than a plan may use), played in the world its task makes: its rear knees pass the
+/// lower bar with 2 cm to spare, so a bar where the robot does not expect it (the world's origin
+/// instead of where it stands) is hit.
+#[test]
+fn planned_jump_through_the_window_lands_beyond_it_in_the_simulator() {
+    if unavailable().is_some() {
+        return;
+    }
+    play(
+        "mini-cheetah",
+        "front-jump",
+        &[
+            "--dx",
+            "0.9",
+            "--ground-obstacle",
+            "start=0.4,end=0.42,height=0.3",
+            "--aerial-obstacle",
+            "start=0.4,end=0.42,height=0.8",
+        ],
+        4,
     );
 }
 

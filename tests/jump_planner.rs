@@ -316,15 +316,33 @@ fn jump_onto_a_27_cm_desk() {
 
 /// A window: a 30 cm ground bar and the top bar's lower edge at 0.8 m, both 2 cm thick, 0.4 m
 /// ahead (2 cm margins on every side); the CoM lands 0.9 m ahead.
-#[test]
-#[ignore = "no feasible window on seeds 1-10 with a tenth of the drives' torque kept for the feedback (PLANNING_TORQUE_FRACTION; issue 10)"]
-fn jump_through_a_window_over_a_30_cm_bar() {
+fn window() -> Task {
     let mut t = travel(MotionKind::FrontJump, 0.9, 0.0);
     t.ground_obstacles.push(obstacle(0.4, 0.42, 0.3));
     t.aerial_obstacles.push(obstacle(0.4, 0.42, 0.8));
+    t
+}
+
+/// `mini-cheetah`'s window on the default floor, with the swing's tuck peaking at a quarter of
+/// the swing (`JumpProblem::tuck_exponent`; at a third no seed of 1-10 was feasible, the front
+/// feet 1.2 cm short of the lower bar's margin).
+#[test]
+fn jump_through_a_window_over_a_30_cm_bar() {
+    plan_within_seeds(
+        &RobotDescription::builtin("mini-cheetah").unwrap(),
+        window(),
+        1..=10,
+    );
+}
+
+/// The paper robot's window: on the default floor the best design of seed 1 needs 3.9 N m more
+/// joint torque than the 21.6 N m a plan may use (`PLANNING_TORQUE_FRACTION` of the drives' 24).
+#[test]
+#[ignore = "no feasible window on seeds 1-10 for the paper robot with a tenth of the drives' torque kept for the feedback (PLANNING_TORQUE_FRACTION; issue 10)"]
+fn the_paper_robots_jump_through_a_window_over_a_30_cm_bar() {
     plan_within_seeds(
         &RobotDescription::builtin("mini-cheetah-paper").unwrap(),
-        on_paper_floor(t),
+        on_paper_floor(window()),
         1..=10,
     );
 }

@@ -1107,7 +1107,9 @@ struct WorldArgs {
     #[command(flatten)]
     task: TaskArgs,
     /// A trajectory file (from `plan --out` or a library's trajectories/): the world of the task
-    /// it was planned for, instead of the task flags.
+    /// it was planned for, instead of the task flags, with its boxes moved to where the robot's
+    /// CoM stands after its stand-up when the jump is requested (an in-process proof finds it;
+    /// without it the boxes are measured from the world origin the robot is placed at).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["motion", "task"])]
     trajectory: Option<PathBuf>,
     /// Robot description of the task flags (its leg length fills the task's defaults): a
@@ -1119,25 +1121,46 @@ struct WorldArgs {
     out: Option<PathBuf>,
 }
 
-/// `world`: the world of a trajectory's task, or of the task the flags name.
+/// `world`: the world of a trajectory's task, or of the task the flags name. A world file's boxes
+/// are where it puts them, measured from the world origin the robot is placed at; a task's are
+/// measured from the robot's CoM where it stands when the jump is requested, which its stand-up
+/// leaves a few cm from there (`World::boxes_from_standing_robot`). With a trajectory the boxes are
+/// moved by as much as an in-process proof of it with the node's configuration moves them, so
+/// that `cheetah-sim` playing the plan meets them where the proof did.
 fn world_cmd(a: WorldArgs) -> anyhow::Result<Exit> {
-    let resolved = match &a.trajectory {
+    let (resolved, moved_m) = match &a.trajectory {
         Some(p) => {
-            cheetah_jump::trajectory::Trajectory::load(p)
-                .with_context(|| format!("--trajectory {}", p.display()))?
-                .task
+            let traj = cheetah_jump::trajectory::Trajectory::load(p)
+                .with_context(|| format!("--trajectory {}", p.display()))?;
+            let robot = RobotDescription::resolve(&traj.robot)
+                .with_context(|| format!("--trajectory {}: robot {}", p.display(), traj.robot))?;
+            let world = cheetah_sim::World::for_task(&traj.task)
+                .map_err(|e| anyhow::anyhow!("the task's world: {e}"))?;
+            let run = verify::prove(
+                &traj,
+                &robot,
+                &world,
+                load_config(None)?,
+                verify::Shortcuts::default(),
+            )
+            .with_context(|| format!("--trajectory {}: proving it", p.display()))?;
+            (traj.task, run.boxes_moved_m)
         }
         None => {
             let robot = RobotDescription::resolve(&a.robot)
                 .with_context(|| format!("--robot {}", a.robot))?;
             let kin = cheetah_jump::robot::LegKinematics::new(&robot);
             let task = a.task.task()?;
-            task.resolve(kin.l2_m + kin.l3_m)
-                .map_err(|e| anyhow::anyhow!("{}: {}", a.task.origin(&e.field), e.reason))?
+            let resolved = task
+                .resolve(kin.l2_m + kin.l3_m)
+                .map_err(|e| anyhow::anyhow!("{}: {}", a.task.origin(&e.field), e.reason))?;
+            (resolved, None)
         }
     };
-    let world = cheetah_sim::World::for_task(&resolved)
+    let mut world = cheetah_sim::World::for_task(&resolved)
         .map_err(|e| anyhow::anyhow!("the task's world: {e}"))?;
+    world.boxes_from_standing_robot = false;
+    world.move_boxes(moved_m.unwrap_or_default());
     let origin = a.out.as_deref().unwrap_or(Path::new("<stdout>"));
     let text = cheetah_jump::yaml::to_string(&world, origin)?;
     match &a.out {

@@ -56,6 +56,10 @@ pub struct VerifyRun {
     /// world, m and m/s: what the plan's CoM stands for (the trunk origin is not it once the legs
     /// move).
     pub com_world: Vec<(nalgebra::Vector3<f64>, nalgebra::Vector3<f64>)>,
+    /// How far the world's boxes were moved (x, y), m: to the robot's whole-body CoM where it
+    /// stood when its first jump was requested, in a world whose boxes are measured from there
+    /// (`World::boxes_from_standing_robot`, a task's world). None: they stayed where the world put them.
+    pub boxes_moved_m: Option<[f64; 2]>,
     /// The run stopped at its touchdown ([`Shortcuts::stop_at_touchdown_beyond`]): the verdict's
     /// touchdown figures are the whole run's, its end (state, rest, and so `landed`) the
     /// touchdown's. Beyond the limits ([`Verdict::missed_touchdown`]) the whole run would not
@@ -299,6 +303,7 @@ fn run(
         }
     }
     let mut cut_short = false;
+    let mut boxes_moved_m = None;
     for k in first_k.. {
         // The tick the first jump is requested at: where a later run can resume.
         if let (Some(keep), 0) = (keep_into, request_ticks.len()) {
@@ -360,6 +365,16 @@ fn run(
             break;
         }
         if ready {
+            if request_ticks.is_empty()
+                && sim.world.boxes_from_standing_robot
+                && !sim.world.boxes.is_empty()
+            {
+                // The task's boxes, measured from the robot as it stands when the jump is asked.
+                let (com_world_m, _) = com_world(&sim);
+                let by_m = [com_world_m.x, com_world_m.y];
+                sim.world.move_boxes(by_m);
+                boxes_moved_m = Some(by_m);
+            }
             request_ticks.push(k);
             request_deadline_s = t_s + CROUCH_LIMIT_S;
             let id = request_ticks.len() as i64;
@@ -477,6 +492,7 @@ fn run(
         tick_compute_us,
         centroidal_ang_momentum_world: centroidal,
         com_world: com,
+        boxes_moved_m,
         cut_short,
     })
 }
@@ -563,6 +579,45 @@ mod tests {
         let own = prove(&spin, &robot, &slippery, config.clone(), shortcuts).unwrap();
         let fresh = verify(&spin, &robot, &slippery, config, true, None).unwrap();
         assert_same_run(&own, &fresh, "another world");
+    }
+
+    /// A task's boxes are measured from the robot where it stands when the jump is requested: a
+    /// world that says so has them moved there at the request, by the whole-body CoM the
+    /// simulator has at that tick, which the stand-up leaves away from the origin the robot was
+    /// placed at; a world file's stay where it puts them. Far behind the robot, the box changes
+    /// nothing else of the run.
+    #[test]
+    fn a_tasks_boxes_are_measured_from_the_standing_robot() {
+        let robot = RobotDescription::builtin("mini-cheetah").unwrap();
+        let config = ControllerConfig::default();
+        let jump = planned(&robot, MotionKind::FrontJump);
+        let mut file = World::flat();
+        file.boxes.push(cheetah_sim::world::BoxObstacle {
+            name: "behind".into(),
+            min_m: [-3.0, -0.5, 0.0],
+            max_m: [-2.9, 0.5, 0.05],
+            friction: None,
+        });
+        let mut task = file.clone();
+        task.boxes_from_standing_robot = true;
+        let placed = verify(&jump, &robot, &file, config.clone(), true, None).unwrap();
+        let moved = verify(&jump, &robot, &task, config, true, None).unwrap();
+        assert_eq!(placed.boxes_moved_m, None);
+        // The request's tick: the controller leaves its stand for the crouch there.
+        let request = moved
+            .states
+            .iter()
+            .position(|s| *s == StateId::Crouch)
+            .expect("a crouch");
+        assert_eq!(moved.states[request - 1], StateId::Stand);
+        let (com, _) = moved.com_world[request];
+        assert_eq!(moved.boxes_moved_m, Some([com.x, com.y]));
+        assert!(
+            com.x.abs() > 1e-3,
+            "the robot stands {} m from the origin",
+            com.x
+        );
+        assert_same_run(&placed, &moved, "a box far behind");
     }
 
     /// A proof stopped at a missed touchdown has the whole run's touchdown (position, rotation,

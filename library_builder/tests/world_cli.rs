@@ -54,8 +54,12 @@ fn the_written_world_is_the_tasks_world() {
     task.ground_friction = Some(0.6);
     let robot = RobotDescription::builtin("mini-cheetah-paper").unwrap();
     let kin = LegKinematics::new(&robot);
-    let expected =
+    let mut expected =
         cheetah_sim::World::for_task(&task.resolve(kin.l2_m + kin.l3_m).unwrap()).unwrap();
+    // A file's boxes are where it puts them (from the origin the robot is placed at): without a
+    // trajectory, the task's boxes from there.
+    assert!(expected.boxes_from_standing_robot);
+    expected.boxes_from_standing_robot = false;
     assert_eq!(written, expected);
     assert_eq!(written.boxes.len(), 2, "{written:?}");
     assert_eq!(written.ground_friction, 0.6);

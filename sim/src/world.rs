@@ -160,6 +160,15 @@ pub struct World {
     /// `adaptive` (the default) or `fixed`.
     #[serde(default)]
     pub step: StepMode,
+    /// The boxes' coordinates are from the robot's whole-body CoM where it stands when its first
+    /// jump is requested (x and y; z from the ground), not from the world origin: a task's
+    /// obstacles and platform are measured from the robot, as a user measures them before asking
+    /// for the jump ([`Self::for_task`]). An in-process proof (`jump-library verify`) moves the
+    /// boxes there at the request; the stand-up before it leaves the robot a few cm from where it
+    /// was placed (`mini-cheetah` 3.4 cm behind), which would otherwise move every obstacle by as
+    /// much. Not a field of the YAML: a world file's boxes are where it puts them.
+    #[serde(skip)]
+    pub boxes_from_standing_robot: bool,
 }
 
 impl World {
@@ -180,6 +189,7 @@ impl World {
             gravity_m_s2: default_gravity(),
             physics_dt_s: default_dt(),
             step: StepMode::Adaptive,
+            boxes_from_standing_robot: false,
         }
     }
 
@@ -192,6 +202,7 @@ impl World {
     pub fn for_task(task: &cheetah_jump::planner::task::ResolvedTask) -> Result<Self, String> {
         let mut w = Self::flat();
         w.ground_friction = task.ground_friction;
+        w.boxes_from_standing_robot = true;
         let Some(along) = task.motion.plane().travel_axis() else {
             return Ok(w);
         };
@@ -242,6 +253,16 @@ impl World {
             ));
         }
         Ok(w)
+    }
+
+    /// Moves every box by `by_m` along x and y (z stays: boxes stand on the ground).
+    pub fn move_boxes(&mut self, by_m: [f64; 2]) {
+        for b in &mut self.boxes {
+            for (axis, by) in by_m.into_iter().enumerate() {
+                b.min_m[axis] += by;
+                b.max_m[axis] += by;
+            }
+        }
     }
 
     pub fn load(path: &Path) -> Result<Self, WorldError> {

@@ -100,6 +100,13 @@ pub struct JumpProblem {
     pub q_start: [Vector3<f64>; NUM_LEGS],
     pub q_land: [Vector3<f64>; NUM_LEGS],
     pub q_tuck: [Vector3<f64>; NUM_LEGS],
+    /// The shape of the swing's tuck toward `q_tuck`: the bump u (1-u)^b peaks at u = 1/(1+b) of
+    /// the swing (`legs::swing_leg`). 2 (a third) on flat ground; 3 (a quarter) for a task with
+    /// an obstacle or a platform, whose front feet meet it soon after they lift: the window's pass
+    /// its lower bar 0.18 of the way through their swing, before a third-peaked tuck has folded
+    /// them, and the desk's cross its edge about as early (docs/controller.md, "Obstacles and
+    /// platforms": the window is feasible with it, the desk lands with it).
+    pub tuck_exponent: i32,
     /// Largest vertical force one leg can hold at the start crouch within its torque limits, N.
     pub f_leg_max_n: f64,
     /// Upper bound of the takeoff speed the legs can produce, m/s.
@@ -174,6 +181,7 @@ impl JumpProblem {
         let mut q_start = [Vector3::zeros(); NUM_LEGS];
         let mut q_land = [Vector3::zeros(); NUM_LEGS];
         let mut q_tuck = [Vector3::zeros(); NUM_LEGS];
+        let tuck_exponent = if task.on_flat_ground() { 2 } else { 3 };
         let mut foot_stance_world = [Vector3::zeros(); NUM_LEGS];
         let stand = Vector3::from(robot.stand_q_rad);
         let land_foot = kin.foot_pos_hip(1, &stand);
@@ -307,6 +315,7 @@ impl JumpProblem {
             q_start,
             q_land,
             q_tuck,
+            tuck_exponent,
             f_leg_max_n: f_leg_max,
             v_max_m_s: v_max,
             drive: [0, 1, 2].map(|j| DriveLimit::new(robot, j).scaled(PLANNING_TORQUE_FRACTION)),

@@ -409,6 +409,96 @@ impl JumpProblem {
 mod tests {
     use super::*;
 
+    /// The swing path (`swing_leg`) on flat ground and off it: its rates are its angles' time
+    /// derivative (central differences), it starts at the lift-off angles and rates and arrives at
+    /// the landing posture at rest, and from a lift-off at the landing posture at rest its
+    /// departure is the tuck alone, largest (the whole tuck) at a third of the swing on flat ground
+    /// and at a quarter with an obstacle or a platform.
+    #[test]
+    fn the_swing_tucks_by_its_bump_and_its_rates_are_its_derivative() {
+        let robot = RobotDescription::builtin("mini-cheetah-paper").unwrap();
+        let mut window = Task::new(MotionKind::FrontJump);
+        window.dx_m = Some(0.9);
+        window
+            .ground_obstacles
+            .push(crate::planner::task::Obstacle {
+                start_m: 0.4,
+                end_m: 0.42,
+                height_m: 0.3,
+                margin_m: 0.02,
+            });
+        let mut desk = Task::new(MotionKind::FrontJump);
+        desk.dx_m = Some(0.5);
+        desk.dz_m = Some(0.27);
+        desk.platform_edge_m = Some(0.3);
+        let (t_lift, t3) = (0.2, 0.6);
+        let plan = Plan {
+            t3,
+            tuck: 0.7,
+            ..Plan::default()
+        };
+        for (task, peak_u) in [
+            (Task::new(MotionKind::FrontJump), 1.0 / 3.0),
+            (window, 0.25),
+            (desk, 0.25),
+        ] {
+            let p = JumpProblem::new(&robot, &task).unwrap();
+            let leg = 0;
+            let moving = legs::SwingStart {
+                started: true,
+                t_lift,
+                q0: Vector3::new(0.05, -0.6, 1.2),
+                v0: Vector3::new(0.3, -2.0, 4.0),
+                q_land: p.q_land[leg],
+            };
+            let (q_start, qd_start) = p.swing_leg(&plan, leg, &moving, t_lift);
+            assert!((q_start - moving.q0).amax() < 1e-12);
+            // At lift-off the bump's slope adds to the lift-off rates: w'(0) = (1 + b)^(1+b) / b^b / D.
+            let bump = plan.tuck * (p.q_tuck[leg] - p.q_land[leg]);
+            let b = f64::from(p.tuck_exponent);
+            let slope = (1.0 + b).powf(1.0 + b) / b.powf(b) / (t3 - t_lift);
+            assert!(
+                (qd_start - moving.v0 - bump * slope).amax() < 1e-9,
+                "{qd_start}"
+            );
+            let (q_end, qd_end) = p.swing_leg(&plan, leg, &moving, t3);
+            assert!(
+                (q_end - moving.q_land).amax() < 1e-12,
+                "{q_end} {}",
+                moving.q_land
+            );
+            assert!(qd_end.amax() < 1e-9, "{qd_end}");
+            let h = 1e-6;
+            for k in 1..40 {
+                let t = t_lift + (t3 - t_lift) * k as f64 / 40.0;
+                let (_, qd) = p.swing_leg(&plan, leg, &moving, t);
+                let (qa, _) = p.swing_leg(&plan, leg, &moving, t - h);
+                let (qb, _) = p.swing_leg(&plan, leg, &moving, t + h);
+                let fd = (qb - qa) / (2.0 * h);
+                assert!((fd - qd).amax() < 1e-6, "t {t}: {qd} against {fd}");
+            }
+            // From the landing posture at rest: q - q_land = tuck (q_tuck - q_land) w(u).
+            let resting = legs::SwingStart {
+                q0: p.q_land[leg],
+                v0: Vector3::zeros(),
+                ..moving
+            };
+            let j = bump.iamax();
+            let w = |u: f64| {
+                let (q, _) = p.swing_leg(&plan, leg, &resting, t_lift + u * (t3 - t_lift));
+                (q[j] - p.q_land[leg][j]) / bump[j]
+            };
+            assert!(
+                (w(peak_u) - 1.0).abs() < 1e-12,
+                "w at its peak {}",
+                w(peak_u)
+            );
+            for du in [-0.02, 0.02] {
+                assert!(w(peak_u + du) < 1.0, "u {}", peak_u + du);
+            }
+        }
+    }
+
     /// A platform edge under the start feet or under the landing feet is refused with the field
     /// named (a start foot would stand on the platform's face); the desk of the issue is accepted.
     #[test]

@@ -324,7 +324,7 @@ fn window() -> Task {
 }
 
 /// `mini-cheetah`'s window on the default floor, with the swing's tuck peaking at a quarter of
-/// the swing (`JumpProblem::tuck_exponent`; at a third no seed of 1-10 was feasible, the front
+/// the swing (`JumpProblem::tuck_peak`; at a third no seed of 1-10 was feasible, the front
 /// feet 1.2 cm short of the lower bar's margin).
 #[test]
 fn jump_through_a_window_over_a_30_cm_bar() {

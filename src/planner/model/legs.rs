@@ -324,8 +324,8 @@ impl JumpProblem {
     }
 
     /// Swing path: a quintic from the lift-off angles and rates to the landing posture at rest at
-    /// touchdown, plus a tuck bump toward the folded posture that peaks at 1/(1+b) of the swing
-    /// (`JumpProblem::tuck_exponent` b: 27/4 u (1-u)^2 at 2).
+    /// touchdown, plus a tuck bump toward the folded posture (`TuckPeak::bump`, where
+    /// `JumpProblem::tuck_peak` says).
     pub fn swing_leg(
         &self,
         plan: &Plan,
@@ -336,22 +336,7 @@ impl JumpProblem {
         let d = (plan.t3 - sw.t_lift).max(1e-6);
         let tau = (t - sw.t_lift).clamp(0.0, d);
         let u = tau / d;
-        // w = 27/4 u (1-u)^2: starts retracting at once (so a lifted foot leaves the floor even
-        // while the body still sinks), peaks at u = 1/3, arrives with zero value and slope; with
-        // the exponent 3 of a task off flat ground, w = 256/27 u (1-u)^3, peaking at u = 1/4.
-        let (w, wd) = match self.tuck_exponent {
-            2 => (
-                6.75 * u * (1.0 - u) * (1.0 - u),
-                6.75 * (1.0 - u) * (1.0 - 3.0 * u) / d,
-            ),
-            b => {
-                let norm = f64::from((1 + b).pow((1 + b) as u32)) / f64::from(b.pow(b as u32));
-                (
-                    norm * u * (1.0 - u).powi(b),
-                    norm * (1.0 - u).powi(b - 1) * (1.0 - f64::from(1 + b) * u) / d,
-                )
-            }
-        };
+        let (w, wd) = self.tuck_peak.bump(u, d);
         let mut q = Vector3::zeros();
         let mut qd = Vector3::zeros();
         // The powers once per leg, not per joint (the same values, so the same results).

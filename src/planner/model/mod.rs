@@ -100,13 +100,13 @@ pub struct JumpProblem {
     pub q_start: [Vector3<f64>; NUM_LEGS],
     pub q_land: [Vector3<f64>; NUM_LEGS],
     pub q_tuck: [Vector3<f64>; NUM_LEGS],
-    /// The shape of the swing's tuck toward `q_tuck`: the bump u (1-u)^b peaks at u = 1/(1+b) of
-    /// the swing (`legs::swing_leg`). 2 (a third) on flat ground; 3 (a quarter) for a task with
-    /// an obstacle or a platform, whose front feet meet it soon after they lift: the window's pass
-    /// its lower bar 0.18 of the way through their swing, before a third-peaked tuck has folded
-    /// them, and the desk's cross its edge about as early (docs/controller.md, "Obstacles and
-    /// platforms": the window is feasible with it, the desk lands with it).
-    pub tuck_exponent: i32,
+    /// Where the swing's tuck toward `q_tuck` peaks ([`TuckPeak`]): at a third of the swing on
+    /// flat ground, at a quarter for a task with an obstacle or a platform, whose front feet meet
+    /// it soon after they lift: the window's pass its lower bar 0.18 of the way through their
+    /// swing, before a third-peaked tuck has folded them, and the desk's cross its edge about as
+    /// early (docs/controller.md, "Obstacles and platforms": the window is feasible with it, the
+    /// desk lands with it).
+    pub tuck_peak: TuckPeak,
     /// Largest vertical force one leg can hold at the start crouch within its torque limits, N.
     pub f_leg_max_n: f64,
     /// Upper bound of the takeoff speed the legs can produce, m/s.
@@ -128,6 +128,39 @@ pub struct JumpProblem {
     pub upper: Vec<f64>,
     pub names: &'static [&'static str],
     pub dt_s: f64,
+}
+
+/// Where a swing's tuck bump w(u) = c u (1-u)^b (u the swing's fraction, c making its peak 1)
+/// peaks: at u = 1/(1+b).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TuckPeak {
+    /// b = 2: 27/4 u (1-u)^2.
+    Third,
+    /// b = 3: 256/27 u (1-u)^3.
+    Quarter,
+}
+
+impl TuckPeak {
+    /// The bump w at `u` and its time derivative over a swing of `duration_s`, 1/s. It starts
+    /// retracting at once (so a lifted foot leaves the floor even while the body still sinks)
+    /// and arrives with zero value and slope.
+    #[inline]
+    pub fn bump(self, u: f64, duration_s: f64) -> (f64, f64) {
+        let d = duration_s;
+        match self {
+            TuckPeak::Third => (
+                6.75 * u * (1.0 - u) * (1.0 - u),
+                6.75 * (1.0 - u) * (1.0 - 3.0 * u) / d,
+            ),
+            TuckPeak::Quarter => {
+                const C: f64 = 256.0 / 27.0;
+                (
+                    C * u * (1.0 - u).powi(3),
+                    C * (1.0 - u).powi(2) * (1.0 - 4.0 * u) / d,
+                )
+            }
+        }
+    }
 }
 
 /// The share of each drive's torque (at every speed) a plan may use; the rest is the stance
@@ -181,7 +214,11 @@ impl JumpProblem {
         let mut q_start = [Vector3::zeros(); NUM_LEGS];
         let mut q_land = [Vector3::zeros(); NUM_LEGS];
         let mut q_tuck = [Vector3::zeros(); NUM_LEGS];
-        let tuck_exponent = if task.on_flat_ground() { 2 } else { 3 };
+        let tuck_peak = if task.on_flat_ground() {
+            TuckPeak::Third
+        } else {
+            TuckPeak::Quarter
+        };
         let mut foot_stance_world = [Vector3::zeros(); NUM_LEGS];
         let stand = Vector3::from(robot.stand_q_rad);
         let land_foot = kin.foot_pos_hip(1, &stand);
@@ -315,7 +352,7 @@ impl JumpProblem {
             q_start,
             q_land,
             q_tuck,
-            tuck_exponent,
+            tuck_peak,
             f_leg_max_n: f_leg_max,
             v_max_m_s: v_max,
             drive: [0, 1, 2].map(|j| DriveLimit::new(robot, j).scaled(PLANNING_TORQUE_FRACTION)),
@@ -455,7 +492,10 @@ mod tests {
             assert!((q_start - moving.q0).amax() < 1e-12);
             // At lift-off the bump's slope adds to the lift-off rates: w'(0) = (1 + b)^(1+b) / b^b / D.
             let bump = plan.tuck * (p.q_tuck[leg] - p.q_land[leg]);
-            let b = f64::from(p.tuck_exponent);
+            let b: f64 = match p.tuck_peak {
+                TuckPeak::Third => 2.0,
+                TuckPeak::Quarter => 3.0,
+            };
             let slope = (1.0 + b).powf(1.0 + b) / b.powf(b) / (t3 - t_lift);
             assert!(
                 (qd_start - moving.v0 - bump * slope).amax() < 1e-9,
